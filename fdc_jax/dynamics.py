@@ -226,6 +226,11 @@ def passive_torque(robot: Robot, qdot: jax.Array) -> jax.Array:
     return -m.dof_damping * qdot - m.dof_frictionloss * jnp.tanh(qdot / FRICTION_VELOCITY)
 
 
+def spd_solve(A: jax.Array, b: jax.Array) -> jax.Array:
+    """Solve A x = b for a symmetric positive-definite A (Cholesky)."""
+    return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(A), b)
+
+
 def forward_dynamics(terms: RobotTerms, tau: jax.Array) -> jax.Array:
-    """qddot = M^-1 (tau - C qdot - g), eq. (1) solved for the acceleration (Cholesky)."""
-    return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(terms.M), tau - terms.coriolis - terms.gravity)
+    """qddot = M^-1 (tau - C qdot - g), eq. (1) solved for the acceleration."""
+    return spd_solve(terms.M, tau - terms.coriolis - terms.gravity)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from fdc_jax import so3
-from fdc_jax.dynamics import RobotTerms
+from fdc_jax.dynamics import RobotTerms, spd_solve
 from fdc_jax.targets import TargetSample
 
 
@@ -82,7 +82,7 @@ def explicit_pd_acceleration(terms: RobotTerms, qdot: jax.Array, f_spring: jax.A
     """
     f = f_spring + D * edot
     rhs = terms.J.T @ f - terms.coriolis - b * qdot
-    return _spd_solve(terms.M, rhs), f
+    return spd_solve(terms.M, rhs), f
 
 
 def stable_pd_acceleration(terms: RobotTerms, qdot: jax.Array, f_spring: jax.Array, K_eff: jax.Array,
@@ -105,11 +105,6 @@ def stable_pd_acceleration(terms: RobotTerms, qdot: jax.Array, f_spring: jax.Arr
     pdot = J @ qdot
     Mbar = terms.M + dt * (J.T * D) @ J + dt * b * jnp.eye(J.shape[1], dtype=J.dtype)
     rhs = J.T @ (f_spring - dt * K_eff * pdot + D * (edot - dt * terms.Jdot_qdot)) - terms.coriolis - b * qdot
-    qdd = _spd_solve(Mbar, rhs)
+    qdd = spd_solve(Mbar, rhs)
     f_ie = f_spring - dt * K_eff * pdot + D * (edot - dt * (J @ qdd + terms.Jdot_qdot))
     return qdd, f_ie
-
-
-def _spd_solve(A: jax.Array, b: jax.Array) -> jax.Array:
-    """Solve A x = b for a symmetric positive-definite A (Cholesky)."""
-    return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(A), b)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from fdc_jax.dynamics import FRICTION_VELOCITY, RobotTerms, passive_torque
+from fdc_jax.dynamics import FRICTION_VELOCITY, RobotTerms, passive_torque, spd_solve
 from fdc_jax.robot import Robot
 
 
@@ -29,6 +29,6 @@ def real_plant_step(robot: Robot, terms: RobotTerms, q: jax.Array, qdot: jax.Arr
     slope = m.dof_damping + m.dof_frictionloss / FRICTION_VELOCITY * (1.0 - jnp.tanh(qdot / FRICTION_VELOCITY) ** 2)
     A = terms.M + dt * jnp.diag(slope)
     rhs = tau + passive_torque(robot, qdot) - terms.coriolis - terms.gravity
-    qdd = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(A), rhs)
+    qdd = spd_solve(A, rhs)
     qdot_next = qdot + dt * qdd
     return q + dt * qdot_next, qdot_next, qdd
