@@ -25,26 +25,39 @@ from fdc_jax.targets import TargetSample, Trajectory
 
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
             decimation: int = 1, checkpoint: bool = False) -> tuple[Metrics, StepLog]:
-    """Scan `step` over `traj`; return (metrics over every step, log every `decimation` steps)."""
+    """Scan `step` over `traj`; return (metrics over every step, the logs of steps 0, d, 2d, ...).
+
+    Any length T works: the last chunk is padded with the final target and the padded steps
+    change neither the state nor the metrics. Log sample i is the log of step i * decimation,
+    at time traj.t[::decimation][i].
+    """
     T = traj.t.shape[0]
-    if decimation < 1 or T % decimation:
-        raise ValueError(f"decimation must divide the trajectory length {T}, got {decimation}")
-    targets = jax.tree_util.tree_map(lambda x: x.reshape((T // decimation, decimation) + x.shape[1:]),
-                                     traj.samples())
-    index = jnp.arange(T).reshape(T // decimation, decimation)
+    if decimation < 1:
+        raise ValueError(f"decimation must be a positive integer, got {decimation}")
+    n_chunks = -(-T // decimation)
+    pad = n_chunks * decimation - T
+
+    def chunked(x):
+        x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]) if pad else x
+        return x.reshape((n_chunks, decimation) + x.shape[1:])
+
+    targets = jax.tree_util.tree_map(chunked, traj.samples())
+    index = jnp.arange(n_chunks * decimation).reshape(n_chunks, decimation)
 
     def one(carry, xs):
         state, acc = carry
         target, k = xs
+        active = k < T
         new, log = step(state, target)
         valid = ~acc.diverged & ~blew_up(new)
-        new = jax.tree_util.tree_map(lambda a, b: jnp.where(valid, a, b), new, state)
-        acc = accumulate(acc, log, limits, valid, k)
+        new = jax.tree_util.tree_map(lambda a, b: jnp.where(valid & active, a, b), new, state)
+        acc_next = accumulate(acc, log, limits, valid, k)
+        acc = jax.tree_util.tree_map(lambda a, b: jnp.where(active, a, b), acc_next, acc)
         return (new, acc), log
 
     def chunk(carry, xs):
         carry, logs = jax.lax.scan(one, carry, xs)
-        return carry, jax.tree_util.tree_map(lambda x: x[-1], logs)
+        return carry, jax.tree_util.tree_map(lambda x: x[0], logs)
 
     if checkpoint:
         chunk = jax.checkpoint(chunk)
