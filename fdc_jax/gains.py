@@ -23,11 +23,12 @@ IMPEDANCES = ("spd", "explicit")
 SATURATIONS = ("none", "paper", "continuous", "smooth")
 MODES = ("Simple", "JD", "JD+CFS", "FDC")
 
-# f_cut is not given in the paper. 100 N is the default: the saturated spring then stores at most
-# f_cut ||e|| of energy, and on the Fig. 5 wrist path it is the largest round value that keeps the
-# nominal robot within the limits of eq. (24) with the other gains of eq. (23) (see
-# studies/reproduce results in the README); the sweeps refine it.
-F_CUT_DEFAULT = 100.0  # [N]
+# f_cut is not given in the paper. 300 N is the default: with the other gains of eq. (23) it is the
+# largest of 30, 100, 300, 1000, 3000 N that keeps the nominal robot within the limits of eq. (24)
+# on the Fig. 5 path and all three Fig. 8 paths (peak |qddot|/limit 0.56, 0.54, 0.87, 0.22 at 300 N;
+# 1.8, 2.0, 1.4, 1.1 at 1000 N). ||Ke|| mixes N and N m, so 300 N is reached at 0.3 mm of position
+# error or 0.5 deg of orientation error; the sweeps refine the choice.
+F_CUT_DEFAULT = 300.0  # [N]
 
 
 def _vec(name: str, value, n: int | None, positive: bool = True, allow_zero: bool = False):

@@ -5,10 +5,12 @@ with analytic velocities and accelerations. Two constructions are used:
 
 - closed form in task space (regulation, non-singular path): p(t) and R(t) = exp(phi(t) n) R0,
   products of rotations about fixed world axes, so w and dw follow from phi', phi'';
-- the forward kinematics of a joint-space path q(sigma) = q* + sigma d + sigma^2 c through an exactly
-  singular posture q* (the singular paths): v = J_v qd, w = J_w qd and a, dw from the second-order
-  forward-mode derivative of the kinematics, exact to rounding. The nominal robot started at q0
-  meets the singularity where sigma = 0.
+- straight task-space lines through exactly singular poses (the singular paths, `singular_line`):
+  p = P* + sigma L u_v, R = exp(sigma L u_w) R*, where (P*, R*) is the tcp pose at a singular
+  posture q* and the twist u leans partly (tan = 0.5) into the direction J(q*) cannot produce. No
+  joint motion follows such a line exactly through sigma = 0, which is what makes the paper's
+  singular cases hard; `singular_crossing` keeps the milder alternative, the forward kinematics of
+  a joint path through q*, which an exact-IK controller can follow.
 
 Singular postures have q4 = 0, where the three conditions of the Indy7's det J are exact:
 wrist q5 = 0 (axes 4 and 6 parallel), elbow q3 = 0 (arm stretched), shoulder
@@ -16,30 +18,21 @@ a2 sin q2 + a3 sin(q2 + q3) = 0 (wrist point above the base axis). The timing la
 minimum-jerk quintic s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, rest to rest; sigma runs -1 -> +1
 (one pass) or -1 -> +1 -> -1 (two passes, C2 at the turn).
 
-Built-in trajectories (defaults; joint angles in degrees; min |det J| of the warm-started IK solution
-at every sample of a float64 build on `models/indy7.xml`; det J at home is 0.0551; joint speeds of
-that solution stay below 38 deg/s):
+Built-in trajectories (nominal model, default arguments; joint angles in degrees; q* the singular
+posture met at sigma = 0, d the joint step that sets the reachable part of the line and its length):
 
-============== ====================== ============================= ====== ============ ================
-name           start                  waypoints                     length timing       min |det J|
-============== ====================== ============================= ====== ============ ================
-regulation     home: tcp (0.35,       constant target home +        0.5 s  step at 0    0.0577 (target)
-               -0.1865, 0.5215), down (5, 5, 5) cm, i.e. 8.66 cm
-nonsingular    home                   figure-eight 8 x 15 x 4 cm,   6 s    1 s phase    0.042 (2.33 s)
-                                      tilt 8 deg (x) and 5 deg (y)         ramps
-wrist_fig5     (-10,-15,-105,-10,     through q* = (0,-10,-110,0,0, 4 s    one pass     9e-12 at 2.0 s,
-               -30,10)                0) to (10,-5,-115,10,30,-10)                      sign change
-singular_paths (-10,-15,-105,-10,     as wrist_fig5, then back      6 s    two passes   9e-12 at 1.5 and
- ['wrist']     -30,10)                                                                  4.5 s, crossings
- ['elbow']     (-10,-40,-30,0,-80,    q* = (0,-50,0,0,-90,0),       6 s    two passes   4e-11 at 1.5 and
-               -10)                   q3 = -30 sigma^2: touched                         4.5 s, touches
- ['shoulder']  (-20,52.87,-90,-10,    q* = (0,37.87,-90,0,-90,0),   6 s    two passes   2e-11 at 1.5 and
-               -80,-10)               and back                                          4.5 s, crossings
-============== ====================== ============================= ====== ============ ================
-
-Trajectories come in the default JAX float type. Build them under ``jax.enable_x64(True)`` when
-the poses must be exact: float32 rounds them by ~3e-8 m, enough to leave the IK branch undecided
-at the elbow's touch (`det_j_along`).
+============  ==============================  ===================================  ========  ============
+name          q* (singular posture)           d (reachable direction)              duration  crossings
+============  ==============================  ===================================  ========  ============
+regulation    -, home start                   constant target home + 5 cm on x,y,z  0.5 s    -
+nonsingular   -, home start                   figure-eight 8 x 15 x 4 cm, tilt      6 s       min |det J|
+                                              8 deg about x, 5 about y                        0.042
+wrist_fig5    (0,-10,-110,0,0,0)              (10,5,-5,10,30,-10)                  4 s       1 (2.0 s)
+wrist         as wrist_fig5                   as wrist_fig5, out and back          6 s       2 (1.5, 4.5 s)
+elbow         (0,-50,0,0,-90,0)               (10,-10,0,0,-10,10); the lost side   6 s       2 (1.5, 4.5 s)
+                                              leaves the workspace
+shoulder      (0,37.87,-90,0,-90,0)           (20,-15,0,10,-10,10)                 6 s       2 (1.5, 4.5 s)
+============  ==============================  ===================================  ========  ============
 
 Files (`load_npz`, `save_npz`): ``t`` (T,) [s], ``p`` (T, 3) [m], ``quat`` (T, 4) [w, x, y, z];
 optional ``v``, ``w`` (T, 3) [m/s, rad/s, world frame], ``a``, ``dw`` (T, 3), ``q0`` (nv,) [rad].
@@ -56,7 +49,7 @@ import mujoco
 import numpy as np
 
 from fdc_jax import ik, so3
-from fdc_jax.dynamics import site_pose
+from fdc_jax.dynamics import robot_terms, site_pose
 from fdc_jax.robot import Robot, load_robot
 from fdc_jax.targets import Trajectory
 
@@ -276,6 +269,58 @@ def singular_crossing(robot: Robot, spec: SingularSpec, duration: float, dt: flo
     return from_joint_path(robot, q, qd, qdd, dt)
 
 
+LOST_BLEND = 0.5  # tan of the angle between a singular line and the arm's reachable twists
+LINE_SCALE = 0.2  # [m] per rad: weighs rotation against translation in twist norms
+
+
+def _weighted(x):
+    return np.concatenate([x[:3], LINE_SCALE * x[3:]])
+
+
+def singular_line(robot: Robot, spec: SingularSpec, duration: float, dt: float = DT,
+                  blend: float = LOST_BLEND) -> Trajectory:
+    """A straight task-space line through the singular pose of `spec`, partly along the lost twist.
+
+    With P*, R* the tcp pose at spec.q_singular and J* its Jacobian there, the twist direction is
+    u = r + blend * n (unit vectors in the norm |(v, 0.2 m * w)|): r = J* spec.d is a motion the arm
+    can make, n the left singular vector of J* for its zero singular value, the motion it cannot.
+    The pose is p = P* + sigma L u_v, R = exp(sigma L u_w) R*, a line in position and a geodesic in
+    orientation, with L = |J* d| (so sigma = +-1 lies about as far as the joint step d reaches) and
+    sigma(t) the minimum-jerk passes of `sweep`: v = sigma' L u_v, w = sigma' L u_w (world frame),
+    a, dw likewise with sigma''. The nominal robot starts at the IK solution of sigma(0) nearest
+    q* - d. Near sigma = 0 no joint motion produces the commanded twist, so exact tracking would
+    need unbounded joint rates: the case the paper's impedance reshaping is for. The lost side of
+    an elbow line leaves the workspace (sign of n chosen so that the start is reachable).
+    """
+    with jax.enable_x64(True):
+        r64 = ik.as_float64(robot)
+        qs = np.asarray(spec.q_singular, dtype=np.float64)
+        terms = jax.device_get(robot_terms(r64, jnp.asarray(qs), jnp.zeros(robot.nv), backend="chain"))
+    J, P, Rs = (np.asarray(x, dtype=np.float64) for x in (terms.J, terms.p, terms.R))
+    W = np.diag([1, 1, 1, LINE_SCALE, LINE_SCALE, LINE_SCALE])
+    U, _, _ = np.linalg.svd(W @ J)
+    r = W @ J @ np.asarray(spec.d, dtype=np.float64)
+    L = float(np.linalg.norm(r))
+    n = U[:, -1]
+    t = _times(duration, dt)
+    sg, dsg, ddsg = sweep(t, spec.t_start, spec.t_move, spec.passes)
+    last_err = None
+    for sign in (1.0, -1.0):
+        u = r / L + sign * blend * n
+        u = np.linalg.solve(W, u / np.linalg.norm(u)) * L  # back to (m, rad) per unit sigma
+        p = P + sg[:, None] * u[:3]
+        R = _rodrigues(sg * np.linalg.norm(u[3:]), u[3:] / max(np.linalg.norm(u[3:]), 1e-300)) @ Rs
+        try:
+            q0 = ik.solve_ik(robot, p[0], R[0], qs - np.asarray(spec.d) * abs(sg[0])).q
+        except ValueError as exc:
+            last_err = exc
+            continue
+        v, w = dsg[:, None] * u[:3], dsg[:, None] * u[3:]
+        a, dw = ddsg[:, None] * u[:3], ddsg[:, None] * u[3:]
+        return _traj(t, p, R, v, w, a, dw, q0)
+    raise ValueError(f"singular_line: the start of the {spec.kind} line is out of reach ({last_err})")
+
+
 def _deg(*x):
     return np.deg2rad(np.asarray(x, dtype=np.float64))
 
@@ -291,30 +336,29 @@ SHOULDER_SPEC = SingularSpec("shoulder", np.array([0, shoulder_q2(-np.pi / 2), -
 def wrist_fig5(robot: Robot | None = None, duration: float = 4.0, dt: float = DT) -> Trajectory:
     """Fig. 5: the fifth joint stretches through q5 = 0, where axes 4 and 6 become parallel.
 
-    Joint path q* + sigma d, q* = (0, -10, -110, 0, 0, 0) deg, d = (10, 5, -5, 10, 30, -10) deg, so the
-    tool swings from q5 = -30 to +30 deg while the other joints move too; sigma: -1 -> +1 in one
-    minimum-jerk pass over `duration`, singular at duration / 2 (q4 = q5 = 0 there).
+    A `singular_line` through the tcp pose at q* = (0, -10, -110, 0, 0, 0) deg, reachable part along
+    J* d with d = (10, 5, -5, 10, 30, -10) deg (the tool swinging from q5 = -30 to +30 deg); sigma:
+    -1 -> +1 in one minimum-jerk pass over `duration`, at the singular pose at duration / 2.
     """
-    return singular_crossing(_robot(robot), WRIST_SPEC._replace(t_move=duration), duration, dt)
+    return singular_line(_robot(robot), WRIST_SPEC._replace(t_move=duration), duration, dt)
 
 
 def singular_paths(robot: Robot | None = None, duration: float = 6.0, dt: float = DT
                    ) -> dict[str, Trajectory]:
     """Fig. 8: wrist, elbow and shoulder paths, each meeting its singularity twice.
 
-    sigma: -1 -> +1 -> -1 in two minimum-jerk passes over `duration`; sigma = 0 (the singular posture)
-    at duration / 4 and 3 duration / 4.
+    Each is a `singular_line` out and back: sigma -1 -> +1 -> -1 in two minimum-jerk passes over
+    `duration`, at the singular pose (sigma = 0) at duration / 4 and 3 duration / 4.
 
     - 'wrist': q* = (0, -10, -110, 0, 0, 0) deg (q5 = 0), d as in `wrist_fig5`;
-    - 'elbow': q* = (0, -50, 0, 0, -90, 0) deg (q3 = 0, arm stretched), d = (10, -10, 0, 0, -10, 10),
-      q3 = -30 sigma^2 deg: the arm reaches full stretch and bends back, the path touching the
-      boundary of the workspace;
+    - 'elbow': q* = (0, -50, 0, 0, -90, 0) deg (q3 = 0, arm stretched), d = (10, -10, 0, 0, -10, 10):
+      the lost twist is the stretch, so the far half of the line lies outside the workspace;
     - 'shoulder': q* = (0, 37.87, -90, 0, -90, 0) deg (wrist point above the base axis),
       d = (20, -15, 0, 10, -10, 10) deg.
     """
     robot = _robot(robot)
-    return {s.kind: singular_crossing(robot, s._replace(t_move=duration), duration, dt)
-            for s in (WRIST_SPEC._replace(passes=2), ELBOW_SPEC, SHOULDER_SPEC)}
+    return {s.kind: singular_line(robot, s._replace(t_move=duration), duration, dt)
+            for s in (WRIST_SPEC._replace(passes=2), ELBOW_SPEC._replace(c=np.zeros(6)), SHOULDER_SPEC)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -409,7 +453,7 @@ def random_singular(key, n: int, duration: float = 2.0, dt: float = DT,
     """
     robot = _robot(robot)
     specs = random_singular_specs(key, n, duration, dt, robot, kinds)
-    return stack([singular_crossing(robot, s, duration, dt) for s in specs])
+    return stack([singular_line(robot, s._replace(c=np.zeros(6)), duration, dt) for s in specs])
 
 
 def stack(trajs) -> Trajectory:

@@ -116,32 +116,49 @@ def test_nonsingular_is_closed_and_starts_at_home(nominal, short_paths):
 # Singularities along the paths
 # ------------------------------------------------------------------------------------------------
 
+def _singular_check(robot, tr, spec, t_cross):
+    """At each crossing time the target is the singular pose of `spec`; the line leans into the lost twist."""
+    with jax.enable_x64(True):
+        r64 = tj.ik.as_float64(robot)
+        t = jax.device_get(tj.robot_terms(r64, jnp.asarray(spec.q_singular, jnp.float64), jnp.zeros(6),
+                                          backend="chain"))
+    W = np.diag([1, 1, 1, tj.LINE_SCALE, tj.LINE_SCALE, tj.LINE_SCALE])
+    U, sv, _ = np.linalg.svd(W @ np.asarray(t.J))
+    assert sv[-1] < 1e-9  # the designed posture is singular
+    for tc in t_cross:
+        k = int(round(tc / DT))
+        np.testing.assert_allclose(np.asarray(tr.p[k]), np.asarray(t.p), atol=1e-12)
+        np.testing.assert_allclose(np.asarray(tr.R[k]), np.asarray(t.R), atol=1e-12)
+        u = W @ np.concatenate([np.asarray(tr.v[k]), np.asarray(tr.w[k])])
+        lost = abs(U[:, -1] @ u) / np.linalg.norm(u)
+        expect = tj.LOST_BLEND / np.sqrt(1 + tj.LOST_BLEND**2)
+        assert lost == pytest.approx(expect, rel=0.3), lost  # a fixed share of the motion is impossible
+    # The start is reachable and not near the singularity.
+    with jax.enable_x64(True):
+        t0 = jax.device_get(tj.robot_terms(r64, jnp.asarray(tr.q0, jnp.float64), jnp.zeros(6), backend="chain"))
+    np.testing.assert_allclose(np.asarray(t0.p), np.asarray(tr.p[0]), atol=1e-8)
+    assert abs(float(t0.det_J)) > 1e-3
+
+
 def test_wrist_fig5_crosses_the_wrist_singularity_once(nominal, short_paths):
-    path = tj.det_j_along(nominal, short_paths["wrist_fig5"], check=True)
-    k = int(np.argmin(np.abs(path.det_J)))
-    assert abs(path.det_J[k]) < SINGULAR_DET and path.t[k] == pytest.approx(0.5)
-    assert abs(path.q[k, 4]) < 1e-6 and abs(path.q[k, 3]) < 1e-6  # q5 = q4 = 0
-    assert np.sum(np.diff(np.sign(path.det_J)) != 0) == 1
+    tr = short_paths["wrist_fig5"]
+    _singular_check(nominal, tr, tj.WRIST_SPEC, [0.5])
+    assert np.asarray(tr.q0)[4] != 0.0
 
 
 @pytest.mark.parametrize("name", ["wrist", "elbow", "shoulder"])
 def test_fig8_paths_meet_their_singularity_twice(nominal, short_paths, name):
+    spec = {"wrist": tj.WRIST_SPEC, "elbow": tj.ELBOW_SPEC, "shoulder": tj.SHOULDER_SPEC}[name]
     tr = short_paths[name]
-    path = tj.det_j_along(nominal, tr, check=True)
-    a = np.abs(path.det_J)
-    assert a.min() < SINGULAR_DET
-    assert _count_episodes(path.det_J) == 2
-    for t_s in (0.5, 1.5):  # the designed instants, duration / 4 and 3 duration / 4
-        k = int(round(t_s / DT))
-        assert a[k] < SINGULAR_DET, f"{name}: |det J| = {a[k]:.3g} at {t_s} s"
-    # The IK stays on the designed branch: it ends where the path started.
-    np.testing.assert_allclose(path.q[-1], np.asarray(tr.q0), atol=1e-6)
-    if name in ("wrist", "shoulder"):  # a crossing changes the sign; the elbow's touch does not
-        lo = np.abs(path.det_J) > SINGULAR_DET
-        signs = np.sign(path.det_J[lo])
-        assert np.sum(signs[1:] != signs[:-1]) == 2
-    else:
-        assert np.all(path.q[:, 2] < 1e-6)  # q3 <= 0: the arm never bends past straight
+    _singular_check(nominal, tr, spec, [0.5, 1.5])  # the designed instants, duration / 4 and 3 duration / 4
+    np.testing.assert_allclose(np.asarray(tr.p[-1]), np.asarray(tr.p[0]), atol=1e-12)  # out and back
+
+
+def test_singular_lines_are_hard_to_track_exactly(nominal):
+    """IK along the wrist line loses convergence near the crossing: no joint motion makes that twist."""
+    tr = tj.wrist_fig5(nominal, duration=1.0)
+    path = tj.det_j_along(nominal, tr, every=10, check=False)
+    assert np.linalg.norm(path.err[:, :3], axis=1).max() > 1e-6
 
 
 def test_nonsingular_stays_away_from_singularities(nominal):
@@ -158,10 +175,7 @@ def test_random_singular_family(nominal):
     specs = tj.random_singular_specs(key, 3, duration=0.5, robot=nominal)
     for i, spec in enumerate(specs):
         tr = jax.tree.map(lambda x: x[i], fam)
-        path = tj.det_j_along(nominal, tr, check=True)
-        k = int(round((spec.t_start + spec.t_move / 2) / DT))
-        assert abs(path.det_J[k]) < SINGULAR_DET, spec.kind
-        assert _count_episodes(path.det_J) == 1, spec.kind
+        _singular_check(nominal, tr, spec, [spec.t_start + spec.t_move / 2])
     with pytest.raises(ValueError, match="kinds"):
         tj.random_singular_specs(0, 1, kinds=("knee",))
 
