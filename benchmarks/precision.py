@@ -1,0 +1,77 @@
+"""Float32 against float64 on the paper's cases: the metrics each gives, and their differences.
+
+    python benchmarks/precision.py [--quick]
+
+Runs the Fig. 6 designs on the Fig. 5 path, FDC+SPD with NRIC on the non-singular path (Table I)
+and JD+CFS with NRIC on the three Fig. 8 paths, once with every array in float64 and once in
+float32 (same process, x64 enabled, inputs cast), and prints both and the differences. The
+tolerances the library states for float32 (README) come from this table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+
+from _common import machine  # noqa: E402
+from fdc_jax import trajectories  # noqa: E402
+from fdc_jax.gains import mode, paper_limits  # noqa: E402
+from fdc_jax.recommended import recommended_gains  # noqa: E402
+from fdc_jax.robot import REAL_MODEL, load_robot  # noqa: E402
+from fdc_jax.rollout import simulate_jit  # noqa: E402
+
+KEYS = ("pos_err_max_mm", "pos_err_mean_mm", "rot_err_max_deg", "rot_err_mean_deg", "qd_ratio_max",
+        "qdd_ratio_max")
+
+
+def cast(tree, dtype):
+    return jax.tree_util.tree_map(
+        lambda x: x.astype(dtype) if hasattr(x, "dtype") and jnp.issubdtype(x.dtype, jnp.floating) else x, tree)
+
+
+def cases(quick: bool):
+    nom = load_robot()
+    d = 0.5 if quick else 1.0
+    fig5 = trajectories.wrist_fig5(nom, duration=4.0 * d)
+    ns = trajectories.nonsingular(nom, duration=6.0 * d)
+    sp = trajectories.singular_paths(nom, duration=6.0 * d)
+    out = [(f"fig6/{m}", fig5, mode(m)) for m in ("Simple", "JD", "JD+CFS")]
+    out.append(("table1/FDC+SPD", ns, mode("JD+CFS", nric=True)))
+    out += [(f"fig8/{k}", tr, mode("JD+CFS", nric=True)) for k, tr in sp.items()]
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    print(machine())
+    robots = {dt: (load_robot(dtype=dt), load_robot(REAL_MODEL, dtype=dt)) for dt in (jnp.float64, jnp.float32)}
+    print(f"{'case':18s} {'metric':16s} {'float64':>12s} {'float32':>12s} {'abs diff':>10s} {'rel diff':>9s}")
+    worst = {}
+    for name, traj, cfg in cases(args.quick):
+        res = {}
+        for dt, (nom, real) in robots.items():
+            m, _ = simulate_jit(nom, cast(recommended_gains(), dt), cast(traj, dt), cfg, cast(paper_limits(), dt),
+                                real=real if cfg.nric else None, decimation=100)
+            assert m.pos_err_max_mm.dtype == dt, m.pos_err_max_mm.dtype
+            res[dt] = m
+        for k in KEYS:
+            a, b = float(getattr(res[jnp.float64], k)), float(getattr(res[jnp.float32], k))
+            rel = abs(a - b) / max(abs(a), 1e-12)
+            worst[k] = max(worst.get(k, 0.0), rel)
+            print(f"{name:18s} {k:16s} {a:12.5f} {b:12.5f} {abs(a - b):10.2e} {rel:9.2e}")
+        print(f"{name:18s} {'diverged':16s} {bool(res[jnp.float64].diverged)!s:>12s} {bool(res[jnp.float32].diverged)!s:>12s}")
+    print("worst relative difference per metric:", {k: f"{v:.1e}" for k, v in worst.items()})
+
+
+if __name__ == "__main__":
+    main()
