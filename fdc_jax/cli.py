@@ -88,7 +88,8 @@ def _cmd_sweep(args) -> int:
     from fdc_jax.study_config import load_study_config
     cfg = load_study_config(args.config)
     out = Path(args.out or Path("out") / Path(args.config).stem)
-    path = run_sweep(cfg, out, resume=args.resume, progress=not args.no_progress)
+    path = run_sweep(cfg, out, resume=args.resume, progress=not args.no_progress, overwrite=args.overwrite,
+                     distributed=args.distributed)
     print(f"results: {path}")
     return 0
 
@@ -98,7 +99,7 @@ def _cmd_tune(args) -> int:
     from fdc_jax.tune import run_tune
     cfg = load_study_config(args.config)
     out = Path(args.out or Path("out") / Path(args.config).stem)
-    result = run_tune(cfg, out)
+    result = run_tune(cfg, out, progress=not args.no_progress)
     print(f"tuned gains: {result if isinstance(result, (str, Path)) else out}")
     return 0
 
@@ -107,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fdc-jax", description="Forward dynamics-based control near singularities: "
                 "the paper's results, simulations, gain sweeps and tuning.")
     p.add_argument("--dtype", choices=["float64", "float32"], default="float64",
-                   help="floating point precision (default float64)")
+                   help="floating point precision of reproduce/simulate (default float64); "
+                        "sweep and tune take theirs from the config's study.dtype")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("reproduce", help="regenerate Fig. 4, 6, 7, 8 and Table I beside the peers")
@@ -138,12 +140,16 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("config")
     w.add_argument("--out", help="result directory (default out/<config name>)")
     w.add_argument("--resume", action="store_true", help="continue a killed run without repeating rows")
+    w.add_argument("--overwrite", action="store_true", help="replace an existing result directory")
+    w.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize() first (one process per host)")
     w.add_argument("--no-progress", action="store_true")
     w.set_defaults(fn=_cmd_sweep)
 
     t = sub.add_parser("tune", help="gradient-tune the gains from a TOML study config")
     t.add_argument("config")
     t.add_argument("--out", help="result directory (default out/<config name>)")
+    t.add_argument("--no-progress", action="store_true")
     t.set_defaults(fn=_cmd_tune)
 
     m = sub.add_parser("terms", help="print the robot terms at the home and singular poses")
@@ -159,7 +165,7 @@ def main(argv=None) -> int:
     _setup_jax(args.dtype)
     try:
         return args.fn(args)
-    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (ValueError, OSError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"fdc-jax {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE

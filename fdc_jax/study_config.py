@@ -1,0 +1,554 @@
+"""Study configurations: TOML files parsed into frozen dataclasses, validated before any tracing.
+
+A sweep file has `[design]` and `[vary.<gain>]` tables; a tuning file has `[tune]`, `[train]` and
+`[holdout]`. Both share `[study]` (controller mode, time step, duration, precision), `[base]` (the
+gains that are not varied; `fdc_jax.gains.paper()` by default) and `[limits]` (eq. (3), the values
+of eq. (24) by default). studies/configs/*.toml document every key with its unit.
+
+Every error is a ValueError of one line that names the offending key, e.g.
+``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fdc_jax.gains import (DT, F_CUT_DEFAULT, MODES, PAPER_K, SATURATIONS, ControllerConfig, Gains,
+                           Limits, make_gains, make_limits, mode)
+
+VARIABLES = ("k_scale", "damping_ratio", "b0", "a", "f_cut", "ka_scale", "kp_scale", "ki_scale")
+TUNABLE = ("f_cut", "b0", "a", "k_scale", "damping_ratio")
+DESIGNS = ("grid", "uniform", "sobol")
+SCALES = ("linear", "log")
+BUILTIN_PATHS = ("wrist", "elbow", "shoulder")
+DTYPES = ("float32", "float64")
+CONSTRAINTS = ("penalty", "augmented_lagrangian")
+_NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """What is simulated: controller mode, timing, precision and models."""
+
+    name: str = "study"
+    seed: int = 0  # seeds the design and the random trajectories unless they give their own
+    mode: str = "JD+CFS"  # fdc_jax.gains.mode name
+    saturation: str | None = None  # overrides the mode's spring-force saturation
+    nric: bool = False  # judge the real plant driven through NRIC (eq. 6)
+    dt: float = DT  # [s] control period
+    duration: float = 10.0  # [s] trajectory length
+    dtype: str = "float64"
+    backend: str = "auto"
+    nominal_model: str | None = None  # MJCF path; None: models/indy7.xml
+    real_model: str | None = None  # None: models/indy7_real.xml
+
+    def controller(self, **overrides) -> ControllerConfig:
+        """The static controller configuration of this study."""
+        fields = {"dt": self.dt, "backend": self.backend, "nric": self.nric}
+        if self.saturation is not None:
+            fields["saturation"] = self.saturation
+        return mode(self.mode, **{**fields, **overrides})
+
+
+@dataclasses.dataclass(frozen=True)
+class LimitSpec:
+    """Eq. (3) limits in degrees (eq. (24) by default)."""
+
+    qd_max_deg: tuple[float, ...] = (159.0,) * 4 + (179.0,) * 2  # (6,) [deg/s]
+    qdd_max_deg: tuple[float, ...] = (2000.0,) * 6  # (6,) [deg/s^2]
+
+    def limits(self) -> Limits:
+        return make_limits(self.qd_max_deg, self.qdd_max_deg)
+
+
+@dataclasses.dataclass(frozen=True)
+class BaseGains:
+    """Arguments of `make_gains` for the gains a study does not vary (eqs. (23), (25) by default)."""
+
+    K: tuple[float, ...] = tuple(float(k) for k in PAPER_K)  # (6,) [N/m] x3, [N m/rad] x3
+    D: tuple[float, ...] | None = None  # (6,) [N s/m] x3, [N m s/rad] x3; or damping_ratio
+    damping_ratio: float | None = 30.0  # r of D = r dt K
+    b0: float = 50.0  # [N m s/rad]
+    a: float = 1 / 25  # [m^3]
+    f_cut: float = F_CUT_DEFAULT  # [N]
+    Ka: tuple[float, ...] = (400.0,) * 4 + (600.0,) * 2  # [N m s/rad]
+    Kp: tuple[float, ...] = (10.0,) * 4 + (20.0,) * 2  # [1/s]
+    Ki: tuple[float, ...] = (8.0,) * 6  # [1/s^2]
+
+    def gains(self, dt: float = DT, impedance: str = "spd") -> Gains:
+        return make_gains(self.K, self.D, damping_ratio=None if self.D is not None else self.damping_ratio,
+                          b0=self.b0, a=self.a, f_cut=self.f_cut, Ka=self.Ka, Kp=self.Kp, Ki=self.Ki,
+                          dt=dt, impedance=impedance)
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One varied gain: values from lo to hi on a linear or logarithmic scale."""
+
+    name: str  # one of VARIABLES
+    lo: float
+    hi: float
+    scale: str = "linear"
+    points: int | None = None  # grid points on this axis (None: design.points)
+
+    def values(self, u: np.ndarray) -> np.ndarray:
+        """Map unit-interval coordinates u to gain values."""
+        if self.scale == "log":
+            return np.exp(np.log(self.lo) + u * (np.log(self.hi) - np.log(self.lo)))
+        return self.lo + u * (self.hi - self.lo)
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """How the gain sets are drawn: a full grid, uniform random or scrambled Sobol points."""
+
+    kind: str  # "grid", "uniform" or "sobol"
+    axes: tuple[Axis, ...]
+    n: int | None = None  # number of gain sets (uniform, sobol)
+    points: int | None = None  # default grid points per axis
+    seed: int = 0
+
+    @property
+    def size(self) -> int:
+        if self.kind == "grid":
+            return int(np.prod([ax.points or self.points for ax in self.axes]))
+        return int(self.n)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectorySpec:
+    """Which trajectories: built-in singular paths, .npz files, random singular paths."""
+
+    builtin: tuple[str, ...] = ()  # of BUILTIN_PATHS
+    files: tuple[str, ...] = ()  # absolute paths
+    random_n: int = 0
+    random_seed: int = 0
+
+    @property
+    def count(self) -> int:
+        return len(self.builtin) + len(self.files) + self.random_n
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelVariants:
+    """Model variants, every combination of payload and inertia scale, applied to one model."""
+
+    apply_to: str = "nominal"  # "nominal" or "real" (the real one needs study.nric)
+    payload_kg: tuple[float, ...] = ()  # () keeps the model's payload
+    inertia_scale: tuple[float, ...] = ()  # () keeps 1; scales link masses, inertias, armature
+
+    def table(self) -> list[tuple[float, float]]:
+        """(payload [kg] or NaN for the model's own, inertia scale) for each variant."""
+        return [(p, s) for p in (self.payload_kg or (math.nan,)) for s in (self.inertia_scale or (1.0,))]
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    """A gain sweep: design x trajectories x model variants."""
+
+    study: Study
+    base: BaseGains
+    limits: LimitSpec
+    design: Design
+    trajectories: TrajectorySpec
+    models: ModelVariants
+    batch_size: int = 256  # rows per batch (and per part file)
+    vector_width: int | None = None  # rows vmapped together per device; None: the device's share
+    source: str = "<dict>"
+
+    kind = "sweep"
+
+    def to_dict(self) -> dict:
+        return _to_dict(self)
+
+    def hash(self) -> str:
+        return config_hash(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneSettings:
+    """Gradient tuning of log-parameters against the tracking loss and eq. (3)."""
+
+    params: tuple[str, ...] = ("f_cut", "b0", "a")  # of TUNABLE, optimised in log space
+    learning_rate: float = 0.05  # adam, on log-parameters
+    epochs: int = 20
+    batch_size: int = 4  # training trajectories per gradient step
+    chunk: int = 100  # [steps] checkpointed segment of the rollout
+    constraint: str = "augmented_lagrangian"  # or "penalty"
+    penalty: float = 10.0  # [1/s] fixed weight mu, or the initial rho of the augmented Lagrangian
+    rho_growth: float = 2.0  # rho *= growth when an epoch's violation fell by less than 4x
+    rho_max: float = 1e4  # [1/s]
+    margin: float = 0.0  # training limits are (1 - margin) x eq. (3)
+    pos_ref_mm: float | None = None  # [mm] tracking normalisation; None: the base gains' value
+    rot_ref_deg: float | None = None  # [deg]
+    sharpness: float = 8.0  # n of the smooth saturation used for gradients
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneConfig:
+    """A tuning study: optimise on `train`, judge on `holdout`."""
+
+    study: Study
+    base: BaseGains
+    limits: LimitSpec
+    tune: TuneSettings
+    train: TrajectorySpec
+    holdout: TrajectorySpec
+    source: str = "<dict>"
+
+    kind = "tune"
+
+    def to_dict(self) -> dict:
+        return _to_dict(self)
+
+    def hash(self) -> str:
+        return config_hash(self)
+
+
+def _to_dict(cfg) -> dict:
+    d = dataclasses.asdict(cfg)
+    d.pop("source", None)
+    return d
+
+
+def config_hash(cfg, extra: str = "") -> str:
+    """16 hex digits of sha256 over the canonical JSON of the config (source path excluded)."""
+    text = json.dumps(_to_dict(cfg), sort_keys=True, default=str) + extra
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------------------------------------
+# Parsing
+# ------------------------------------------------------------------------------------------------
+
+class _Reader:
+    """Typed access to a TOML table that remembers the key path and rejects unknown keys."""
+
+    def __init__(self, source: str, base_dir: Path):
+        self.source, self.base_dir = source, base_dir
+
+    def fail(self, key: str, msg: str):
+        raise ValueError(f"study config {self.source}: key '{key}' {msg}")
+
+    def table(self, value, key: str, allowed) -> dict:
+        """`value` (None: empty) checked to be a table with keys in `allowed`."""
+        value = {} if value is None else value
+        if not isinstance(value, dict):
+            self.fail(key, f"must be a table, got {type(value).__name__}")
+        for k in value:
+            if k not in allowed:
+                self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})")
+        return value
+
+    def number(self, t: dict, prefix: str, key: str, default, *, integer=False, positive=False,
+               nonnegative=False, allow_none=False):
+        path = f"{prefix}.{key}"
+        if key not in t:
+            return default
+        v = t[key]
+        if allow_none and v == "auto":
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
+            self.fail(path, f"must be {'an integer' if integer else 'a number'}, got {v!r}")
+        if not math.isfinite(v):
+            self.fail(path, f"must be finite, got {v!r}")
+        if positive and v <= 0:
+            self.fail(path, f"must be > 0, got {v!r}")
+        if nonnegative and v < 0:
+            self.fail(path, f"must be >= 0, got {v!r}")
+        return int(v) if integer else float(v)
+
+    def string(self, t: dict, prefix: str, key: str, default, choices=None):
+        path = f"{prefix}.{key}"
+        if key not in t:
+            return default
+        v = t[key]
+        if not isinstance(v, str):
+            self.fail(path, f"must be a string, got {v!r}")
+        if choices is not None and v not in choices:
+            self.fail(path, f"must be one of {', '.join(choices)}, got '{v}'")
+        return v
+
+    def boolean(self, t: dict, prefix: str, key: str, default):
+        if key not in t:
+            return default
+        if not isinstance(t[key], bool):
+            self.fail(f"{prefix}.{key}", f"must be true or false, got {t[key]!r}")
+        return t[key]
+
+    def vector(self, t: dict, prefix: str, key: str, default, n=6, nonempty=False, positive=False,
+               nonnegative=False):
+        """A list of numbers (length n, or a scalar broadcast to n when n is not None)."""
+        path = f"{prefix}.{key}"
+        if key not in t:
+            return default
+        v = t[key]
+        if n is not None and isinstance(v, (int, float)) and not isinstance(v, bool):
+            v = [v] * n
+        if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
+            self.fail(path, f"must be a list of numbers, got {v!r}")
+        if n is not None and len(v) != n:
+            self.fail(path, f"must have {n} entries, got {len(v)}")
+        if nonempty and not v:
+            self.fail(path, "must not be empty")
+        if not all(math.isfinite(x) for x in v):
+            self.fail(path, f"must be finite, got {v!r}")
+        if positive and any(x <= 0 for x in v):
+            self.fail(path, f"must be > 0, got {v!r}")
+        if nonnegative and any(x < 0 for x in v):
+            self.fail(path, f"must be >= 0, got {v!r}")
+        return tuple(float(x) for x in v)
+
+    def path(self, p: str) -> str:
+        q = Path(p).expanduser()
+        return str(q if q.is_absolute() else (self.base_dir / q).resolve())
+
+
+def _study(r: _Reader, data: dict) -> Study:
+    keys = [f.name for f in dataclasses.fields(Study)]
+    t = r.table(data.get("study"), "study", keys)
+    s = Study(
+        name=r.string(t, "study", "name", Study.name),
+        seed=r.number(t, "study", "seed", 0, integer=True, nonnegative=True),
+        mode=r.string(t, "study", "mode", Study.mode, MODES),
+        saturation=r.string(t, "study", "saturation", None, SATURATIONS),
+        nric=r.boolean(t, "study", "nric", False),
+        dt=r.number(t, "study", "dt", DT, positive=True),
+        duration=r.number(t, "study", "duration", Study.duration, positive=True),
+        dtype=r.string(t, "study", "dtype", Study.dtype, DTYPES),
+        backend=r.string(t, "study", "backend", "auto", ("auto", "chain", "mjx")),
+        nominal_model=r.path(t["nominal_model"]) if "nominal_model" in t else None,
+        real_model=r.path(t["real_model"]) if "real_model" in t else None)
+    if s.duration < 2 * s.dt:
+        r.fail("study.duration", f"must span at least two control periods ({2 * s.dt} s), got {s.duration}")
+    try:
+        s.controller()
+    except ValueError as exc:
+        r.fail("study", f"gives an invalid controller: {exc}")
+    return s
+
+
+def _limits(r: _Reader, data: dict) -> LimitSpec:
+    t = r.table(data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg"))
+    return LimitSpec(qd_max_deg=r.vector(t, "limits", "qd_max_deg", LimitSpec.qd_max_deg, positive=True),
+                     qdd_max_deg=r.vector(t, "limits", "qdd_max_deg", LimitSpec.qdd_max_deg, positive=True))
+
+
+def _base(r: _Reader, data: dict, study: Study) -> BaseGains:
+    keys = [f.name for f in dataclasses.fields(BaseGains)]
+    t = r.table(data.get("base"), "base", keys)
+    if "D" in t and "damping_ratio" in t:
+        r.fail("base.D", "and 'base.damping_ratio' are exclusive: give one")
+    d = BaseGains()
+    b = BaseGains(
+        K=r.vector(t, "base", "K", d.K, positive=True),
+        D=r.vector(t, "base", "D", None, positive=True),
+        damping_ratio=None if "D" in t else r.number(t, "base", "damping_ratio", d.damping_ratio, positive=True),
+        b0=r.number(t, "base", "b0", d.b0, nonnegative=True),
+        a=r.number(t, "base", "a", d.a, positive=True),
+        f_cut=r.number(t, "base", "f_cut", d.f_cut, positive=True),
+        Ka=r.vector(t, "base", "Ka", d.Ka, nonnegative=True),
+        Kp=r.vector(t, "base", "Kp", d.Kp, nonnegative=True),
+        Ki=r.vector(t, "base", "Ki", d.Ki, nonnegative=True))
+    try:
+        b.gains(study.dt, study.controller().impedance)
+    except ValueError as exc:
+        r.fail("base", f"gives invalid gains: {exc}")
+    return b
+
+
+def _trajectories(r: _Reader, data: dict, key: str, seed: int) -> TrajectorySpec:
+    t = r.table(data.get(key), key, ("builtin", "files", "random"))
+    builtin = t.get("builtin", [])
+    if not isinstance(builtin, list) or any(b not in BUILTIN_PATHS for b in builtin):
+        r.fail(f"{key}.builtin", f"must be a list of {', '.join(BUILTIN_PATHS)}, got {builtin!r}")
+    if len(set(builtin)) != len(builtin):
+        r.fail(f"{key}.builtin", f"lists a path twice: {builtin!r}")
+    files = t.get("files", [])
+    if not isinstance(files, list) or any(not isinstance(f, str) for f in files):
+        r.fail(f"{key}.files", f"must be a list of file paths, got {files!r}")
+    files = tuple(r.path(f) for f in files)
+    for f in files:
+        if not Path(f).is_file():
+            r.fail(f"{key}.files", f"names a missing file: {f}")
+    n, rseed = 0, seed
+    if "random" in t:
+        rt = r.table(t["random"], f"{key}.random", ("n", "seed"))
+        n = r.number(rt, f"{key}.random", "n", 0, integer=True, positive=True)
+        rseed = r.number(rt, f"{key}.random", "seed", seed, integer=True, nonnegative=True)
+        if "n" not in rt:
+            r.fail(f"{key}.random.n", "is required (number of random singular paths)")
+    spec = TrajectorySpec(tuple(builtin), files, n, rseed)
+    if spec.count == 0:
+        r.fail(key, "selects no trajectory: give builtin, files or random")
+    return spec
+
+
+def _axis(r: _Reader, name: str, t, design_kind: str, impedance: str) -> Axis:
+    key = f"vary.{name}"
+    if name not in VARIABLES:
+        r.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})")
+    t = r.table(t, key, ("range", "scale", "points"))
+    if "range" not in t:
+        r.fail(f"{key}.range", "is required: [lo, hi]")
+    rng = r.vector(t, key, "range", None, n=None)
+    if len(rng) != 2:
+        r.fail(f"{key}.range", f"must be [lo, hi], got {list(rng)}")
+    lo, hi = rng
+    if not lo < hi:
+        r.fail(f"{key}.range", f"must have lo < hi, got {list(rng)}")
+    scale = r.string(t, key, "scale", "linear", SCALES)
+    if lo < 0 or (lo == 0 and (name not in _NONNEGATIVE or scale == "log")):
+        r.fail(f"{key}.range", f"must be {'>= 0' if name in _NONNEGATIVE and scale == 'linear' else '> 0'}, "
+               f"got {list(rng)}")
+    if name == "damping_ratio" and impedance == "spd" and lo <= 1:
+        r.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(rng)}")
+    points = r.number(t, key, "points", None, integer=True)
+    if points is not None:
+        if design_kind != "grid":
+            r.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{design_kind}'")
+        if points < 2:
+            r.fail(f"{key}.points", f"must be >= 2, got {points}")
+    return Axis(name, lo, hi, scale, points)
+
+
+def _design(r: _Reader, data: dict, study: Study) -> Design:
+    t = r.table(data.get("design"), "design", ("kind", "n", "points", "seed"))
+    if "kind" not in t:
+        r.fail("design.kind", f"is required: one of {', '.join(DESIGNS)}")
+    kind = r.string(t, "design", "kind", None, DESIGNS)
+    vary = data.get("vary", {})
+    if not isinstance(vary, dict) or not vary:
+        r.fail("vary", "must be a non-empty table of [vary.<gain>] sections")
+    axes = tuple(_axis(r, name, v, kind, study.controller().impedance) for name, v in vary.items())
+    n = r.number(t, "design", "n", None, integer=True, positive=True)
+    points = r.number(t, "design", "points", None, integer=True)
+    if kind == "grid":
+        if n is not None:
+            r.fail("design.n", "does not apply to a grid (its size is the product of the points)")
+        if points is not None and points < 2:
+            r.fail("design.points", f"must be >= 2, got {points}")
+        missing = [ax.name for ax in axes if ax.points is None and points is None]
+        if missing:
+            r.fail("design.points", f"is required for the grid axes {missing} (or give vary.<gain>.points)")
+    else:
+        if n is None:
+            r.fail("design.n", f"is required for a {kind} design (number of gain sets)")
+        if points is not None:
+            r.fail("design.points", f"applies only to kind = 'grid', not '{kind}'")
+    seed = r.number(t, "design", "seed", study.seed, integer=True, nonnegative=True)
+    return Design(kind, axes, n, points, seed)
+
+
+def _models(r: _Reader, data: dict, study: Study) -> ModelVariants:
+    t = r.table(data.get("models"), "models", ("apply_to", "payload_kg", "inertia_scale"))
+    default_target = "real" if study.nric else "nominal"
+    m = ModelVariants(
+        apply_to=r.string(t, "models", "apply_to", default_target, ("nominal", "real")),
+        payload_kg=r.vector(t, "models", "payload_kg", (), n=None, nonempty=True, nonnegative=True),
+        inertia_scale=r.vector(t, "models", "inertia_scale", (), n=None, nonempty=True, positive=True))
+    if m.apply_to == "real" and not study.nric:
+        r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)")
+    return m
+
+
+def _tune(r: _Reader, data: dict, study: Study) -> TuneSettings:
+    keys = [f.name for f in dataclasses.fields(TuneSettings)]
+    t = r.table(data.get("tune"), "tune", keys)
+    d = TuneSettings()
+    params = t.get("params", list(d.params))
+    if not isinstance(params, list) or not params or any(p not in TUNABLE for p in params):
+        r.fail("tune.params", f"must be a non-empty list of {', '.join(TUNABLE)}, got {params!r}")
+    if len(set(params)) != len(params):
+        r.fail("tune.params", f"lists a parameter twice: {params!r}")
+    cc = study.controller()
+    if "f_cut" in params and cc.saturation == "none":
+        r.fail("tune.params", f"includes f_cut but mode '{study.mode}' has no spring-force saturation")
+    if {"b0", "a"} & set(params) and not cc.joint_damping:
+        r.fail("tune.params", f"includes b0/a but mode '{study.mode}' has no selective joint damping")
+    s = TuneSettings(
+        params=tuple(params),
+        learning_rate=r.number(t, "tune", "learning_rate", d.learning_rate, positive=True),
+        epochs=r.number(t, "tune", "epochs", d.epochs, integer=True, positive=True),
+        batch_size=r.number(t, "tune", "batch_size", d.batch_size, integer=True, positive=True),
+        chunk=r.number(t, "tune", "chunk", d.chunk, integer=True, positive=True),
+        constraint=r.string(t, "tune", "constraint", d.constraint, CONSTRAINTS),
+        penalty=r.number(t, "tune", "penalty", d.penalty, positive=True),
+        rho_growth=r.number(t, "tune", "rho_growth", d.rho_growth, positive=True),
+        rho_max=r.number(t, "tune", "rho_max", d.rho_max, positive=True),
+        margin=r.number(t, "tune", "margin", d.margin, nonnegative=True),
+        pos_ref_mm=r.number(t, "tune", "pos_ref_mm", None, positive=True, allow_none=True),
+        rot_ref_deg=r.number(t, "tune", "rot_ref_deg", None, positive=True, allow_none=True),
+        sharpness=r.number(t, "tune", "sharpness", d.sharpness))
+    if s.rho_growth < 1:
+        r.fail("tune.rho_growth", f"must be >= 1, got {s.rho_growth}")
+    if s.margin >= 1:
+        r.fail("tune.margin", f"must be < 1 (limits shrink to (1 - margin) x eq. (3)), got {s.margin}")
+    if s.sharpness < 1:
+        r.fail("tune.sharpness", f"must be >= 1, got {s.sharpness}")
+    return s
+
+
+def parse_study_config(data: dict[str, Any], source: str = "<dict>",
+                       base_dir: str | Path | None = None) -> SweepConfig | TuneConfig:
+    """Validate a parsed TOML document; relative file paths resolve against `base_dir`."""
+    r = _Reader(source, Path(base_dir) if base_dir is not None else Path.cwd())
+    if not isinstance(data, dict):
+        raise ValueError(f"study config {source}: expected a table at top level")
+    is_tune = "tune" in data
+    sweep_keys = ("study", "base", "limits", "design", "vary", "trajectories", "models", "sweep")
+    tune_keys = ("study", "base", "limits", "tune", "train", "holdout")
+    if is_tune and ("design" in data or "vary" in data):
+        r.fail("tune", "cannot be combined with [design]/[vary]: a file is either a sweep or a tuning study")
+    if not is_tune and "design" not in data:
+        r.fail("design", "is required (a sweep), or give [tune] (a tuning study)")
+    for k in data:
+        if k not in (tune_keys if is_tune else sweep_keys):
+            r.fail(k, f"is unknown (expected one of: {', '.join(tune_keys if is_tune else sweep_keys)})")
+    study = _study(r, data)
+    base, limits = _base(r, data, study), _limits(r, data)
+    if is_tune:
+        for k in ("train", "holdout"):
+            if k not in data:
+                r.fail(k, "is required: the trajectories to train on / to judge on")
+        return TuneConfig(study, base, limits, _tune(r, data, study),
+                          _trajectories(r, data, "train", study.seed),
+                          _trajectories(r, data, "holdout", study.seed + 1), source)
+    if "trajectories" not in data:
+        r.fail("trajectories", "is required")
+    sw = r.table(data.get("sweep"), "sweep", ("batch_size", "vector_width"))
+    return SweepConfig(study, base, limits, _design(r, data, study),
+                       _trajectories(r, data, "trajectories", study.seed), _models(r, data, study),
+                       r.number(sw, "sweep", "batch_size", 256, integer=True, positive=True),
+                       r.number(sw, "sweep", "vector_width", None, integer=True, positive=True), source)
+
+
+def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:
+    """Read and validate a TOML study file (a sweep or a tuning study)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"study config not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"study config {path.name}: not valid TOML: {' '.join(str(exc).split())}") from None
+    return parse_study_config(data, source=path.name, base_dir=path.parent)
+
+
+def as_config(config, kind: str) -> SweepConfig | TuneConfig:
+    """A config object from a path, a dict or a config; ValueError if it is not of `kind`."""
+    if isinstance(config, (str, Path)):
+        config = load_study_config(config)
+    elif isinstance(config, dict):
+        config = parse_study_config(config)
+    if getattr(config, "kind", None) != kind:
+        raise ValueError(f"expected a {kind} study config, got {type(config).__name__}")
+    return config

@@ -1,0 +1,168 @@
+"""Gradient tuning: optax steps lower the loss, gradients are finite and match central differences,
+diverged members are masked, the jitted step compiles once, and run_tune writes gains that
+round-trip through JSON into `make_gains`."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pandas as pd
+import pytest
+
+from fdc_jax.gains import Gains, make_gains, paper
+from fdc_jax.metrics import Metrics
+from fdc_jax.study_config import parse_study_config
+from fdc_jax.sweep import stack_trajectories
+from fdc_jax.targets import Trajectory
+from fdc_jax.tune import (Multipliers, TuneProblem, gains_from_json, gains_to_json, gradient_step_cost,
+                          initial_multipliers, make_problem, make_step, run_tune)
+from test_sweep import wrist_line
+
+_FD_STEP = 1e-4  # central-difference step on log f_cut
+_FD_TOLERANCE = 1e-6  # relative (observed: < 1e-8)
+
+# Two mildly violating training paths (peak |qd_5| ~ 1.05 x its limit), one held-out path.
+TUNE = {
+    "study": {"name": "tiny", "duration": 0.1, "mode": "JD+CFS"},
+    "base": {"f_cut": 60.0},
+    "tune": {"params": ["f_cut", "b0", "a"], "epochs": 2, "batch_size": 2, "chunk": 20, "learning_rate": 0.05,
+             "constraint": "penalty", "penalty": 10.0, "pos_ref_mm": 1.0, "rot_ref_deg": 1.0},
+    "train": {"builtin": ["wrist"]},  # replaced by TRAIN in these tests
+    "holdout": {"builtin": ["elbow"]},
+}
+
+
+def train_set():
+    return {"a": wrist_line(q5_end_deg=-80.0), "b": wrist_line(q5_end_deg=-81.0)}
+
+
+@pytest.fixture(scope="module")
+def setup():
+    """The tiny problem, its jitted step (one compile shared by the tests) and the inputs."""
+    cfg = parse_study_config(TUNE)
+    problem = make_problem(cfg)
+    opt = optax.adam(cfg.tune.learning_rate)
+    step = make_step(problem, opt)
+    trajs = jax.tree_util.tree_map(jnp.asarray, stack_trajectories(train_set(), cfg.study.dt, np.float64))
+    mult = initial_multipliers(cfg)  # fixed penalty 10 / s
+    refs = jnp.ones(2, np.float64)
+    return problem, opt, step, trajs, mult, refs
+
+
+def test_steps_reduce_loss_with_finite_gradients(setup):
+    problem, opt, step, trajs, mult, refs = setup
+    theta = problem.theta0()
+    state = opt.init(theta)
+    losses = []
+    for _ in range(4):
+        theta, state, loss, aux, grads, ok = step(theta, state, mult, trajs, refs)
+        assert bool(ok) and all(np.isfinite(float(g)) for g in grads.values())
+        assert int(aux.n_diverged) == 0
+        losses.append(float(loss))
+    assert losses[-1] < losses[0], losses
+    assert float(aux.violation.sum()) > 0  # the constraint term is active
+    assert step._cache_size() == 1  # multipliers and parameters are traced: no recompile
+
+
+def test_gradient_matches_central_differences(setup):
+    """d L / d log p for p = f_cut, b0, a against central differences of the same jitted loss."""
+    problem, opt, step, trajs, mult, refs = setup
+    theta = problem.theta0()
+    state = opt.init(theta)
+    _, _, _, _, grads, _ = step(theta, state, mult, trajs, refs)
+    for k in theta:
+        def loss_at(dx):
+            return float(step({**theta, k: theta[k] + dx}, state, mult, trajs, refs)[2])
+
+        fd = (loss_at(_FD_STEP) - loss_at(-_FD_STEP)) / (2 * _FD_STEP)
+        assert abs(float(grads[k])) > 1e-3, k  # each parameter matters on this path
+        np.testing.assert_allclose(float(grads[k]), fd, rtol=_FD_TOLERANCE, err_msg=k)
+    assert step._cache_size() == 1
+
+
+class _FakeProblem(TuneProblem):
+    """Metrics in closed form, x = f_cut: pos = x, rot = 2x, qd_violation = x^2; the member with
+    t = 1 diverged, its metrics and their gradients NaN."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        x, bad = jnp.exp(theta["f_cut"]), traj.t > 0.5
+        e = jnp.where(bad, jnp.nan, 1.0)
+        zero, six = jnp.zeros(()), jnp.zeros(6)
+        fields = {f: zero for f in Metrics._fields}
+        return Metrics(**{**fields, "pos_err_rms_mm": x**e, "rot_err_rms_deg": 2 * x**e, "qd_ratio": six,
+                          "qdd_ratio": six, "qd_violation": x ** (2 * e), "diverged": bad})
+
+
+def test_diverged_members_are_masked(setup):
+    problem = setup[0]
+    fake = _FakeProblem(**{f: getattr(problem, f) for f in problem.__dataclass_fields__})
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    flags = Trajectory(*(jnp.array([0.0, 1.0]),) * 8)
+    mult = Multipliers(jnp.array([1.0, 0.0]), jnp.asarray(0.0))
+    (loss, aux), grads = fake.value_and_grad(theta, flags, mult, jnp.ones(2))
+    assert float(loss) == pytest.approx(2 + 4 + 4)  # member 0 only: pos 2 + rot 4 + qd violation 4
+    assert int(aux.n_diverged) == 1
+    assert float(grads["f_cut"]) == pytest.approx(2 + 4 + 8)  # d/dlog x of (3x + x^2) at x = 2
+    assert float(fake.objective(theta, flags, mult, jnp.ones(2))[0]) == pytest.approx(10.0)
+
+
+def test_gains_json_round_trip(tmp_path):
+    g = paper().replace(f_cut=jnp.asarray(123.5), b0=jnp.asarray(7.0))
+    text = gains_to_json(g, tmp_path / "g.json")
+    obj = json.loads(text)
+    assert set(obj) == set(Gains.__dataclass_fields__) and isinstance(obj["K"], list) and obj["f_cut"] == 123.5
+    for src in (text, tmp_path / "g.json"):
+        back = gains_from_json(src)
+        for k in obj:
+            np.testing.assert_array_equal(np.asarray(getattr(back, k)), np.asarray(getattr(g, k)))
+    make_gains(**{k: v for k, v in obj.items()})  # make_gains accepts the file's fields as they are
+    with pytest.raises(ValueError, match="missing fields"):
+        gains_from_json('{"K": [1, 1, 1, 1, 1, 1]}')
+    with pytest.raises(ValueError, match="gain 'a'"):
+        gains_from_json(text.replace('"a": 0.04', '"a": -1.0'))
+
+
+def test_run_tune_writes_gains_history_and_holdout(tmp_path):
+    out = tmp_path / "tune"
+    path = run_tune(TUNE, out, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    tuned = gains_from_json(path)
+    hist = pd.read_csv(out / "history.csv")
+    assert len(hist) == 2 and np.isfinite(hist[["loss", "grad_log_f_cut", "grad_log_b0"]]).all().all()
+    assert hist["f_cut"][0] == pytest.approx(60.0) and float(tuned.f_cut) != pytest.approx(60.0)
+    hold = pd.read_csv(out / "holdout.csv")
+    assert list(hold["gains"]) == ["base", "tuned"] and {"qd_ratio_max", "time_outside_s", "feasible"} <= set(hold)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 2 and summary["holdout"] == ["h"] and summary["train"] == ["a", "b"]
+    assert summary["gradient_step"]["step_s"] > 0 and summary["gains_valid"] is True
+    assert (out / "history.png").stat().st_size > 1000
+
+
+def test_gradient_step_cost_reports_memory_and_time():
+    cost = gradient_step_cost(TUNE, repeats=1, train=train_set())
+    assert cost["batch"] == 2 and cost["steps_per_trajectory"] == 200 and cost["step_s"] > 0
+    assert cost.get("temp_size_in_bytes", 1) > 0
+
+
+@pytest.mark.parametrize("path, value, key", [
+    ("tune.params", ["f_cut", "K"], "tune.params"),
+    ("tune.params", [], "tune.params"),
+    ("tune.margin", 1.0, "tune.margin"),
+    ("tune.constraint", "barrier", "tune.constraint"),
+    ("tune.chunk", 0, "tune.chunk"),
+    ("tune.rho_growth", 0.5, "tune.rho_growth"),
+    ("study.mode", "JD", "tune.params"),  # f_cut has no effect without saturation
+    ("holdout", None, "holdout"),
+])
+def test_tune_config_errors(path, value, key):
+    cfg = json.loads(json.dumps(TUNE))
+    head, last = path.split(".") if "." in path else (None, path)
+    if value is None:
+        cfg.pop(last)
+    else:
+        (cfg[head] if head else cfg)[last] = value
+    with pytest.raises(ValueError, match=f"key '{key}'"):
+        parse_study_config(cfg)
