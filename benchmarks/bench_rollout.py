@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
-jax.config.update("jax_enable_x64", True)
+# float64 needs x64; a float32-only run keeps it off so that no default-dtype constant promotes.
+jax.config.update("jax_enable_x64", "float32" not in sys.argv or "float64" in sys.argv)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 

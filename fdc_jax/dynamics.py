@@ -63,7 +63,10 @@ def robot_terms(robot: Robot, q: jax.Array, qdot: jax.Array, backend: str = "aut
 
 def _mjx_terms(robot: Robot, q: jax.Array, qdot: jax.Array) -> RobotTerms:
     m = robot.model
-    d = mjx.make_data(m).replace(qpos=q, qvel=qdot)
+    d = mjx.make_data(m)  # float64 fields under x64 whatever the model: cast to the state's dtype
+    d = jax.tree_util.tree_map(
+        lambda x: x.astype(q.dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, d)
+    d = d.replace(qpos=q, qvel=qdot)
     d = mjx.kinematics(m, d)
     d = mjx.com_pos(m, d)
     d = mjx.crb(m, d)
@@ -76,8 +79,10 @@ def _mjx_terms(robot: Robot, q: jax.Array, qdot: jax.Array) -> RobotTerms:
     djacp, djacr = _mjx_support.jac_dot(m, d, p, robot.site_body)
     J = jnp.concatenate([jacp.T, jacr.T], axis=0)
     Jdot_qdot = jnp.concatenate([djacp.T @ qdot, djacr.T @ qdot])
-    return RobotTerms(p=p, R=d.site_xmat[robot.site_id].reshape(3, 3), J=J, Jdot_qdot=Jdot_qdot,
-                      M=M, coriolis=bias - gravity, gravity=gravity, det_J=jnp.linalg.det(J))
+    terms = RobotTerms(p=p, R=d.site_xmat[robot.site_id].reshape(3, 3), J=J, Jdot_qdot=Jdot_qdot,
+                       M=M, coriolis=bias - gravity, gravity=gravity, det_J=jnp.linalg.det(J))
+    # Some MJX stages start from default-dtype zeros (float64 under x64): return the state's dtype.
+    return jax.tree_util.tree_map(lambda x: x.astype(q.dtype), terms)
 
 
 # --------------------------------------------------------------------------------------------

@@ -47,8 +47,19 @@ class Robot:
         return len(self.dof_body)
 
     def replace_model(self, **fields) -> "Robot":
-        """A copy with some `mjx.Model` fields replaced (e.g. `body_mass=...`): vmappable."""
-        return dataclasses.replace(self, model=self.model.replace(**fields))
+        """A copy with some `mjx.Model` fields replaced (e.g. `body_mass=...`): vmappable.
+
+        Concrete arrays are placed like the fields they replace, so a jitted function that has seen
+        this robot does not compile a second version for the edited one.
+        """
+        placed = {}
+        for k, v in fields.items():
+            old = getattr(self.model, k)
+            if isinstance(v, jax.core.Tracer) or not isinstance(old, jax.Array):
+                placed[k] = v
+            else:
+                placed[k] = jax.device_put(jnp.asarray(v, dtype=old.dtype), old.sharding)
+        return dataclasses.replace(self, model=self.model.replace(**placed))
 
     def mj_model(self) -> mujoco.MjModel:
         """The MuJoCo C model this robot was loaded from (cached per file)."""

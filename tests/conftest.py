@@ -1,0 +1,44 @@
+"""Test session setup: float64, JAX's persistent compilation cache, and the two Indy7 robots.
+
+Compilation dominates the test time, so the cache directory (``$FDC_JAX_CACHE_DIR``, default
+``<repo>/.jax_cache``) keeps every compiled program, however small, between runs.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+
+REPO = Path(__file__).resolve().parents[1]
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_compilation_cache_dir", os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache")))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+import pytest  # noqa: E402
+
+from fdc_jax.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def nominal() -> Robot:
+    """models/indy7.xml in float64: the nominal plant."""
+    return load_robot(NOMINAL_MODEL)
+
+
+@pytest.fixture(scope="session")
+def real() -> Robot:
+    """models/indy7_real.xml in float64: the real plant (other inertias, friction, armature, payload)."""
+    return load_robot(REAL_MODEL)
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The read-only reference folder: ``$FDC_JAX_SHARED``, else ``shared/`` beside the repository."""
+    path = Path(os.environ.get("FDC_JAX_SHARED", REPO.parent / "shared"))
+    if not (path / "reference" / "indy7").is_dir():
+        pytest.skip(f"reference data not found at {path}/reference/indy7 (set FDC_JAX_SHARED)")
+    return path
