@@ -7,10 +7,14 @@ gain stays positive. The objective over a batch of training trajectories is
 
     L(\\theta; \\lambda, \\rho) = f(\\theta) + \\sum_i \\lambda_i g_i(\\theta) + \\frac{\\rho}{2} \\sum_i g_i(\\theta)^2,
     \\quad f = \\overline{e_{pos}^{rms} / e_{pos}^{ref} + e_{rot}^{rms} / e_{rot}^{ref}},
-    \\quad g = (\\overline{\\text{qd\\_violation}}, \\overline{\\text{qdd\\_violation}}) \\ge 0,
+    \\quad g = (\\overline{(r_{qd} - 1)^+}, \\overline{(r_{qdd} - 1)^+}) \\ge 0,
 
 means over the batch members that did not diverge (diverged members are masked out and counted).
-g are the smooth violations of eq. (3): time integrals [s] of sum_i relu(|qdot_i| / qdot_max,i - 1)^2.
+r_qd, r_qdd are the peak ratios max_{t,i} |qdot_i| / qdot_max,i (and for qddot) against the training
+limits (1 - margin) x eq. (3): the very measure the held-out judgement uses. A peak is
+differentiable almost everywhere (its gradient flows through the step and joint where it occurs);
+the time integrals of the exceedance (`Metrics.qd_violation`) were tried first and pushed too
+weakly near the limit, so tuned gains left the limits on held-out paths.
 
 - ``constraint = "penalty"``: lambda_i = mu fixed (the config's `penalty` [1/s]), rho = 0.
 - ``constraint = "augmented_lagrangian"`` (PHR): for g <= 0 with g >= 0 by construction the PHR
@@ -96,7 +100,7 @@ def gains_from_json(source: str | Path, dt: float = DT, impedance: str = "spd") 
 class Multipliers(NamedTuple):
     """Constraint weights of the objective (traced, so updating them does not recompile)."""
 
-    lam: jax.Array  # (2,) [1/s] on (qd_violation, qdd_violation)
+    lam: jax.Array  # (2,) on the peak excesses (r_qd - 1)+, (r_qdd - 1)+
     rho: jax.Array  # () [1/s^2] quadratic weight (0 for a fixed penalty)
 
 
@@ -104,7 +108,7 @@ class StepAux(NamedTuple):
     """What one evaluation of the objective reports."""
 
     tracking: jax.Array  # () f, normalised tracking error
-    violation: jax.Array  # (2,) g [s]
+    violation: jax.Array  # (2,) g, the batch-mean peak excesses
     n_diverged: jax.Array  # () members masked out
 
 
@@ -160,7 +164,7 @@ class TuneProblem:
         """(f_k, g_k1, g_k2) of one trajectory, (3,), and whether it counts (did not diverge)."""
         m = self.member_metrics(theta, traj)
         terms = jnp.stack([m.pos_err_rms_mm / refs[0] + m.rot_err_rms_deg / refs[1],
-                           m.qd_violation, m.qdd_violation])
+                           jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0)])
         return terms, ~m.diverged & jnp.all(jnp.isfinite(terms))
 
     def objective(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array):
@@ -374,8 +378,8 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout) -> Path:
                 g = np.asarray(aux.violation)
                 gs.append(g)
                 history.append({"epoch": epoch, "step": n_steps, "loss": float(loss),
-                                "tracking": float(aux.tracking), "qd_violation": float(g[0]),
-                                "qdd_violation": float(g[1]), "lambda_qd": float(mult.lam[0]),
+                                "tracking": float(aux.tracking), "qd_excess": float(g[0]),
+                                "qdd_excess": float(g[1]), "lambda_qd": float(mult.lam[0]),
                                 "lambda_qdd": float(mult.lam[1]), "rho": float(mult.rho),
                                 "n_diverged": int(aux.n_diverged), "batch": m,
                                 "grad_norm": float(optax.tree.norm(grads)),
@@ -458,10 +462,10 @@ def _judge(problem: TuneProblem, gains: dict[str, Gains], trajs, names, cfg: Tun
 
 
 def _best_feasible(hist, params) -> dict | None:
-    """The evaluated iterate with the lowest tracking loss and no smooth violation on its batch."""
+    """The evaluated iterate with the lowest tracking loss and no limit exceeded on its batch."""
     if not len(hist):
         return None
-    ok = hist[(hist["qd_violation"] == 0) & (hist["qdd_violation"] == 0) & (hist["n_diverged"] == 0)]
+    ok = hist[(hist["qd_excess"] == 0) & (hist["qdd_excess"] == 0) & (hist["n_diverged"] == 0)]
     if not len(ok):
         return None
     row = ok.loc[ok["tracking"].idxmin()]
@@ -490,8 +494,8 @@ def _plot(hist, params, path: Path) -> None:
         s = hist["step"]
         ax[0].plot(s, hist["loss"], label="loss L")
         ax[0].plot(s, hist["tracking"], label="tracking f")
-        ax[1].semilogy(s, hist["qd_violation"] + 1e-12, label="qd violation [s]")
-        ax[1].semilogy(s, hist["qdd_violation"] + 1e-12, label="qdd violation [s]")
+        ax[1].semilogy(s, hist["qd_excess"] + 1e-12, label="peak |qdot| / limit - 1")
+        ax[1].semilogy(s, hist["qdd_excess"] + 1e-12, label="peak |qddot| / limit - 1")
         for k in params:
             ax[2].semilogy(s, hist[k] / hist[k].iloc[0], label=k)
     ax[0].set_ylabel("objective")

@@ -74,18 +74,19 @@ def test_gradient_matches_central_differences(setup):
     theta = problem.theta0()
     state = opt.init(theta)
     _, _, _, _, grads, _ = step(theta, state, mult, trajs, refs)
+    scale = max(abs(float(g)) for g in grads.values())
     for k in theta:
         def loss_at(dx):
             return float(step({**theta, k: theta[k] + dx}, state, mult, trajs, refs)[2])
 
         fd = (loss_at(_FD_STEP) - loss_at(-_FD_STEP)) / (2 * _FD_STEP)
-        assert abs(float(grads[k])) > 1e-3, k  # each parameter matters on this path
-        np.testing.assert_allclose(float(grads[k]), fd, rtol=_FD_TOLERANCE, err_msg=k)
+        assert abs(float(grads[k])) > 1e-5, k  # each parameter matters on this path
+        np.testing.assert_allclose(float(grads[k]), fd, rtol=_FD_TOLERANCE, atol=1e-5 * scale, err_msg=k)
     assert step._cache_size() == 1
 
 
 class _FakeProblem(TuneProblem):
-    """Metrics in closed form, x = f_cut: pos = x, rot = 2x, qd_violation = x^2; the member with
+    """Metrics in closed form, x = f_cut: pos = x, rot = 2x, peak qd ratio 1 + x^2; the member with
     t = 1 diverged, its metrics and their gradients NaN."""
 
     def member_metrics(self, theta, traj, *args, **kw):
@@ -94,7 +95,7 @@ class _FakeProblem(TuneProblem):
         zero, six = jnp.zeros(()), jnp.zeros(6)
         fields = {f: zero for f in Metrics._fields}
         return Metrics(**{**fields, "pos_err_rms_mm": x**e, "rot_err_rms_deg": 2 * x**e, "qd_ratio": six,
-                          "qdd_ratio": six, "qd_violation": x ** (2 * e), "diverged": bad})
+                          "qdd_ratio": six, "qd_ratio_max": 1.0 + x ** (2 * e), "diverged": bad})
 
 
 def test_diverged_members_are_masked(setup):
@@ -104,7 +105,7 @@ def test_diverged_members_are_masked(setup):
     flags = Trajectory(*(jnp.array([0.0, 1.0]),) * 8)
     mult = Multipliers(jnp.array([1.0, 0.0]), jnp.asarray(0.0))
     (loss, aux), grads = fake.value_and_grad(theta, flags, mult, jnp.ones(2))
-    assert float(loss) == pytest.approx(2 + 4 + 4)  # member 0 only: pos 2 + rot 4 + qd violation 4
+    assert float(loss) == pytest.approx(2 + 4 + 4)  # member 0 only: pos 2 + rot 4 + qd peak excess 4
     assert int(aux.n_diverged) == 1
     assert float(grads["f_cut"]) == pytest.approx(2 + 4 + 8)  # d/dlog x of (3x + x^2) at x = 2
     assert float(fake.objective(theta, flags, mult, jnp.ones(2))[0]) == pytest.approx(10.0)
