@@ -100,7 +100,7 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
     # ---- Fig. 6: Simple vs JD vs JD+CFS on the Fig. 5 wrist path (nominal plant) --------------
     say("Fig. 6: Simple, JD, JD+CFS on the Fig. 5 wrist path")
     fig5 = trajectories.wrist_fig5(nominal, duration=4.0 * scale if quick else 4.0)
-    plot_trajectory(nominal, fig5, out / "fig5_trajectory.png")
+    plot_trajectory(nominal, fig5, out / "fig5_trajectory.png", every=10)
     figs.append(str(out / "fig5_trajectory.png"))
     g = recommended_gains()
     fig6 = {}
@@ -127,6 +127,8 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
     for k, v in table1.items():
         cases[f"table1/{k}"] = v
     figs.append(figures.plot_fig7(ns, fig7, out / "fig7_nonsingular.png"))
+    plot_trajectory(nominal, ns, out / "fig7_trajectory.png", every=20)
+    figs.append(str(out / "fig7_trajectory.png"))
 
     # ---- Fig. 8: the three singular paths, FDC (JD+CFS) with NRIC on the real plant ----------
     say("Fig. 8: wrist, elbow and shoulder paths, FDC JD+CFS with NRIC")
@@ -138,6 +140,9 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
         cases[f"fig8/{n}/FDC JD+CFS"] = _row(m, i)
         fig8[n] = jax.tree_util.tree_map(lambda x: x[i], log)
     figs.append(figures.plot_fig8(sp, fig8, limits, out / "fig8_singular_paths.png"))
+    for n in names:  # each path with det J of its (warm-started, best-effort) IK solution
+        plot_trajectory(nominal, sp[n], out / f"fig8_{n}_trajectory.png", every=20)
+        figs.append(str(out / f"fig8_{n}_trajectory.png"))
 
     # ---- Peers on the same singular paths -------------------------------------------------------
     say("Peers on the singular paths: Simple FDC, H-infinity PID, DLS, adaptive DLS, J^T")

@@ -449,11 +449,24 @@ def random_singular(key, n: int, duration: float = 2.0, dt: float = DT,
                     robot: Robot | None = None, kinds=KINDS) -> Trajectory:
     """n random singularity-crossing trajectories of equal length, stacked: fields (n, T, ...).
 
-    See `random_singular_specs` for the distribution; the same key gives the same family.
+    Each draw of `random_singular_specs` becomes a `singular_line` (q* and d as drawn); a draw whose
+    line starts out of reach is replaced by a seeded redraw of the same kind. The same key gives the
+    same family.
     """
     robot = _robot(robot)
     specs = random_singular_specs(key, n, duration, dt, robot, kinds)
-    return stack([singular_line(robot, s._replace(c=np.zeros(6)), duration, dt) for s in specs])
+    base = int(_rng(key).integers(2**31 - 1))
+    out = []
+    for i, spec in enumerate(specs):
+        for attempt in range(100):  # a line whose start is out of reach is redrawn, same kind, seeded
+            try:
+                out.append(singular_line(robot, spec._replace(c=np.zeros(6)), duration, dt))
+                break
+            except ValueError:
+                spec = random_singular_specs(base + 7919 * (i + 1) + attempt, 1, duration, dt, robot, (spec.kind,))[0]
+        else:
+            raise ValueError(f"random_singular: no reachable {spec.kind} line after 100 draws")
+    return stack(out)
 
 
 def stack(trajs) -> Trajectory:
