@@ -43,7 +43,7 @@ def _cmd_terms(args) -> int:
     import numpy as np
     from fdc_jax.dynamics import robot_terms
     from fdc_jax.robot import load_robot
-    robot = load_robot(args.model) if args.model else load_robot()
+    robot = load_robot(args.model, site=args.site, nv=6) if args.model else load_robot()
     poses = {"home": [0, 0, -90, 0, -90, 0], "wrist (q5=0)": [0, 0, -90, 0, 0, 0],
              "elbow (q3=0)": [0, 30, 0, 0, -90, 0], "shoulder": [0, 30, -70.01, 0, -90, 0]}
     np.set_printoptions(precision=4, suppress=True, linewidth=120)

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 _DEG = 180.0 / np.pi
 _LIMIT_STYLE = dict(color="red", lw=2.0, alpha=0.6)
@@ -15,7 +12,6 @@ _LIMIT_STYLE = dict(color="red", lw=2.0, alpha=0.6)
 def _save(fig, path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return str(path)
 
 
@@ -27,7 +23,8 @@ def _t(traj, log) -> np.ndarray:
 
 def plot_fig4(results: dict, path) -> str:
     """Fig. 4: |position error| against time, explicit PD and SPD for each k (log scale)."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2, sharey=True)
     for ax, imp, title in ((axes[0], "explicit", "explicit-Euler PD (eq. 22)"), (axes[1], "spd", "stable PD (eqs. 10-12)")):
         for (i, k), (t, err, div) in sorted(results.items(), key=lambda kv: kv[0][1]):
             if i != imp:
@@ -50,7 +47,8 @@ def _joint_panel(ax, t, y, lim, label, ylabel):
 
 def plot_fig6(traj, logs: dict, limits, path, joint: int = 3) -> str:
     """Fig. 6: position/orientation error and qdot_4, qddot_4 with the limits, per impedance design."""
-    fig, axes = plt.subplots(5, 1, figsize=(9, 12), sharex=True)
+    fig = Figure(figsize=(9, 12))
+    axes = fig.subplots(5, 1, sharex=True)
     qd_max = np.asarray(limits.qd_max)[joint] * _DEG
     qdd_max = np.asarray(limits.qdd_max)[joint] * _DEG
     for label, log in logs.items():
@@ -80,7 +78,8 @@ def plot_fig6(traj, logs: dict, limits, path, joint: int = 3) -> str:
 
 def plot_fig7(traj, logs: dict, path) -> str:
     """Fig. 7: position and orientation error of the real plant along the non-singular path."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig = Figure(figsize=(9, 6))
+    axes = fig.subplots(2, 1, sharex=True)
     for label, log in logs.items():
         t = _t(traj, log)
         axes[0].plot(t, 1e3 * np.linalg.norm(np.asarray(log.e_pos), axis=-1), label=label, lw=1.0)
@@ -99,7 +98,8 @@ def plot_fig7(traj, logs: dict, path) -> str:
 def plot_fig8(trajs: dict, logs: dict, limits, path) -> str:
     """Fig. 8: joint velocities and accelerations against the limits on the three singular paths."""
     names = list(logs)
-    fig, axes = plt.subplots(3, len(names), figsize=(5 * len(names), 9), sharex="col")
+    fig = Figure(figsize=(5 * len(names), 9))
+    axes = fig.subplots(3, len(names), sharex="col", squeeze=False)
     axes = np.atleast_2d(axes)
     qd_max, qdd_max = np.asarray(limits.qd_max), np.asarray(limits.qdd_max)
     for c, n in enumerate(names):
@@ -128,7 +128,8 @@ def plot_peers(cases: dict, path) -> str:
     rows = [(k.split("/")[1], k.split("/")[2], v) for k, v in cases.items() if k.startswith(("peers/", "fig8/"))]
     paths = sorted({r[0] for r in rows})
     ctrls = sorted({r[1] for r in rows})
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig = Figure(figsize=(15, 4.5))
+    axes = fig.subplots(1, 3)
     width = 0.8 / max(1, len(ctrls))
     for j, (key, title, log) in enumerate((("qd_ratio_max", "peak |qdot| / limit", True),
                                            ("qdd_ratio_max", "peak |qddot| / limit", True),
@@ -157,7 +158,8 @@ def plot_peers(cases: dict, path) -> str:
 def plot_rollout(traj, log, limits, path, title: str = "") -> str:
     """One rollout: pose errors and every joint's rate and acceleration against the limits."""
     t = _t(traj, log)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    fig = Figure(figsize=(9, 8))
+    axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(t, 1e3 * np.linalg.norm(np.asarray(log.e_pos), axis=-1), label="position [mm]")
     axes[0].plot(t, _DEG * np.linalg.norm(np.asarray(log.e_rot), axis=-1), label="orientation [deg]")
     axes[0].legend()

@@ -32,7 +32,10 @@ F_CUT_DEFAULT = 300.0  # [N]
 
 
 def _vec(name: str, value, n: int | None, positive: bool = True, allow_zero: bool = False):
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"gain '{name}' must be a number or a list of numbers, got {value!r}") from None
     if n is not None:
         if arr.ndim == 0:
             arr = np.full(n, float(arr))

@@ -8,6 +8,7 @@ gradient tuning differentiates.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -121,9 +122,14 @@ def finalize(acc: MetricAcc, dt: float) -> Metrics:
 
 
 def to_dict(metrics: Metrics) -> dict:
-    """Plain-Python dict of one rollout's metrics (per-joint arrays as lists)."""
+    """Plain-Python dict of one rollout's metrics (per-joint arrays as lists, non-finite as None)."""
     out = {}
     for k, v in metrics._asdict().items():
         v = jax.device_get(v)
-        out[k] = v.tolist() if getattr(v, "ndim", 0) else (bool(v) if k == "diverged" else float(v))
+        if getattr(v, "ndim", 0):
+            out[k] = v.tolist()
+        elif k == "diverged":
+            out[k] = bool(v)
+        else:
+            out[k] = float(v) if math.isfinite(float(v)) else None  # JSON has no NaN: "not applicable"
     return out

@@ -164,5 +164,5 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
                      "elapsed_s": round(time.perf_counter() - t_start, 1)},
         "figures": [Path(f).name for f in figs if f],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return summary

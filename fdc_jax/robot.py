@@ -102,12 +102,12 @@ def _validate_chain(m: mujoco.MjModel, site: str, path: str) -> tuple[int, int]:
 
 
 def load_robot(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp",
-               dtype=None) -> Robot:
+               dtype=None, nv: int | None = None) -> Robot:
     """Load an MJCF/URDF hinge chain with end-effector site `site` as a `Robot`.
 
     Raises ValueError (one line, naming the problem) if the file is missing, malformed, or not a
-    serial chain of hinge joints carrying the site. `dtype` casts the float fields (float32 for
-    speed, float64 for validation; default: JAX's default float).
+    serial chain of hinge joints carrying the site (with `nv` joints, if given). `dtype` casts the
+    float fields (float32 for speed, float64 for validation; default: JAX's default float).
     """
     path = str(Path(path).resolve())
     if not os.path.isfile(path):
@@ -118,6 +118,8 @@ def load_robot(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp",
         msg = " ".join(str(exc).split())
         raise ValueError(f"model {path} could not be loaded: {msg}") from None
     sid, sbody = _validate_chain(m, site, path)
+    if nv is not None and m.nv != nv:
+        raise ValueError(f"model {path}: expected a {nv}-DOF hinge chain, got {m.nv} hinge joints")
     mx = mjx.put_model(m)
     if dtype is not None:
         mx = cast_model(mx, dtype)

@@ -30,10 +30,10 @@ def run_simulate(args) -> int:
     from fdc_jax.rollout import simulate_jit
     for path, what in ((args.out, "--out"), (args.trace, "--trace"), (args.plot, "--plot")):
         _check_writable(path, what)
-    nominal = load_robot(args.model or NOMINAL_MODEL)
+    nominal = load_robot(args.model or NOMINAL_MODEL, nv=6)
     traj = trajectories.load_npz(args.trajectory, robot=nominal)
     limits = paper_limits()
-    real = load_robot(args.real_model or REAL_MODEL) if (args.nric or args.controller != "fdc") else None
+    real = load_robot(args.real_model or REAL_MODEL, nv=6) if (args.nric or args.controller != "fdc") else None
 
     if args.controller == "fdc":
         overrides = {"nric": bool(args.nric)}
@@ -58,7 +58,7 @@ def run_simulate(args) -> int:
         label = args.controller + (" + real plant" if args.nric else "")
     result = {"controller": label, "trajectory": str(args.trajectory), "steps": int(traj.t.shape[0]),
               **to_dict(metrics)}
-    text = json.dumps(result, indent=2)
+    text = json.dumps(result, indent=2, allow_nan=False)
     if args.out:
         Path(args.out).write_text(text + "\n")
         print(f"wrote {args.out}")

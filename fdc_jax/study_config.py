@@ -307,9 +307,14 @@ class _Reader:
             self.fail(path, f"must be >= 0, got {v!r}")
         return tuple(float(x) for x in v)
 
-    def path(self, p: str) -> str:
-        q = Path(p).expanduser()
-        return str(q if q.is_absolute() else (self.base_dir / q).resolve())
+    def path(self, key: str, p) -> str:
+        if not isinstance(p, str) or "\x00" in p or not p:
+            self.fail(key, f"must be a file path (a non-empty string), got {p!r}")
+        try:
+            q = Path(p).expanduser()
+            return str(q if q.is_absolute() else (self.base_dir / q).resolve())
+        except (RuntimeError, OSError) as exc:
+            self.fail(key, f"is not a usable path: {p!r} ({exc})")
 
 
 def _study(r: _Reader, data: dict) -> Study:
@@ -325,8 +330,8 @@ def _study(r: _Reader, data: dict) -> Study:
         duration=r.number(t, "study", "duration", Study.duration, positive=True),
         dtype=r.string(t, "study", "dtype", Study.dtype, DTYPES),
         backend=r.string(t, "study", "backend", "auto", ("auto", "chain", "mjx")),
-        nominal_model=r.path(t["nominal_model"]) if "nominal_model" in t else None,
-        real_model=r.path(t["real_model"]) if "real_model" in t else None)
+        nominal_model=r.path("study.nominal_model", t["nominal_model"]) if "nominal_model" in t else None,
+        real_model=r.path("study.real_model", t["real_model"]) if "real_model" in t else None)
     if s.duration < 2 * s.dt:
         r.fail("study.duration", f"must span at least two control periods ({2 * s.dt} s), got {s.duration}")
     try:
@@ -375,9 +380,13 @@ def _trajectories(r: _Reader, data: dict, key: str, seed: int) -> TrajectorySpec
     files = t.get("files", [])
     if not isinstance(files, list) or any(not isinstance(f, str) for f in files):
         r.fail(f"{key}.files", f"must be a list of file paths, got {files!r}")
-    files = tuple(r.path(f) for f in files)
+    files = tuple(r.path(f"{key}.files", f) for f in files)
     for f in files:
-        if not Path(f).is_file():
+        try:
+            present = Path(f).is_file()
+        except OSError as exc:
+            r.fail(f"{key}.files", f"is not a usable path: {f!r} ({exc})")
+        if not present:
             r.fail(f"{key}.files", f"names a missing file: {f}")
     n, rseed = 0, seed
     if "random" in t:

@@ -49,7 +49,8 @@ from fdc_jax.targets import Trajectory
 
 FORMAT = "fdc_jax.sweep/1"
 GAIN_FIELDS = ("K", "D", "b0", "a", "f_cut", "Ka", "Kp", "Ki")
-SUMMARY_METRICS = ("pos_err_max_mm", "pos_err_rms_mm", "rot_err_max_deg", "rot_err_rms_deg",
+SUMMARY_METRICS = ("pos_err_max_mm", "pos_err_mean_mm", "pos_err_rms_mm", "rot_err_max_deg", "rot_err_mean_deg",
+                   "rot_err_rms_deg",
                    "qd_ratio_max", "qdd_ratio_max", "time_outside_s", "qd_violation", "qdd_violation")
 _BYTES_PER_ROW = 150 * 8  # ~150 float columns, for the free-space check
 
@@ -434,8 +435,8 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     Bp = -(-B // (n_dev * width)) * n_dev * width  # padded rows per batch
     rep = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
     row_sh = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
-    nominal = load_robot(st.nominal_model or NOMINAL_MODEL, dtype=dtype)
-    real = load_robot(st.real_model or REAL_MODEL, dtype=dtype) if st.nric else None
+    nominal = load_robot(st.nominal_model or NOMINAL_MODEL, dtype=dtype, nv=6)
+    real = load_robot(st.real_model or REAL_MODEL, dtype=dtype, nv=6) if st.nric else None
     target = nominal if cfg.models.apply_to == "nominal" else real
     set_payload = bool(cfg.models.payload_kg)
     if set_payload and payload_body(target) < 0:
@@ -465,7 +466,10 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         mem = compiled.memory_analysis()
         if mem is not None:
             timing["batch_memory_bytes"] = {k: int(getattr(mem, k)) for k in dir(mem) if k.endswith("_in_bytes")}
-    from tqdm.auto import tqdm
+    if progress:
+        from tqdm.auto import tqdm  # a notebook widget where available
+    else:
+        from tqdm import tqdm  # disabled: no widget warning in kernels without ipywidgets
     bar = tqdm(total=n_rows, initial=sum(len(ranges[b]) for b in range(n_batches) if done[b]), unit="row",
                desc=st.name, disable=not (progress and lead), dynamic_ncols=True)
     with bar:

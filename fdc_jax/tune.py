@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import math
 import time
 from pathlib import Path
@@ -245,8 +246,8 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                  qdd_max=jnp.asarray(lim.qdd_max * (1 - ts.margin), dtype))
     ratio = cfg.base.damping_ratio if cfg.base.D is None else \
         float(np.mean(np.asarray(base.D) / (st.dt * np.asarray(base.K))))
-    return TuneProblem(nominal=load_robot(st.nominal_model or NOMINAL_MODEL, dtype=dtype),
-                       real=load_robot(st.real_model or REAL_MODEL, dtype=dtype) if st.nric else None,
+    return TuneProblem(nominal=load_robot(st.nominal_model or NOMINAL_MODEL, dtype=dtype, nv=6),
+                       real=load_robot(st.real_model or REAL_MODEL, dtype=dtype, nv=6) if st.nric else None,
                        base=base, control=control, limits=lim, params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio))
 
@@ -326,13 +327,19 @@ def run_tune(config, out_dir, *, progress: bool = True, train: Mapping[str, Traj
         (out / ".write-test").unlink()
     except OSError as exc:
         raise OSError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
+    free = shutil.disk_usage(out).free
+    if free < 1 << 20:
+        raise OSError(f"output directory {out} has only {free / 2**20:.2f} MiB free; tuning writes a few MiB")
     with jax.enable_x64(cfg.study.dtype == "float64"):
         return _run_tune(cfg, out, progress, train, holdout)
 
 
 def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout) -> Path:
     import pandas as pd
-    from tqdm.auto import tqdm
+    if progress:
+        from tqdm.auto import tqdm  # a notebook widget where available
+    else:
+        from tqdm import tqdm  # disabled: no widget warning in kernels without ipywidgets
     st, ts = cfg.study, cfg.tune
     dtype = np.dtype(st.dtype)
     problem = make_problem(cfg)
@@ -486,10 +493,9 @@ def _holdout_summary(hold) -> dict:
 
 
 def _plot(hist, params, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    from matplotlib.figure import Figure  # no pyplot: leaves the caller's backend alone
+    fig = Figure(figsize=(7, 8))
+    ax = fig.subplots(3, 1, sharex=True)
     if len(hist):
         s = hist["step"]
         ax[0].plot(s, hist["loss"], label="loss L")
@@ -507,4 +513,3 @@ def _plot(hist, params, path: Path) -> None:
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)

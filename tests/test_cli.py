@@ -1,0 +1,339 @@
+"""The `fdc-jax` command on bad input: exit code 2, one line on stderr naming the problem, no traceback.
+
+A representative case of each kind of bad input runs the command as a subprocess (each pays for a
+JAX import, ~3 s; all of them fail before any rollout is compiled), the rest call `cli.main` in
+this process. One subprocess runs a whole simulation towards a target 2 m outside the workspace.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdc_jax import cli
+from fdc_jax.recommended import recommended_gains
+from fdc_jax.tune import gains_to_json
+
+REPO = Path(__file__).resolve().parents[1]
+CACHE = os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache"))
+DT = 0.0005  # [s]
+T = 300  # samples of the test trajectories (0.15 s), as in test_reliability's extreme targets
+HOME = np.deg2rad([0.0, 0.0, -90.0, 0.0, -90.0, 0.0])
+HOME_P = np.array([0.35, -0.1865, 0.5215])  # [m] tcp at HOME
+HOME_QUAT = np.array([0.0, 0.0, 1.0, 0.0])  # [w, x, y, z] tcp at HOME: 180 deg about y
+
+_TWO_LINKS = """
+<mujoco>
+  <worldbody>
+    <body name="a">
+      <joint name="j0" type="hinge" axis="0 0 1"/>
+      <geom type="sphere" size="0.1" mass="1"/>
+      <body name="b" pos="0.5 0 0">
+        <joint name="j1" type="hinge" axis="0 1 0"/>
+        <geom type="sphere" size="0.1" mass="1"/>
+        <site name="tcp" pos="0.5 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _hold(n: int = T) -> dict[str, np.ndarray]:
+    """Fields of a trajectory file that holds the HOME pose, starting at HOME."""
+    return {"t": DT * np.arange(n), "p": np.tile(HOME_P, (n, 1)), "quat": np.tile(HOME_QUAT, (n, 1)), "q0": HOME}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> Path:
+    """A folder with a valid trajectory, the recommended gains, a sweep and a tune config, a model."""
+    d = tmp_path_factory.mktemp("cli")
+    np.savez(d / "hold.npz", **_hold())
+    gains_to_json(recommended_gains(), d / "gains.json")
+    (d / "two_links.xml").write_text(_TWO_LINKS)
+    (d / "blocker").write_text("a file where a directory is expected")
+    (d / "sweep.toml").write_text(
+        '[study]\nduration = 0.1\n[design]\nkind = "sobol"\nn = 2\n[vary.f_cut]\nrange = [20.0, 200.0]\n'
+        '[trajectories]\nbuiltin = ["wrist"]\n')
+    (d / "tune.toml").write_text(
+        '[study]\nduration = 0.1\n[tune]\nepochs = 1\n[train]\nbuiltin = ["wrist"]\n[holdout]\nbuiltin = ["elbow"]\n')
+    return d
+
+
+def _gains(files: Path, name: str, **fields) -> Path:
+    """The recommended gains with some fields replaced, as a file."""
+    obj = json.loads((files / "gains.json").read_text())
+    obj.update(fields)
+    path = files / f"gains_{name}.json"
+    path.write_text(json.dumps(obj))  # NaN and Infinity as Python's json writes them
+    return path
+
+
+def _trajectory(files: Path, name: str, edit) -> Path:
+    path = files / f"traj_{name}.npz"
+    np.savez(path, **edit(_hold()))
+    return path
+
+
+def _run(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "FDC_JAX_CACHE_DIR": CACHE}
+    return subprocess.run([sys.executable, "-m", "fdc_jax.cli", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _one_line(rc: int, stderr: str, *words: str) -> str:
+    """Assert exit code 2 and a single stderr line, without traceback, containing every word."""
+    assert "Traceback" not in stderr, stderr
+    assert rc == 2, (rc, stderr)
+    lines = stderr.splitlines()
+    assert len(lines) == 1, stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+def _usage_error(proc: subprocess.CompletedProcess, *words: str) -> str:
+    return _one_line(proc.returncode, proc.stderr, *words)
+
+
+@pytest.fixture
+def main(monkeypatch, capsys):
+    """`cli.main(argv)` in this process -> (exit code, stderr); the session's JAX settings stay."""
+    monkeypatch.setattr(cli, "_setup_jax", lambda dtype: None)
+
+    def run(*argv):
+        capsys.readouterr()
+        try:
+            rc = cli.main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse
+            rc = exc.code
+        return rc, capsys.readouterr().err
+    return run
+
+
+# ------------------------------------------------------------------------------------------------
+# Subprocess: one case of each kind
+# ------------------------------------------------------------------------------------------------
+
+SUBPROCESS_GAINS = {  # name: (fields replaced, words the message must contain)
+    "wrong_shape": ({"K": [1e6] * 5}, ("gain 'K'", "shape")),
+    "nan": ({"f_cut": math.nan}, ("gain 'f_cut'", "finite")),
+    "d_below_dt_k": ({"D": [1.0] * 6}, ("gain 'D'", "dt*K")),
+}
+
+
+@pytest.mark.parametrize("case", list(SUBPROCESS_GAINS))
+def test_bad_gains_file(files, case):
+    fields, words = SUBPROCESS_GAINS[case]
+    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--gains", _gains(files, case, **fields))
+    _usage_error(proc, "fdc-jax simulate: error:", *words)
+
+
+SUBPROCESS_TRAJECTORIES = {  # name: (edit of a valid file, words the message must contain)
+    "missing_key": (lambda f: {k: v for k, v in f.items() if k != "p"}, ("missing key 'p'",)),
+    "time_not_increasing": (lambda f: {**f, "t": f["t"][::-1]}, ("not strictly increasing",)),
+    "time_step_1ms": (lambda f: {**f, "t": 2 * f["t"]}, ("time step 0.001", "dt = 0.0005")),
+}
+
+
+@pytest.mark.parametrize("case", list(SUBPROCESS_TRAJECTORIES))
+def test_bad_trajectory_file(files, case):
+    edit, words = SUBPROCESS_TRAJECTORIES[case]
+    path = _trajectory(files, case, edit)
+    _usage_error(_run(files, "simulate", "--trajectory", path.name), f"load_npz {path.name}", *words)
+
+
+def test_missing_trajectory_file(files):
+    _usage_error(_run(files, "simulate", "--trajectory", "absent.npz"), "absent.npz", "file not found")
+
+
+def test_unknown_mode(files):
+    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--mode", "PD")
+    _usage_error(proc, "unknown mode 'PD'", "JD+CFS")
+
+
+def test_unknown_controller(files):
+    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--controller", "pid")
+    _usage_error(proc, "--controller", "'pid'")
+
+
+@pytest.mark.parametrize("model, text, words", [
+    ("absent.xml", None, ("model file not found", "absent.xml")),
+    ("malformed.xml", _TWO_LINKS.replace("</worldbody>", ""), ("malformed.xml", "could not be loaded")),
+])
+def test_bad_model_file(files, model, text, words):
+    if text is not None:
+        (files / model).write_text(text)
+    _usage_error(_run(files, "simulate", "--trajectory", "hold.npz", "--model", model), *words)
+
+
+def test_unwritable_simulate_output(files):
+    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--out", "blocker/metrics.json")
+    _usage_error(proc, "--out", "blocker")
+
+
+def test_unwritable_sweep_output(files):
+    """Checked before the trajectories are built or anything is compiled."""
+    proc = _run(files, "sweep", "sweep.toml", "--out", "blocker/out", "--no-progress")
+    _usage_error(proc, "fdc-jax sweep: error:", "blocker", "not writable")
+
+
+SUBPROCESS_CONFIGS = {  # name: (TOML text replacing part of sweep.toml, key named in the message)
+    "unknown_key": (("[study]\n", "[study]\nspeed = 2\n"), "study.speed"),
+    "wrong_type": (("duration = 0.1", 'duration = "short"'), "study.duration"),
+    "empty_range": (("range = [20.0, 200.0]", "range = []"), "vary.f_cut.range"),
+}
+
+
+@pytest.mark.parametrize("case", list(SUBPROCESS_CONFIGS))
+def test_bad_sweep_config(files, case):
+    (old, new), key = SUBPROCESS_CONFIGS[case]
+    text = (files / "sweep.toml").read_text()
+    assert old in text
+    (files / f"{case}.toml").write_text(text.replace(old, new))
+    _usage_error(_run(files, "sweep", f"{case}.toml", "--out", f"out_{case}"), f"{case}.toml", f"key '{key}'")
+    assert not (files / f"out_{case}").exists()  # nothing written for a config that does not parse
+
+
+def test_bad_tune_config(files):
+    (files / "bad_tune.toml").write_text((files / "tune.toml").read_text().replace("epochs = 1", "epochs = 0"))
+    _usage_error(_run(files, "tune", "bad_tune.toml"), "fdc-jax tune: error:", "key 'tune.epochs'")
+
+
+def test_target_outside_the_workspace_runs_to_the_end(files):
+    """A file whose target jumps 2 m out of reach: exit 0, finite metrics, divergence flagged or not."""
+    f = _hold()
+    f["p"] = f["p"].copy()
+    f["p"][10:, 0] += 2.0
+    np.savez(files / "far.npz", **f)
+    proc = _run(files, "simulate", "--trajectory", "far.npz", "--out", "far.json", "--trace", "far_trace.npz")
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    result = json.loads((files / "far.json").read_text())
+    assert result["steps"] == T and isinstance(result["diverged"], bool)
+    for key, value in result.items():
+        if key in ("controller", "trajectory", "diverged") or (key == "diverged_at_s" and not result["diverged"]):
+            continue
+        assert np.all(np.isfinite(value)), (key, value)
+    with np.load(files / "far_trace.npz") as trace:
+        assert trace["q"].shape == (T, 6) and np.all(np.isfinite(trace["q"]))
+
+
+# ------------------------------------------------------------------------------------------------
+# In process: the other cases
+# ------------------------------------------------------------------------------------------------
+
+IN_PROCESS_GAINS = {
+    "negative": ({"b0": -1.0}, ("gain 'b0'", ">= 0")),
+    "infinite": ({"K": [math.inf] * 6}, ("gain 'K'", "finite")),
+    "f_cut_zero": ({"f_cut": 0.0}, ("gain 'f_cut'", "> 0")),
+    "f_cut_negative": ({"f_cut": -300.0}, ("gain 'f_cut'", "> 0")),
+    "null": ({"a": None}, ("gain 'a'",)),
+    "unknown_field": ({"Kd": 1.0}, ("unknown fields", "Kd")),
+    "not_an_object": (None, ("must be an object",)),
+}
+
+
+@pytest.mark.parametrize("case", list(IN_PROCESS_GAINS))
+def test_bad_gains_in_process(files, main, case):
+    fields, words = IN_PROCESS_GAINS[case]
+    if fields is None:
+        path = files / "gains_list.json"
+        path.write_text("[1, 2, 3]")
+    else:
+        path = _gains(files, case, **fields)
+    _one_line(*main("simulate", "--trajectory", files / "hold.npz", "--gains", path), *words)
+
+
+def test_gains_text_that_is_not_json(files, main):
+    _one_line(*main("simulate", "--trajectory", files / "hold.npz", "--gains", '{"K": [1,'), "gains JSON is not valid")
+    _one_line(*main("simulate", "--trajectory", files / "hold.npz", "--gains", files / "absent.json"),
+              "gains file not found")
+
+
+def test_gains_with_a_baseline_controller(files, main):
+    rc, err = main("simulate", "--trajectory", files / "hold.npz", "--controller", "dls", "--gains",
+                   files / "gains.json")
+    _one_line(rc, err, "--gains applies to --controller fdc only")
+
+
+def test_gain_given_as_an_object(files, main):
+    path = _gains(files, "object", K={"x": 1e6})
+    _one_line(*main("simulate", "--trajectory", files / "hold.npz", "--gains", path), "gain 'K'")
+
+
+@pytest.mark.parametrize("value", ["1e6 N/m", [[1e6, 1e6], [1e6]]])
+def test_gain_given_as_text_names_the_gain(files, main, value):
+    path = _gains(files, "text", K=value)
+    _one_line(*main("simulate", "--trajectory", files / "hold.npz", "--gains", path), "gain 'K'")
+
+
+def test_unknown_saturation(files, main):
+    rc, err = main("simulate", "--trajectory", files / "hold.npz", "--saturation", "hard")
+    _one_line(rc, err, "unknown saturation 'hard'", "continuous")
+
+
+IN_PROCESS_TRAJECTORIES = {
+    "wrong_shape": (lambda f: {**f, "quat": f["quat"][:, :3]}, "key 'quat' has shape"),
+    "nan": (lambda f: {**f, "p": np.where(np.arange(T)[:, None] == 7, np.nan, f["p"])}, "key 'p' contains NaN"),
+    "non_unit_quaternion": (lambda f: {**f, "quat": 1.01 * f["quat"]}, "quaternion at sample 0 has norm"),
+    "q0_misses_first_pose": (lambda f: {**f, "q0": np.zeros(6)}, "q0 does not reach the first pose"),
+    "not_an_archive": (None, "unreadable file"),
+}
+
+
+@pytest.mark.parametrize("case", list(IN_PROCESS_TRAJECTORIES))
+def test_bad_trajectory_in_process(files, main, case):
+    edit, words = IN_PROCESS_TRAJECTORIES[case]
+    if edit is None:
+        path = files / "text.npz"
+        path.write_text("t,p,quat\n0,0,0\n")
+    else:
+        path = _trajectory(files, case, edit)
+    _one_line(*main("simulate", "--trajectory", path), "load_npz", words)
+
+
+def test_model_without_the_site(files, main):
+    (files / "no_tcp.xml").write_text(_TWO_LINKS.replace('name="tcp"', 'name="flange"'))
+    rc, err = main("simulate", "--trajectory", files / "hold.npz", "--model", files / "no_tcp.xml")
+    _one_line(rc, err, "no_tcp.xml", "no end-effector site named 'tcp'")
+
+
+@pytest.mark.parametrize("command", ["simulate", "terms"])
+def test_model_that_is_not_six_dof(files, main, command):
+    args = ["--trajectory", files / "hold.npz"] if command == "simulate" else []
+    rc, err = main(command, *args, "--model", files / "two_links.xml")
+    line = _one_line(rc, err, "two_links.xml")
+    assert "6" in line.split("two_links.xml")[-1]
+
+
+def test_output_directory_that_does_not_exist(files, main):
+    for flag in ("--out", "--trace", "--plot"):
+        rc, err = main("simulate", "--trajectory", files / "hold.npz", flag, files / "absent" / "x")
+        _one_line(rc, err, flag, "does not exist")
+
+
+def test_config_of_the_wrong_kind(files, main, tmp_path):
+    _one_line(*main("sweep", files / "tune.toml", "--out", tmp_path / "a"), "expected a sweep study config")
+    _one_line(*main("tune", files / "sweep.toml", "--out", tmp_path / "b"), "expected a tune study config")
+    (tmp_path / "bad.toml").write_text("[study\nmode = 1")
+    _one_line(*main("sweep", tmp_path / "bad.toml"), "bad.toml", "not valid TOML")
+    _one_line(*main("tune", tmp_path / "absent.toml"), "study config not found")
+
+
+def test_unwritable_tune_output(files, main):
+    _one_line(*main("tune", files / "tune.toml", "--out", files / "blocker" / "out", "--no-progress"),
+              "fdc-jax tune: error:", "not writable")
+
+
+def test_simulate_writes_strict_json(files, main):
+    rc, err = main("simulate", "--trajectory", files / "hold.npz", "--out", files / "hold.json")
+    assert rc == 0, err
+    result = json.loads((files / "hold.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert result["diverged"] is False
