@@ -23,14 +23,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine  # noqa: E402
 
 
-def config(n: int, duration: float, dtype: str, batch: int, k_scale: bool) -> dict:
+def config(n: int, duration: float, dtype: str, batch: int, k_scale: bool, backend: str = "auto") -> dict:
     vary = {"f_cut": {"range": [10.0, 3000.0], "scale": "log"},
             "b0": {"range": [0.0, 200.0], "scale": "linear"},
             "a": {"range": [0.005, 0.2], "scale": "log"}}
     if k_scale:
         vary["k_scale"] = {"range": [0.01, 10.0], "scale": "log"}
     return {"study": {"name": "bench_sweep", "seed": 0, "mode": "JD+CFS", "duration": duration, "dt": 0.0005,
-                      "dtype": dtype},
+                      "dtype": dtype, "backend": backend},
             "design": {"kind": "sobol", "n": n}, "vary": vary,
             "trajectories": {"builtin": ["wrist", "elbow", "shoulder"]},
             "sweep": {"batch_size": batch}}
@@ -44,6 +44,8 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=10000)
     ap.add_argument("--k-scale", action="store_true", help="also vary the stiffness scale")
     ap.add_argument("--out", default="out/bench_sweep")
+    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--export", help="also write the design and scalar metrics alone to this Parquet file")
     args = ap.parse_args(argv)
     import jax
     jax.config.update("jax_enable_x64", args.dtype == "float64")
@@ -52,7 +54,7 @@ def main(argv=None):
     print(machine())
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
-    cfg = parse_study_config(config(args.n, args.duration, args.dtype, args.batch, args.k_scale), "<bench>")
+    cfg = parse_study_config(config(args.n, args.duration, args.dtype, args.batch, args.k_scale, args.backend), "<bench>")
     t0 = time.perf_counter()
     path = run_sweep(cfg, out, progress=False)
     wall = time.perf_counter() - t0
@@ -67,6 +69,11 @@ def main(argv=None):
     print(f"end to end {wall:.1f} s (compile {timing.get('compile_s', float('nan')):.1f} s, "
           f"run {timing.get('run_s', float('nan')):.1f} s): {rows / wall:,.0f} rows/s, {steps / wall:,.0f} steps/s "
           f"end to end, {steps / max(timing.get('run_s', wall), 1e-9):,.0f} steps/s compute")
+    if args.export:
+        keep = [c for c in df.columns if c in ("row_id", "gain_set", "trajectory", "f_cut", "b0", "a", "k_scale",
+                                               "diverged", "device", "dtype") or c.startswith(
+            ("pos_err", "rot_err", "qd_ratio", "qdd_ratio", "time_outside", "qd_violation", "qdd_violation"))]
+        df[keep].to_parquet(args.export, compression="zstd")
     print(f"rows written {len(df)}, diverged {int(df['diverged'].sum())}, "
           f"within limits {int(((df.qd_ratio_max <= 1) & (df.qdd_ratio_max <= 1) & ~df.diverged).sum())}")
 

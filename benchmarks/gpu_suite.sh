@@ -29,7 +29,8 @@ for part in "${@:-terms rollout grad}"; do
                python3 benchmarks/bench_rollout.py --steps 1000 --batch 1024 32768 --dtype $dt --backend $be --skip-grad --peer-steps 0 --compile-steps 0 2>&1 | grep -v "Failed to import" | tee -a "$OUT/rollout.txt"; done; done ;;
       grad) python3 benchmarks/bench_rollout.py --batch 1024 --steps 1000 --dtype float32 --variant nominal --backend chain --peer-steps 0 --compile-steps 0 --grad-batch 1024 --grad-steps 20000 2>&1 | grep -v "Failed to import" | tee "$OUT/grad.txt" ;;
       precision) python3 benchmarks/precision.py --quick 2>&1 | grep -v "Failed to import" | tee "$OUT/precision.txt" ;;
-      sweep) python3 benchmarks/bench_sweep.py --out /tmp/bench_sweep 2>&1 | grep -v "Failed to import" | tee "$OUT/sweep.txt"; cp /tmp/bench_sweep/results.parquet "$OUT/frontier.parquet" ;;
+      sweep) python3 benchmarks/bench_sweep.py --out /tmp/bench_sweep --backend ${SWEEP_BACKEND:-chain} --export "$OUT/frontier.parquet" 2>&1 | grep -v "Failed to import" | tee "$OUT/sweep.txt" ;;
+      rollout32) python3 benchmarks/bench_rollout.py --steps 1000 --batch 32768 --dtype float32 --backend ${ROLLOUT_BACKEND:-chain} --skip-grad --peer-steps 0 --compile-steps 0 2>&1 | grep -v "Failed to import" | tee -a "$OUT/rollout.txt" ;;
     esac
   done
 done
