@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -141,7 +140,6 @@ def main(argv=None):
                 ratio = f"{sps / peer:8.1f}" if peer else ""
                 print(f"{variant:8s} {dtype:8s} {B:7d} {tc:9.2f} {sps:14,.0f} {ratio}", flush=True)
     if args.compile_steps:
-        t0 = time.perf_counter()
         tc, _, _ = bench_forward("nric", args.dtype[0], 256, args.compile_steps, args.backend, 1)
         print(f"compile of a {args.compile_steps}-step rollout (nric, {args.dtype[0]}, batch 256): {tc:.2f} s")
     if not args.skip_grad:

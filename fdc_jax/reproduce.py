@@ -13,6 +13,7 @@ programs. Writes PNG figures and `summary.json`:
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -21,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from fdc_jax import baselines, trajectories
-from fdc_jax.gains import ControllerConfig, make_gains, mode, paper, paper_fdc, paper_limits
+from fdc_jax.gains import ControllerConfig, make_gains, mode, paper_fdc, paper_limits
 from fdc_jax.metrics import to_dict
 from fdc_jax.recommended import recommended_gains
 from fdc_jax.robot import REAL_MODEL, load_robot
@@ -74,7 +75,7 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
     from fdc_jax.plotting import plot_trajectory
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if not (out.is_dir() and __import__("os").access(out, __import__("os").W_OK)):
+    if not (out.is_dir() and os.access(out, os.W_OK)):
         raise ValueError(f"output directory {out} is not writable")
     t_start = time.perf_counter()
     say = print if progress else (lambda *a, **k: None)

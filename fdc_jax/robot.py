@@ -15,7 +15,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 
 from fdc_jax._mjx import mjx
 

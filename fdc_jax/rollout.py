@@ -16,11 +16,11 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from fdc_jax.controller import ControllerState, StepLog, fdc_step, init_state
+from fdc_jax.controller import StepLog, fdc_step, init_state
 from fdc_jax.gains import ControllerConfig, Gains, Limits
 from fdc_jax.metrics import Metrics, accumulate, blew_up, finalize, init_acc
 from fdc_jax.robot import Robot
-from fdc_jax.targets import TargetSample, Trajectory
+from fdc_jax.targets import Trajectory
 
 
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import jax
@@ -19,7 +20,6 @@ def _check_writable(path: str | None, what: str) -> None:
     parent = Path(path).resolve().parent
     if not parent.is_dir():
         raise ValueError(f"{what}: directory {parent} does not exist")
-    import os
     if not os.access(parent, os.W_OK):
         raise ValueError(f"{what}: directory {parent} is not writable")
 

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from fdc_jax import so3
-from fdc_jax.controller import impedance_acceleration
 from fdc_jax.dynamics import robot_terms, site_pose
 from fdc_jax.gains import ControllerConfig, make_gains, mode, paper, paper_limits
 from fdc_jax.impedance import pose_error, saturate_spring_force, stable_pd_acceleration
