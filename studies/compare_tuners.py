@@ -2,8 +2,9 @@
 
     python studies/compare_tuners.py [--config studies/configs/compare_tuners_small.toml] [--out DIR]
 
-All four tune (log f_cut, log b0, log a) of the constraint-aware saturation (JD + saturation
-"constraint_smooth", margin m) on the same training crossings, for each limit scale s (qd_max and
+All four tune (log f_cut, log b0, log a) of JD + the config's `saturation` ("constraint_smooth" by
+default) and `governor` ("none" by default; "clip": `fdc_jax.control.governor`), margin m, on the
+same training crossings, for each limit scale s (qd_max and
 qddot_max of eq. (24) times s), against the same objective
 
     J = mean_k e_k + mu mean_k g_k,   e_k = pos_rms_k / pos_ref + rot_rms_k / rot_ref,
@@ -141,7 +142,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T):
     epochs = max(1, steps // per_epoch)
     tune_cfg = {
         "study": {"name": f"compare_s{scale}", "seed": cfg["seed"], "mode": "JD+CFS",
-                  "saturation": "constraint_smooth", "duration": cfg["duration"]},
+                  "saturation": cfg.get("saturation", "constraint_smooth"), "governor": cfg.get("governor", "none"),
+                  "duration": cfg["duration"]},
         "limits": {"qd_max_deg": [scale * x for x in PAPER_QD_MAX_DEG],
                    "qdd_max_deg": [scale * x for x in PAPER_QDD_MAX_DEG]},
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
@@ -203,7 +205,8 @@ def main(argv=None):
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
         limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
-        config = mode("JD+CFS", saturation="constraint_smooth", margin=cfg["margin"])
+        config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"),
+                      governor=cfg.get("governor", "none"), margin=cfg["margin"])
         ev = Evaluator(nominal, config, limits)
         # tracking normalisation: the paper's gains on the training set (shared by all methods, not charged)
         paper_th = np.log([[300.0, 50.0, 0.04]])

@@ -71,9 +71,11 @@ def _cmd_gains(args) -> int:
     arm = load_arm(args)  # the arm's nv sizes the NRIC gains
     limits = arm.limits if arm.limits_source not in ("", "eq. (24)") else None  # given limits: a limits-aware recommendation
     rec = recommendation(limits, robot=arm.nominal)
-    text = gains_to_json(rec.gains)
+    text = gains_to_json(rec.gains, controller=rec.controller if limits is not None else None)
     if limits is not None:
-        print(f"for {rec.note}: saturation {rec.config.saturation}, margin {rec.config.margin}", file=sys.stderr)
+        print(f"for {rec.note}: saturation {rec.config.saturation}, governor {rec.config.governor}, "
+              f"margin {rec.config.margin} (in the file's 'controller', which simulate --gains applies)",
+              file=sys.stderr)
     if args.out:
         Path(args.out).write_text(text)
         print(f"wrote {args.out}")
@@ -146,8 +148,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run one controller on one trajectory file")
     s.add_argument("--trajectory", required=True, help=".npz with t, p, quat [w,x,y,z] (optional v, w, q0)")
     s.add_argument("--controller", default="fdc", choices=["fdc", "hinf", "dls", "dls_adaptive", "jt"])
-    s.add_argument("--mode", default="JD+CFS", help="FDC variant: Simple, JD, JD+CFS, FDC (default JD+CFS)")
-    s.add_argument("--saturation", default=None, help="override: none, paper, continuous, smooth")
+    s.add_argument("--mode", default=None, help="FDC variant: Simple, JD, JD+CFS, FDC "
+                   "(default: the --gains file's controller, else JD+CFS)")
+    s.add_argument("--saturation", default=None,
+                   help="override: none, paper, continuous, smooth, constraint, constraint_smooth")
+    s.add_argument("--governor", default=None, choices=["none", "clip", "scale"],
+                   help="impose the --limits on the nominal acceleration (control.governor)")
+    s.add_argument("--margin", type=float, default=None,
+                   help="fraction of the limits the governor and constraint saturations keep (default 0.95)")
     s.add_argument("--nric", action="store_true", help="drive the real plant (models/indy7_real.xml) through NRIC")
     s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: the recommended gains")
     add_arm_options(s, real=True)

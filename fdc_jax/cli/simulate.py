@@ -46,22 +46,32 @@ def run_simulate(args) -> int:
     real, real_info = real_plant(args, nominal) if (args.nric or args.controller != "fdc") else (None, None)
 
     if args.controller == "fdc":
-        overrides = {"nric": bool(args.nric)}
-        if args.saturation:
-            overrides["saturation"] = args.saturation
-        config = mode(args.mode, **overrides)
+        saved = {}
+        if args.gains:
+            from fdc_jax.studies.gains_file import controller_from_json
+            saved = controller_from_json(args.gains)  # the controller the gains were chosen for
+        name = args.mode or saved.pop("mode", "JD+CFS")
+        saved.pop("mode", None)
+        given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin}
+        overrides = {**saved, **{k: v for k, v in given.items() if v is not None}, "nric": bool(args.nric)}
+        config = mode(name, **overrides)
         if args.gains:
             from fdc_jax.studies.gains_file import gains_from_json
             gains = gains_from_json(args.gains, dt=config.dt, impedance=config.impedance, nv=nominal.nv)
         else:
             gains = recommended_gains(robot=nominal)  # the paper's gains, NRIC gains sized to the arm
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
-        label = f"fdc {args.mode}" + (" + NRIC" if args.nric else "")
+        label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != "none" else "") + \
+            (" + NRIC" if args.nric else "")
     else:
         from fdc_jax.control import baselines
         from fdc_jax.sim.rollout import simulate_baseline_jit
         if args.gains:
             raise ValueError("--gains applies to --controller fdc only; baselines use their documented defaults")
+        for flag, v in (("--governor", args.governor), ("--margin", args.margin), ("--mode", args.mode),
+                        ("--saturation", args.saturation)):
+            if v is not None:
+                raise ValueError(f"{flag} applies to --controller fdc only")
         plant = "real" if args.nric else "nominal"
         if nominal.nv != TASK_DIM:
             raise ValueError(f"--controller {args.controller} is written for 6-joint arms (J^-1, 6-joint gains); "

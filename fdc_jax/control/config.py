@@ -24,12 +24,19 @@ Saturation = Literal["none", "paper", "continuous", "smooth", "constraint", "con
 ModeName = Literal["Simple", "JD", "JD+CFS", "FDC"]
 DampingForm = Literal["implicit", "explicit"]
 Start = Literal["rest", "held"]
+Governor = Literal["none", "clip", "scale"]
 IMPEDANCES: tuple[str, ...] = get_args(Impedance)
 SATURATIONS: tuple[str, ...] = get_args(Saturation)
 MODES: tuple[str, ...] = get_args(ModeName)
 DAMPING_FORMS: tuple[str, ...] = get_args(DampingForm)
 STARTS: tuple[str, ...] = get_args(Start)
+GOVERNORS: tuple[str, ...] = get_args(Governor)
 CONSTRAINT_SATURATIONS = ("constraint", "constraint_smooth")  # need the limits of eq. (3) in the step
+
+
+def needs_limits(config: "ControllerConfig") -> bool:
+    """Whether the step reads the limits of eq. (3): a constraint saturation or a governor."""
+    return config.saturation in CONSTRAINT_SATURATIONS or config.governor != "none"
 
 
 def check_choice(kind: str, value, choices) -> None:
@@ -76,14 +83,16 @@ class ControllerConfig:
     null_damping: float = NULL_DAMPING  # [N m s/rad] self-motion damping (nv > 6), control.nullspace
     damping_form: DampingForm = "implicit"  # eq. (16) at the next velocity, or "explicit" as printed
     start: Start = "rest"  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
-    margin: float = 0.95  # the constraint saturations keep |qdot|, |qddot| <= margin x eq. (3)
+    margin: float = 0.95  # the constraint saturations and the governor keep |qdot|, |qddot| <= margin x eq. (3)
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
+    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale" (control.governor)
 
     def __post_init__(self):
         check_choice("impedance", self.impedance, IMPEDANCES)
         check_choice("saturation", self.saturation, SATURATIONS)
         check_choice("damping form", self.damping_form, DAMPING_FORMS)
         check_choice("start", self.start, STARTS)
+        check_choice("governor", self.governor, GOVERNORS)
         check_dt(self.dt)
         if not self.sharpness >= 1:
             raise ValueError(f"sharpness must be >= 1, got {self.sharpness}")

@@ -13,10 +13,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig
+from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig, needs_limits
 from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
+from fdc_jax.control.governor import govern
 from fdc_jax.control.impedance import (explicit_pd_acceleration, pose_error, stable_pd_acceleration,
                                        stable_pd_affine)
 from fdc_jax.control.limits import Limits
@@ -119,14 +120,15 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
              limits: Limits | None = None) -> tuple[ControllerState, StepLog]:
     """One control period of FDC (Fig. 2(b)); pure, jit- and vmap-able.
 
-    impedance (eqs. 10-12/22, 16-18) -> nominal plant (eq. 5) -> NRIC (eq. 6) -> real plant.
+    impedance (eqs. 10-12/22, 16-18) -> [governor, eq. (3)] -> nominal plant (eq. 5) -> NRIC (eq. 6)
+    -> real plant.
     Without NRIC (config.nric False) the nominal robot is the output, as in the paper's simulations.
 
     Args:
       nominal: the nominal plant P_n; real: the real plant P (needed when config.nric).
       gains: one gain set (traced leaves); config: static modes.
       state: the `ControllerState`; target: the target sample of this period.
-      limits: eq. (3), for the constraint saturations (unused by the others).
+      limits: eq. (3), for the constraint saturations and the governor (unused by the others).
 
     Returns:
       (next state, `StepLog` of this period).
@@ -134,6 +136,10 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     dt = config.dt
     tn = robot_terms(nominal, state.q, state.qd, config.backend)
     qdd, e, b, sat = impedance_acceleration(tn, gains, config, state.qd, target, state.q, state.q_rest, limits)
+    if config.governor != "none":
+        if limits is None:
+            raise ValueError(f"governor '{config.governor}' needs the limits of eq. (3): pass limits to fdc()")
+        qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor)
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
     q_next, qd_next = nominal_plant_step(state.q, state.qd, qdd, dt)
 
@@ -162,15 +168,17 @@ def fdc(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConf
       gains: one gain set; build the controller inside jit/vmap/grad so these are traced.
       config: static modes (`fdc_jax.control.config.mode`); with config.start "held" and NRIC, the
         real plant starts holding q0 (`fdc_jax.control.nric.held_integral`).
-      limits: eq. (3); the constraint saturations keep the motion within config.margin x these.
+      limits: eq. (3); the constraint saturations and the governor keep the motion within
+        config.margin x these.
 
     Returns:
       `Controller(init=init_state, step=(state, target) -> (state, StepLog), dt=config.dt)`.
     """
     if config.nric and real is None:
         raise ValueError("config.nric is set but no real plant was given")
-    if config.saturation in CONSTRAINT_SATURATIONS and limits is None:
-        raise ValueError(f"saturation '{config.saturation}' needs the limits of eq. (3): pass limits to fdc()")
+    if needs_limits(config) and limits is None:
+        what = f"governor '{config.governor}'" if config.governor != "none" else f"saturation '{config.saturation}'"
+        raise ValueError(f"{what} needs the limits of eq. (3): pass limits to fdc()")
 
     def init(q0):
         state = init_state(q0)

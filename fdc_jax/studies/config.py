@@ -41,6 +41,7 @@ class Study:
     seed: int = 0  # seeds the design and the random trajectories unless they give their own
     mode: str = "JD+CFS"  # fdc_jax.control.config.mode name
     saturation: str | None = None  # overrides the mode's spring-force saturation
+    governor: str = "none"  # eq. (3) imposed on the nominal acceleration (fdc_jax.control.governor)
     nric: bool = False  # judge the real plant driven through NRIC (eq. 6)
     dt: float = DT  # [s] control period
     duration: float = 10.0  # [s] trajectory length
@@ -56,6 +57,8 @@ class Study:
         fields = {"dt": self.dt, "backend": self.backend, "nric": self.nric}
         if self.saturation is not None:
             fields["saturation"] = self.saturation
+        if self.governor != "none":
+            fields["governor"] = self.governor
         return mode(self.mode, **{**fields, **overrides})
 
 
@@ -217,9 +220,18 @@ class TuneConfig:
         return config_hash(self)
 
 
+# Fields added after studies were first saved: left out of the hash at their default, so that a
+# sweep or tuning run started before they existed still resumes.
+_LATER_DEFAULTS = {"study": {"governor": "none"}}
+
+
 def _to_dict(cfg) -> dict:
     d = dataclasses.asdict(cfg)
     d.pop("source", None)
+    for table, fields in _LATER_DEFAULTS.items():
+        for key, default in fields.items():
+            if isinstance(d.get(table), dict) and d[table].get(key) == default:
+                d[table].pop(key)
     return d
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 
-from fdc_jax.control.config import DT, MODES, SATURATIONS
+from fdc_jax.control.config import DT, GOVERNORS, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
@@ -112,6 +112,7 @@ def _study(r: _Reader, data: dict) -> Study:
         seed=r.number(t, "study", "seed", 0, integer=True, nonnegative=True),
         mode=r.string(t, "study", "mode", Study.mode, MODES),
         saturation=r.string(t, "study", "saturation", None, SATURATIONS),
+        governor=r.string(t, "study", "governor", "none", GOVERNORS),
         nric=r.boolean(t, "study", "nric", False),
         dt=r.number(t, "study", "dt", DT, positive=True),
         duration=r.number(t, "study", "duration", Study.duration, positive=True),

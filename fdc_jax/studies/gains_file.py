@@ -13,14 +13,19 @@ from fdc_jax.control.gains import Gains, make_gains
 from fdc_jax.control.gains import GAIN_FIELDS, NV
 
 _VECTOR_FIELDS = ("K", "D", "Ka", "Kp", "Ki")  # K, D (6,), Ka, Kp, Ki (nv,); the others are scalars
+CONTROLLER = "controller"  # optional object: the controller the gains were chosen for
+CONTROLLER_KEYS = ("mode", "saturation", "governor", "margin")  # `fdc_jax.control.config.mode` name and fields
 
 
-def gains_to_json(gains: Gains, path: str | Path | None = None) -> str:
+def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict | None = None) -> str:
     """The gains as JSON (vectors as lists of floats, b0, a, f_cut as floats).
 
     Args:
       gains: one `Gains` (unbatched).
       path: file to write the text to, or None.
+      controller: the controller the gains are meant for ({"mode": ..., "saturation": ...,
+        "governor": ..., "margin": ...}, any subset), written as the "controller" object; `fdc-jax
+        simulate --gains` applies it.
 
     Returns:
       The JSON text.
@@ -29,6 +34,9 @@ def gains_to_json(gains: Gains, path: str | Path | None = None) -> str:
     for k in GAIN_FIELDS:
         v = np.asarray(jax.device_get(getattr(gains, k)), dtype=np.float64)
         obj[k] = v.tolist() if k in _VECTOR_FIELDS else float(v)
+    if controller:
+        _check_controller(controller)
+        obj[CONTROLLER] = dict(controller)
     text = json.dumps(obj, indent=2) + "\n"
     if path is not None:
         Path(path).write_text(text)
@@ -50,6 +58,44 @@ def gains_from_json(source: str | Path, dt: float = DT, impedance: str = "spd", 
     Raises:
       ValueError: for a missing file, invalid JSON, unknown or missing fields, or as `make_gains`.
     """
+    obj = _read(source)
+    unknown = set(obj) - set(GAIN_FIELDS) - {CONTROLLER}
+    missing = set(GAIN_FIELDS) - set(obj)
+    if unknown or missing:
+        raise ValueError(f"gains JSON: unknown fields {sorted(unknown)}, missing fields {sorted(missing)}")
+    if nv is None:
+        nv = len(obj["Ka"]) if isinstance(obj["Ka"], list) and obj["Ka"] else NV
+    return make_gains(obj["K"], obj["D"], b0=obj["b0"], a=obj["a"], f_cut=obj["f_cut"], Ka=obj["Ka"],
+                      Kp=obj["Kp"], Ki=obj["Ki"], dt=dt, impedance=impedance, nv=nv)
+
+
+
+
+def controller_from_json(source: str | Path) -> dict:
+    """The "controller" object of a gains JSON text or file ({} when it has none).
+
+    Args:
+      source: JSON text (starting with "{") or a file path.
+
+    Returns:
+      A dict with a subset of `CONTROLLER_KEYS`.
+
+    Raises:
+      ValueError: for a missing file, invalid JSON, or unknown controller keys.
+    """
+    ctrl = _read(source).get(CONTROLLER, {})
+    _check_controller(ctrl)
+    return dict(ctrl)
+
+
+def _check_controller(ctrl) -> None:
+    if not isinstance(ctrl, dict) or set(ctrl) - set(CONTROLLER_KEYS):
+        bad = sorted(set(ctrl) - set(CONTROLLER_KEYS)) if isinstance(ctrl, dict) else type(ctrl).__name__
+        raise ValueError(f"gains JSON: '{CONTROLLER}' must be an object with keys among "
+                         f"{', '.join(CONTROLLER_KEYS)}, got {bad}")
+
+
+def _read(source) -> dict:
     text = str(source)
     if not text.lstrip().startswith("{"):
         path = Path(source)
@@ -62,13 +108,4 @@ def gains_from_json(source: str | Path, dt: float = DT, impedance: str = "spd", 
         raise ValueError(f"gains JSON is not valid: {exc}") from None
     if not isinstance(obj, dict):
         raise ValueError("gains JSON must be an object with the fields " + ", ".join(GAIN_FIELDS))
-    unknown = set(obj) - set(GAIN_FIELDS)
-    missing = set(GAIN_FIELDS) - set(obj)
-    if unknown or missing:
-        raise ValueError(f"gains JSON: unknown fields {sorted(unknown)}, missing fields {sorted(missing)}")
-    if nv is None:
-        nv = len(obj["Ka"]) if isinstance(obj["Ka"], list) and obj["Ka"] else NV
-    return make_gains(obj["K"], obj["D"], b0=obj["b0"], a=obj["a"], f_cut=obj["f_cut"], Ka=obj["Ka"],
-                      Kp=obj["Kp"], Ki=obj["Ki"], dt=dt, impedance=impedance, nv=nv)
-
-
+    return obj

@@ -2,9 +2,9 @@
 
 Without limits: the paper's eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller (what
 `fdc-jax simulate` uses unless given --gains). With limits (`fdc-jax gains --limits LIMITS.json`):
-the constraint-aware saturation of `fdc_jax.control.constraint` keeps the nominal motion inside
-margin x the limits wherever eq. (12) allows it, and (f_cut, b0, a) come from the tuning study
-`studies/compare_tuners.py` (`TUNED`), interpolated in the tightest limit scale
+the acceleration governor of `fdc_jax.control.governor` keeps the nominal motion inside margin x
+the limits at every step, for any gains (its guarantee), and (f_cut, b0, a) come from the tuning
+study `studies/compare_tuners.py` (`TUNED`), interpolated in the tightest limit scale
 s = min_i min(qd_max_i / 159-179 deg/s, qddot_max_i / 2000 deg/s^2) against eq. (24).
 """
 
@@ -20,8 +20,9 @@ from fdc_jax.control.gains import F_CUT_DEFAULT, NV, PAPER_K, Gains, make_gains,
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, Limits, make_limits
 
 RECOMMENDED_MODE = "JD+CFS"
-CONSTRAINT_SATURATION = "constraint_smooth"
-CONSTRAINT_MARGIN = 0.95
+LIMITS_SATURATION = "continuous"  # the spring-force saturation with limits (the paper's, continuous)
+LIMITS_GOVERNOR = "clip"  # eq. (3) imposed on the nominal acceleration, joint by joint
+LIMITS_MARGIN = 0.95  # the governor keeps 0.95 x the limits: room for the real plant's NRIC transient
 
 # (limit scale s, f_cut [N], b0 [N m s/rad], a [m^3]): at each scale the pick with the lowest
 # training objective among the four tuners of studies/results/compare_tuners (Indy7, nominal
@@ -43,6 +44,12 @@ class Recommendation(NamedTuple):
     limits: Limits | None
     scale: float | None  # tightest limit / eq. (24); None without limits
     note: str
+
+    @property
+    def controller(self) -> dict:
+        """The controller fields a gains file records ("mode", "saturation", "governor", "margin")."""
+        return {"mode": RECOMMENDED_MODE, "saturation": self.config.saturation, "governor": self.config.governor,
+                "margin": self.config.margin}
 
 
 def limit_scale(limits: Limits) -> float:
@@ -82,8 +89,8 @@ def recommendation(limits=None, robot=None) -> Recommendation:
     if not table[0, 0] <= s <= table[-1, 0]:
         note += f" (outside the tuned {table[0, 0]:g}-{table[-1, 0]:g}: the nearest row is used)"
     if robot is not None and getattr(robot, "name", "indy7") not in ("indy7", "indy7_real"):
-        note += f"; tuned on the Indy7, not on '{robot.name}': the constraint saturation still keeps its limits"
-    config = mode(RECOMMENDED_MODE, saturation=CONSTRAINT_SATURATION, margin=CONSTRAINT_MARGIN)
+        note += f"; tuned on the Indy7, not on '{robot.name}': the governor still keeps its limits"
+    config = mode(RECOMMENDED_MODE, saturation=LIMITS_SATURATION, governor=LIMITS_GOVERNOR, margin=LIMITS_MARGIN)
     return Recommendation(gains, config, lim, s, note)
 
 

@@ -1,4 +1,4 @@
-"""Recommended gains: the paper's without limits; for given limits the constraint saturation and
+"""Recommended gains: the paper's without limits; for given limits the acceleration governor and
 the tuned (f_cut, b0, a) of the nearest limit scale, validated like any gains."""
 
 import numpy as np
@@ -18,6 +18,7 @@ def test_without_limits_the_paper():
     for k in ("K", "D", "b0", "a", "f_cut"):
         np.testing.assert_array_equal(np.asarray(getattr(g, k)), np.asarray(getattr(p, k)))
     assert recommendation().config.saturation == "continuous"
+    assert recommendation().config.governor == "none"  # the paper's controller as printed
 
 
 @pytest.mark.parametrize("row", range(len(TUNED)))
@@ -25,7 +26,9 @@ def test_tuned_rows_are_returned_at_their_scale(row):
     s, f_cut, b0, a = TUNED[row]
     rec = recommendation(_limits(s))
     assert rec.scale == pytest.approx(s)
-    assert rec.config.saturation.startswith("constraint") and 0 < rec.config.margin <= 1
+    assert rec.config.governor == "clip" and 0 < rec.config.margin < 1
+    assert rec.controller == {"mode": "JD+CFS", "saturation": rec.config.saturation, "governor": "clip",
+                              "margin": rec.config.margin}
     assert (float(rec.gains.f_cut), float(rec.gains.b0), float(rec.gains.a)) == pytest.approx((f_cut, b0, a))
 
 

@@ -72,6 +72,7 @@ def _with(base: dict, path: str, value) -> dict:
     ("study.nric", 1, "study.nric"),
     ("study.mode", "PD", "study.mode"),
     ("study.dtype", "float16", "study.dtype"),
+    ("study.governor", "clamp", "study.governor"),
     ("vary.fcut", {"range": [1.0, 2.0]}, "vary.fcut"),
     ("vary.f_cut.range", [200.0, 20.0], "vary.f_cut.range"),
     ("vary.f_cut.range", [20.0, 20.0], "vary.f_cut.range"),
@@ -106,6 +107,18 @@ def test_grid_needs_points_and_tune_excludes_design():
         parse_study_config(grid)
     with pytest.raises(ValueError, match="key 'tune'"):
         parse_study_config({**SWEEP, "tune": {}})
+
+
+def test_governor_reaches_the_controller_and_old_hashes_stay():
+    cfg = parse_study_config(_with(SWEEP, "study.governor", "clip"))
+    assert cfg.study.controller().governor == "clip"
+    assert parse_study_config(SWEEP).study.controller().governor == "none"
+    assert cfg.hash() != parse_study_config(SWEEP).hash()
+    # a study saved before the governor existed keeps its hash, so `--resume` still finds its rows:
+    # the config_hash column of the committed CPU frontier
+    frontier = load_study_config(REPO / "studies" / "configs" / "frontier_cpu.toml")
+    saved = pd.read_parquet(REPO / "studies" / "results" / "frontier_cpu" / "results.parquet", columns=["config_hash"])
+    assert frontier.hash() == saved.config_hash.iloc[0] == "194b9d1bf4b2922a"
 
 
 def test_toml_files_parse(tmp_path):

@@ -1,0 +1,184 @@
+"""Gain sets judged on held-out singular crossings at scale: real plant, NRIC, random payloads.
+
+    python studies/holdout.py [--config studies/configs/holdout.toml] [--out DIR] [--resume]
+
+For each limit scale s (qd_max and qddot_max of eq. (24) times s) and each entry of the config's
+[[candidate]] list (gains, saturation, governor, margin), every held-out crossing of the random
+singular family (`fdc_jax.sim.trajectories.random_singular`, `per_kind` per singularity type, seeds
+the tuners never saw) is rolled out on the real plant (models/indy7_real.xml) driven through NRIC
+(eq. 6), with a payload drawn uniformly from `payload_kg` per path, and judged against s x eq. (24)
+(`fdc_jax.sim.metrics.within_limits`); the Fig. 7 non-singular path is judged beside them.
+A diverged rollout counts as outside and its error is left out of the means (and counted).
+
+Writes DIR/rows.csv (one row per candidate, scale and path; appended candidate by candidate, so a
+killed run resumes with --resume without repeating or losing rows), DIR/results.csv and
+DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
+payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+KINDS = ("wrist", "elbow", "shoulder")
+CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "f_cut", "b0", "a", "k_scale"}
+
+
+def load_config(path: Path) -> dict:
+    cfg = tomllib.loads(Path(path).read_text())
+    need = {"seed", "duration", "per_kind", "payload_kg", "scales", "nric", "candidate"}
+    missing = need - set(cfg)
+    if missing:
+        raise ValueError(f"holdout config {path}: missing keys {sorted(missing)}")
+    for c in cfg["candidate"]:
+        unknown = set(c) - CANDIDATE_KEYS
+        if unknown or "name" not in c:
+            raise ValueError(f"holdout config {path}: candidate {c.get('name')!r} has unknown keys {sorted(unknown)}"
+                             " or no name")
+    return cfg
+
+
+def _markdown(df) -> str:
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
+def summarize(rows, paper_name: str):
+    """Per candidate and scale: inside fraction and mean RMS error per type and payload band."""
+    import pandas as pd
+    df = rows
+    out = []
+    for (scale, name), g in df.groupby(["scale", "candidate"], sort=False):
+        held = g[g.kind != "nonsingular"]
+        ok = ~held.diverged
+        r = {"scale": scale, "candidate": name, "paths": len(held), "diverged": int(held.diverged.sum()),
+             "inside_all": float(held.inside.mean()), "err_mm_all": float(held.pos_err_rms_mm[ok].mean())}
+        for k in KINDS:
+            h = held[held.kind == k]
+            r[f"inside_{k}"] = float(h.inside.mean())
+            r[f"err_mm_{k}"] = float(h.pos_err_rms_mm[~h.diverged].mean())
+        for lo, hi in ((0.0, 1.0), (1.0, 2.0), (2.0, 3.01)):
+            h = held[(held.payload_kg >= lo) & (held.payload_kg < hi)]
+            r[f"inside_{lo:g}-{min(hi, 3):g}kg"] = float(h.inside.mean())
+        ns = g[g.kind == "nonsingular"].iloc[0]
+        r["nonsingular_err_mm"] = float(ns.pos_err_rms_mm)
+        r["nonsingular_inside"] = bool(ns.inside)
+        r["peak_qd_ratio"] = float(held.qd_ratio_max.max())
+        r["peak_qdd_ratio"] = float(held.qdd_ratio_max.max())
+        out.append(r)
+    s = pd.DataFrame(out)
+    for scale in s.scale.unique():
+        ref = s[(s.scale == scale) & (s.candidate == paper_name)].nonsingular_err_mm
+        if len(ref):
+            s.loc[s.scale == scale, "nonsingular_err_vs_paper"] = s.loc[s.scale == scale, "nonsingular_err_mm"] / ref.iloc[0]
+    return s
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "holdout.toml"))
+    ap.add_argument("--out", default="out/holdout")
+    ap.add_argument("--resume", action="store_true", help="keep the rows of candidates already judged")
+    args = ap.parse_args(argv)
+    cfg = load_config(Path(args.config))
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import pandas as pd
+    from fdc_jax.common.files import atomic_write_bytes
+    from fdc_jax.control.config import mode
+    from fdc_jax.control.gains import paper
+    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.model.robot import load_robot, with_payload
+    from fdc_jax.sim.metrics import within_limits
+    from fdc_jax.sim.rollout import simulate
+    from fdc_jax.sim.trajectories import nonsingular, random_singular
+    from fdc_jax.studies.results import device_label
+    from tqdm import tqdm
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows_path = out / "rows.csv"
+    done = pd.read_csv(rows_path) if (args.resume and rows_path.exists()) else None
+    if done is None and rows_path.exists():
+        rows_path.unlink()
+    t0 = time.perf_counter()
+    nominal = load_robot()
+    real = load_robot("models/indy7_real.xml") if cfg["nric"] else None
+    rng = np.random.default_rng(cfg["seed"])
+    lo_kg, hi_kg = cfg["payload_kg"]
+    paths, kinds, payloads = [], [], []
+    for k, kind in enumerate(KINDS):
+        paths.append(random_singular(cfg["seed"] + 1000 + k, cfg["per_kind"], duration=cfg["duration"], kinds=(kind,)))
+        kinds += [kind] * cfg["per_kind"]
+        payloads.append(rng.uniform(lo_kg, hi_kg, cfg["per_kind"]))
+    held = jax.tree_util.tree_map(lambda *x: jnp.concatenate([jnp.asarray(v) for v in x]), *paths)
+    payloads = np.concatenate(payloads)
+    ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
+    lim = paper_limits()
+    chunk = int(cfg.get("chunk", 64))
+    print(f"{len(kinds)} held-out paths x {int(held.t.shape[1])} samples, {len(cfg['candidate'])} candidates x "
+          f"{len(cfg['scales'])} scales, on {device_label()}", flush=True)
+    for cand in cfg["candidate"]:
+        for scale in cfg["scales"]:
+            if done is not None and ((done.candidate == cand["name"]) & (done.scale == scale)).any():
+                continue
+            limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
+            config = mode(cand.get("mode", "JD+CFS"), nric=cfg["nric"], governor=cand.get("governor", "none"),
+                          margin=cand.get("margin", 0.95),
+                          **({"saturation": cand["saturation"]} if "saturation" in cand else {}))
+            base = paper()
+            ks = cand.get("k_scale", 1.0)
+            gains = base.replace(f_cut=cand.get("f_cut", 300.0), b0=cand.get("b0", 50.0), a=cand.get("a", 0.04),
+                                 K=base.K * ks, D=base.D * ks)
+
+            def one(tr, kg):
+                plant = with_payload(real, kg) if real is not None else None
+                return simulate(nominal, gains, tr, config, limits, real=plant, decimation=tr.t.shape[0])[0]
+
+            f = jax.jit(jax.vmap(one))
+            recs = []
+            bar = tqdm(total=len(kinds) + 1, desc=f"{cand['name']} s={scale}", unit="path", file=sys.stderr)
+            for i in range(0, len(kinds), chunk):
+                sl = slice(i, min(i + chunk, len(kinds)))
+                m = jax.device_get(f(jax.tree_util.tree_map(lambda x: x[sl], held), jnp.asarray(payloads[sl])))
+                for j in range(sl.stop - sl.start):
+                    recs.append({"candidate": cand["name"], "scale": scale, "kind": kinds[i + j], "path": i + j,
+                                 "payload_kg": float(payloads[i + j]),
+                                 **{k: float(np.asarray(getattr(m, k))[j]) for k in
+                                    ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")},
+                                 "diverged": bool(np.asarray(m.diverged)[j])})
+                bar.update(sl.stop - sl.start)
+            m = jax.device_get(f(ns, jnp.asarray([1.0])))
+            recs.append({"candidate": cand["name"], "scale": scale, "kind": "nonsingular", "path": -1, "payload_kg": 1.0,
+                         **{k: float(np.asarray(getattr(m, k))[0]) for k in
+                            ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")},
+                         "diverged": bool(np.asarray(m.diverged)[0])})
+            bar.update(1)
+            bar.close()
+            df = pd.DataFrame(recs)
+            df["inside"] = np.asarray(within_limits(df.diverged.to_numpy(), df.qd_ratio_max.to_numpy(),
+                                                    df.qdd_ratio_max.to_numpy()))
+            done = df if done is None else pd.concat([done, df], ignore_index=True)
+            atomic_write_bytes(rows_path, lambda fh, d=done: fh.write(d.to_csv(index=False).encode()))  # one candidate x scale at a time
+    s = summarize(done, cfg["candidate"][0]["name"])
+    s.to_csv(out / "results.csv", index=False)
+    (out / "results.md").write_text(_markdown(s))
+    meta = {"config": cfg, "device": device_label(), "wall_s": round(time.perf_counter() - t0, 1),
+            "samples_per_path": int(held.t.shape[1]), "paths_per_kind": cfg["per_kind"]}
+    (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    print(s.to_string(index=False))
+    print(f"wrote {out}/rows.csv, results.csv, results.md, meta.json in {meta['wall_s']} s")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""A user's limits workflow end to end: `fdc-jax gains --limits L --out G`, then `fdc-jax simulate
+--gains G --limits L`: the gains file carries the controller it was chosen for (the governor), and
+the motion that the paper's default controller takes outside the limits stays inside them."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
+from fdc_jax.sim.trajectories import save_npz
+from fdc_jax.studies.gains_file import gains_to_json
+from fdc_jax.studies.recommended import recommended_gains
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    from testlib import wrist_line
+    d = tmp_path_factory.mktemp("limits")
+    save_npz(jax.tree_util.tree_map(jnp.asarray, wrist_line(T=300, q5_end_deg=-60.0)), d / "line.npz")
+    (d / "tight.json").write_text(json.dumps({"qd_max_deg": [0.75 * x for x in PAPER_QD_MAX_DEG],
+                                              "qdd_max_deg": [0.75 * x for x in PAPER_QDD_MAX_DEG]}))
+    return d
+
+
+def test_gains_for_limits_then_simulate_within_them(files, main):
+    rc, err = main("gains", "--limits", files / "tight.json", "--out", files / "g.json")
+    assert rc == 0, err
+    saved = json.loads((files / "g.json").read_text())
+    assert saved["controller"]["governor"] == "clip" and 0 < saved["controller"]["margin"] < 1
+    assert "governor clip" in err
+    runs = {}
+    for name, extra in (("default", []), ("recommended", ["--gains", files / "g.json"])):
+        rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tight.json",
+                       "--out", files / f"{name}.json", *extra)
+        assert rc == 0, err
+        runs[name] = json.loads((files / f"{name}.json").read_text())
+    d, r = runs["default"], runs["recommended"]
+    assert max(d["qd_ratio_max"], d["qdd_ratio_max"]) > 1.0  # the paper's JD+CFS leaves these limits
+    m = saved["controller"]["margin"]
+    assert max(r["qd_ratio_max"], r["qdd_ratio_max"]) <= m * (1 + 1e-12)
+    assert "governor clip" in r["controller"]
+
+
+def test_governor_flag_and_bad_controller_object(files, main):
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--controller", "dls", "--governor", "clip")
+    assert rc == 2 and "--governor applies to --controller fdc only" in err and len(err.splitlines()) == 1
+    bad = {**json.loads(gains_to_json(recommended_gains())), "controller": {"govenor": "clip"}}
+    (files / "bad.json").write_text(json.dumps(bad))
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--gains", files / "bad.json")
+    assert rc == 2 and "'controller' must be an object with keys among" in err and "govenor" in err
+    assert len(err.splitlines()) == 1

@@ -1,0 +1,151 @@
+"""The acceleration governor: its box against the step of eq. (5) on random states, the guarantee of
+eq. (3) on the nominal plant where the paper's JD+CFS and the constraint saturation leave the
+limits, bit-identical results where it never acts, finite gradients, and clear errors."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from fdc_jax.control.config import ControllerConfig, mode
+from fdc_jax.control.fdc import fdc
+from fdc_jax.control.gains import paper
+from fdc_jax.control.governor import acceleration_box, govern
+from fdc_jax.control.limits import Limits, paper_limits
+from fdc_jax.sim.rollout import simulate
+
+DT = 0.0005
+MARGIN = 0.9
+_ROUNDING = 1e-12  # relative slack for qd + dt qdd
+
+
+def _draws(seed, n=4000, nv=6, outside=False):
+    rng = np.random.default_rng(seed)
+    qd_max = rng.uniform(0.5, 4.0, (n, nv))
+    qdd_max = rng.uniform(1.0, 50.0, (n, nv))
+    spread = 1.5 if outside else MARGIN
+    qd = rng.uniform(-spread, spread, (n, nv)) * qd_max
+    qdd = rng.normal(0, 1, (n, nv)) * qdd_max * rng.choice([0.3, 3.0, 300.0], (n, 1))
+    return qd, qdd, qd_max, qdd_max
+
+
+@pytest.mark.parametrize("kind", ["clip", "scale"])
+def test_governed_step_keeps_the_limits_from_inside(kind):
+    qd, qdd, qd_max, qdd_max = _draws(0)
+    g = np.asarray(jax.vmap(lambda *x: govern(*x, DT, MARGIN, kind))(qdd, qd, qd_max, qdd_max))
+    assert np.all(np.abs(g) <= MARGIN * qdd_max * (1 + _ROUNDING))
+    assert np.all(np.abs(qd + DT * g) <= MARGIN * qd_max * (1 + _ROUNDING))
+    moved = np.any(g != qdd, axis=1)
+    assert 0.2 < moved.mean() < 1.0  # some draws were governed, some were already inside
+
+
+def test_box_is_never_empty_and_holds_zero_inside():
+    qd, _, qd_max, qdd_max = _draws(1, outside=True)
+    lo, hi = map(np.asarray, jax.vmap(lambda *x: acceleration_box(*x, DT, MARGIN))(qd, qd_max, qdd_max))
+    assert np.all(lo <= hi)
+    inside = np.abs(qd) <= MARGIN * qd_max
+    assert np.all(lo[inside] <= 0) and np.all(hi[inside] >= 0)
+    fast = qd > MARGIN * qd_max + DT * MARGIN * qdd_max  # too fast to return in one step: brake at the limit
+    assert fast.any()
+    np.testing.assert_allclose(hi[fast], -MARGIN * qdd_max[fast])
+    np.testing.assert_allclose(lo[fast], -MARGIN * qdd_max[fast])
+
+
+def test_inside_the_box_nothing_changes_and_scale_keeps_direction():
+    qd, qdd, qd_max, qdd_max = _draws(2)
+    for kind in ("clip", "scale"):
+        g = np.asarray(jax.vmap(lambda *x: govern(*x, DT, MARGIN, kind))(qdd, qd, qd_max, qdd_max))
+        lo, hi = map(np.asarray, jax.vmap(lambda *x: acceleration_box(*x, DT, MARGIN))(qd, qd_max, qdd_max))
+        free = np.all((qdd >= lo) & (qdd <= hi), axis=1)
+        assert free.any()
+        np.testing.assert_array_equal(g[free], qdd[free])  # bit for bit
+    # scale: where no velocity bound binds, the governed acceleration is parallel to the asked one
+    g = np.asarray(jax.vmap(lambda *x: govern(*x, DT, MARGIN, "scale"))(qdd, qd, qd_max, qdd_max))
+    s = np.max(np.abs(qdd) / (MARGIN * qdd_max), axis=1, keepdims=True)
+    shortened = qdd / np.maximum(s, 1.0)
+    vel_free = np.all(np.abs(qd + DT * shortened) <= MARGIN * qd_max, axis=1) & (s[:, 0] > 1)
+    assert vel_free.any()
+    np.testing.assert_allclose(g[vel_free], shortened[vel_free], rtol=1e-14)
+
+
+@pytest.fixture(scope="module")
+def hard_paths():
+    """A 3 s random crossing and the Fig. 8 elbow line (3 s), stacked: where the paper's JD+CFS, and
+    on the elbow line even the constraint saturation, leave 0.5 x eq. (24)."""
+    from fdc_jax.sim.trajectories import random_singular, singular_paths
+    crossing = jax.tree_util.tree_map(lambda x: np.asarray(x)[5], random_singular(5, 6, duration=3.0))
+    elbow = singular_paths(duration=3.0)["elbow"]
+    return jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), crossing, elbow)
+
+
+def _half_limits():
+    lim = paper_limits()
+    return Limits(lim.qd_max * 0.5, lim.qdd_max * 0.5)
+
+
+@pytest.mark.parametrize("governor", ["clip", "scale"])
+def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
+    limits, gains = _half_limits(), paper()
+    configs = [mode("JD+CFS"), mode("JD+CFS", saturation="constraint", margin=MARGIN),
+               mode("JD+CFS", governor=governor, margin=MARGIN)]
+    peaks = []
+    for config in configs:
+        run = jax.jit(jax.vmap(lambda tr: simulate(fdc(nominal, None, gains, config, limits), tr, limits)))
+        m, log = run(hard_paths)
+        assert not np.any(np.asarray(m.diverged))
+        qd = np.abs(np.asarray(log.qd)) / np.asarray(limits.qd_max)
+        qdd = np.abs(np.asarray(log.qdd)) / np.asarray(limits.qdd_max)
+        peaks.append((qd.max(axis=(1, 2)), qdd.max(axis=(1, 2))))
+    (qd0, qdd0), (qd1, qdd1), (qd2, qdd2) = peaks
+    assert np.all(np.maximum(qd0, qdd0) > 1.0)  # the paper's JD+CFS leaves the limits on both paths
+    assert max(qd1[1], qdd1[1]) > MARGIN  # the constraint saturation cannot keep the elbow line
+    assert np.all(qd2 <= MARGIN * (1 + _ROUNDING)) and np.all(qdd2 <= MARGIN * (1 + _ROUNDING))
+    assert np.all(np.maximum(qd2, qdd2) > 0.99 * MARGIN)  # the bound was reached: the test can fail
+
+
+def test_where_it_never_acts_results_are_bit_identical(nominal):
+    from testlib import wrist_line
+    traj = jax.tree_util.tree_map(jnp.asarray, wrist_line(T=200, q5_end_deg=-60.0))
+    lim, gains = paper_limits(), paper()
+    limits = Limits(lim.qd_max * 20, lim.qdd_max * 20)  # loose enough for this fast 0.1 s line
+    outs = [jax.jit(lambda tr, c=c: simulate(fdc(nominal, None, gains, c, limits), tr, limits))(traj)
+            for c in (mode("JD+CFS"), mode("JD+CFS", governor="clip"), mode("JD+CFS", governor="scale"))]
+    m0, log0 = outs[0]
+    assert max(float(m0.qd_ratio_max), float(m0.qdd_ratio_max)) < 0.95  # the governor has nothing to do
+    for m, log in outs[1:]:
+        for a, b in zip(jax.tree_util.tree_leaves((m0, log0)), jax.tree_util.tree_leaves((m, log))):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_gradient_through_a_governed_rollout_is_finite(nominal):
+    from testlib import wrist_line
+    traj = jax.tree_util.tree_map(jnp.asarray, wrist_line(T=120, q5_end_deg=-60.0))
+    lim = paper_limits()
+    limits = Limits(lim.qd_max * 0.05, lim.qdd_max * 0.05)  # tight: the governor binds on this short line
+    config = mode("JD+CFS", saturation="smooth", governor="clip", margin=MARGIN)
+    base = paper()
+
+    def loss(logs):
+        g = base.replace(b0=jnp.exp(logs[0]), a=jnp.exp(logs[1]), f_cut=jnp.exp(logs[2]))
+        m, _ = simulate(fdc(nominal, None, g, config, limits), traj, limits)
+        return m.pos_err_rms_mm, m.qdd_ratio_max
+
+    x = jnp.log(jnp.asarray([50.0, 0.04, 300.0]))
+    err, peak = jax.jit(loss)(x)
+    assert float(peak) <= MARGIN * (1 + _ROUNDING) and float(peak) > 0.99 * MARGIN
+    grad = np.asarray(jax.jit(jax.grad(lambda x: loss(x)[0]))(x))
+    assert np.all(np.isfinite(grad)) and np.max(np.abs(grad)) > 0
+    f = jax.jit(lambda x: loss(x)[0])
+    h = 1e-4  # the sign of the largest component matches a central difference
+    i = int(np.argmax(np.abs(grad)))
+    e = jnp.zeros(3).at[i].set(h)
+    assert np.sign(float(f(x + e)) - float(f(x - e))) == np.sign(grad[i])
+
+
+def test_governor_needs_limits_and_a_known_kind(nominal):
+    with pytest.raises(ValueError, match="governor 'clip' needs the limits"):
+        fdc(nominal, None, paper(), mode("JD+CFS", governor="clip"))
+    with pytest.raises(ValueError, match="unknown governor"):
+        ControllerConfig(governor="clamp")
+    with pytest.raises(ValueError, match="unknown governor"):
+        govern(jnp.zeros(6), jnp.zeros(6), jnp.ones(6), jnp.ones(6), DT, MARGIN, "clamp")
