@@ -16,7 +16,9 @@ ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
 gets floor(budget / (3 m T)) steps of m paths: a checkpointed gradient step costs about three
 rollouts (forward, recomputed forward, backward). Each method's pick is its best trial by J
-(the gradient tuner's: its last iterate).
+(the gradient tuner's: its last iterate). With `warm_start_fraction` f, a fifth method spends f of
+the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
+tuner started from the best of them ("sobol+gradient").
 
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
 non-singular path: the fraction inside s x eq. (24) (`within_limits`) and the mean RMS position
@@ -80,9 +82,12 @@ class Evaluator:
         return m
 
 
-def objective(m, refs, mu):
+def objective(m, refs, mu, tracking="ratio"):
     """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess."""
-    e = np.asarray(m.pos_err_rms_mm) / refs[0] + np.asarray(m.rot_err_rms_deg) / refs[1]
+    pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
+    if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
+        pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
+    e = pos + rot
     g = np.maximum(np.asarray(m.qd_ratio_max) - 1, 0) + np.maximum(np.asarray(m.qdd_ratio_max) - 1, 0)
     bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
     e, g = np.where(bad, 10.0, e), np.where(bad, 10.0, g)
@@ -101,7 +106,7 @@ def run_sobol(ev, trajs, refs, cfg, seed):
     th = to_theta(u)
     J, worst = [], []
     for i in range(0, len(th), cfg["batch"]):
-        j, w = objective(ev(th[i:i + cfg["batch"]], trajs), refs, cfg["mu"])
+        j, w = objective(ev(th[i:i + cfg["batch"]], trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
         J.append(j)
         worst.append(w)
     return th, np.concatenate(J), np.concatenate(worst)
@@ -121,7 +126,7 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
     for _ in range(-(-cfg["n_trials"] // cfg["batch"])):
         trials = [study.ask(dist) for _ in range(cfg["batch"])]
         th = np.log([[t.params[k] for k in PARAMS] for t in trials])
-        J, w = objective(ev(th, trajs), refs, cfg["mu"])
+        J, w = objective(ev(th, trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
         for t, j in zip(trials, J):
             study.tell(t, float(j))
         th_all.append(th)
@@ -131,12 +136,13 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
         np.concatenate(w_all)[:cfg["n_trials"]]
 
 
-def run_gradient(train_trajs, scale, cfg, out, refs, T):
+def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient"):
+    """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters theta0."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
     from fdc_jax.studies.gains_file import gains_from_json
     from fdc_jax.studies.tune_run import run_tune
     n_train, m = len(train_trajs), cfg["grad_batch"]
-    budget = cfg["n_trials"] * n_train * T
+    budget = int(fraction * cfg["n_trials"] * n_train * T)
     steps = max(1, budget // (3 * m * T))
     per_epoch = -(-n_train // m)
     epochs = max(1, steps // per_epoch)
@@ -149,13 +155,16 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T):
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
                  "learning_rate": cfg["learning_rate"], "constraint": "augmented_lagrangian",
                  "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
-                 "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4},
+                 "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
+                 "tracking": cfg.get("tracking", "ratio")},
         "train": {"builtin": ["wrist"]},
         "holdout": {"builtin": ["wrist"]},
     }
+    if theta0 is not None:
+        tune_cfg["base"] = {k: float(np.exp(v)) for k, v in zip(PARAMS, theta0)}
     t0 = time.perf_counter()
-    shutil.rmtree(out / f"gradient_s{scale}", ignore_errors=True)  # a re-run of the study starts afresh
-    path = run_tune(tune_cfg, out / f"gradient_s{scale}", progress=False, train=train_trajs,
+    shutil.rmtree(out / f"{tag}_s{scale}", ignore_errors=True)  # a re-run of the study starts afresh
+    path = run_tune(tune_cfg, out / f"{tag}_s{scale}", progress=False, train=train_trajs,
                     holdout={"wrist": next(iter(train_trajs.values()))})
     g = gains_from_json(path)
     th = np.log([float(g.f_cut), float(g.b0), float(g.a)])
@@ -194,7 +203,11 @@ def main(argv=None):
     dur, seed = cfg["duration"], cfg["seed"]
     nominal = load_robot()
     train_b = random_singular(seed + 11, cfg["n_train"], duration=dur)
-    train = {f"train-{i}": _stack(train_b, i) for i in range(cfg["n_train"])}
+    if cfg.get("nonsingular_train"):  # figure-eights away from singularities, so accuracy there counts too
+        from fdc_jax.sim.trajectories import random_nonsingular
+        ns_b = random_nonsingular(seed + 13, cfg["nonsingular_train"], duration=dur)
+        train_b = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), train_b, ns_b)
+    train = {f"train-{i}": _stack(train_b, i) for i in range(int(train_b.t.shape[0]))}
     train_j = jax.tree_util.tree_map(jnp.asarray, train_b)
     T = int(train_j.t.shape[1])
     hold = {kind: jax.tree_util.tree_map(jnp.asarray, random_singular(seed + 101 + k, cfg["holdout_per_kind"],
@@ -224,8 +237,20 @@ def main(argv=None):
             trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
                         "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
         th, info = run_gradient(train, scale, cfg, out, refs, T)
-        J, worst = objective(ev(th[None], train_j), refs, cfg["mu"])
+        J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
         methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]), **info}
+        warm = cfg.get("warm_start_fraction")
+        if warm:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+            t0, s0 = time.perf_counter(), ev.row_steps
+            k = max(1, int(round(warm * cfg["n_trials"])))
+            th_s, J_s, _ = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
+            sobol_steps = ev.row_steps - s0
+            th, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[int(np.argmin(J_s))],
+                                    fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
+            J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+            info.update(row_steps=info["row_steps"] + sobol_steps, wall_s=time.perf_counter() - t0)
+            methods["sobol+gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
+                                         **info}
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS"), limits,

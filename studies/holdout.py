@@ -94,6 +94,8 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
     import pandas as pd
+    from tqdm import tqdm
+
     from fdc_jax.common.files import atomic_write_bytes
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
@@ -103,7 +105,6 @@ def main(argv=None):
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import nonsingular, random_singular
     from fdc_jax.studies.results import device_label
-    from tqdm import tqdm
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -53,6 +53,11 @@ Where it cannot:
   which is below every bound, then clips it to [lo, hi]: it keeps the same guarantee (it is only
   more conservative), and its gradient is non-zero through every bound, not just the active one.
 
+What the spring scale cannot do, the acceleration governor of `fdc_jax.control.governor` does:
+it clamps the whole acceleration of eq. (12) (damping part included) into the box that keeps
+eq. (3), so its guarantee holds at every step; with it on, this saturation only decides how much
+of the spring the clamped acceleration carries.
+
 The selective schedule `fdc_jax.control.reshaping.f_cut_schedule` is a cap that follows |J| as
 eq. (17) does: high far from singularities (accuracy), low near them (energy). It bounds the
 spring energy (eq. 19) but gives no guarantee on eq. (3) by itself; with the constraint

@@ -30,6 +30,7 @@ BUILTIN_PATHS = ("wrist", "elbow", "shoulder")
 DTYPES = ("float32", "float64")
 CONSTRAINTS = ("penalty", "augmented_lagrangian")
 AGGREGATES = ("mean", "max", "per_path")  # how the training paths' constraints combine
+TRACKINGS = ("ratio", "log")  # tracking term per path: error / ref, or log(error / ref) (scale-free)
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
 
@@ -196,6 +197,7 @@ class TuneSettings:
     sharpness: float = 8.0  # n of the smooth saturation used for gradients
     aggregate: str = "mean"  # paths' constraints: "mean", "max" (smooth max) or "per_path" (own multiplier)
     temperature: float = 20.0  # of the smooth maximum over paths (aggregate = "max")
+    tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref), every path's relative change counts alike
     checkpoint_every: int = 1  # [steps] between checkpoints (--resume continues from the last)
 
 
@@ -222,7 +224,7 @@ class TuneConfig:
 
 # Fields added after studies were first saved: left out of the hash at their default, so that a
 # sweep or tuning run started before they existed still resumes.
-_LATER_DEFAULTS = {"study": {"governor": "none"}}
+_LATER_DEFAULTS = {"study": {"governor": "none"}, "tune": {"tracking": "ratio"}}
 
 
 def _to_dict(cfg) -> dict:

@@ -13,7 +13,7 @@ from fdc_jax.control.config import DT, GOVERNORS, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
 
 
 class _Reader:
@@ -321,6 +321,7 @@ def _tune(r: _Reader, data: dict, study: Study) -> TuneSettings:
         sharpness=r.number(t, "tune", "sharpness", d.sharpness),
         aggregate=r.string(t, "tune", "aggregate", d.aggregate, AGGREGATES),
         temperature=r.number(t, "tune", "temperature", d.temperature, positive=True),
+        tracking=r.string(t, "tune", "tracking", d.tracking, TRACKINGS),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
     if s.rho_growth < 1:
         r.fail("tune.rho_growth", f"must be >= 1, got {s.rho_growth}")

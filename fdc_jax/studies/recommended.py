@@ -2,42 +2,43 @@
 
 Without limits: the paper's eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller (what
 `fdc-jax simulate` uses unless given --gains). With limits (`fdc-jax gains --limits LIMITS.json`):
-the acceleration governor of `fdc_jax.control.governor` keeps the nominal motion inside margin x
-the limits at every step, for any gains (its guarantee), and (f_cut, b0, a) come from the tuning
-study `studies/compare_tuners.py` (`TUNED`), interpolated in the tightest limit scale
-s = min_i min(qd_max_i / 159-179 deg/s, qddot_max_i / 2000 deg/s^2) against eq. (24).
+the same gains, with the acceleration governor of `fdc_jax.control.governor` keeping the nominal
+motion inside 0.95 x the limits at every step (its guarantee, for any gains and path).
+
+Why the paper's gains and not tuned ones: with the governor on, the tuners of
+`studies/compare_tuners.py` (config compare_tuners_governor.toml, results in
+studies/results/compare_tuners_governor) found (f_cut, b0, a) that cut the mean error on the
+training crossings by at most 9 %, all with more and wider joint damping (b0 up to 210, a up to
+0.28), which cost 1.4-6.7 x the paper's error on the non-singular Fig. 7 path; and on the held-out
+crossings at scale (studies/results/holdout: 600 paths of 8 s, real plant through NRIC, payloads
+0-3 kg) the paper's gains with the governor keep 100 % inside 0.5 x and 0.75 x eq. (24) at the
+error of the paper's gains without it. The limit scale of the limits given is reported
+(`limit_scale`), not used to change the gains.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from fdc_jax.control.config import ControllerConfig, mode
-from fdc_jax.control.gains import F_CUT_DEFAULT, NV, PAPER_K, Gains, make_gains, paper
-from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, Limits, make_limits
+from fdc_jax.control.gains import F_CUT_DEFAULT, NV, Gains, paper
+from fdc_jax.control.limits import (
+    PAPER_QD_MAX_DEG,
+    PAPER_QDD_MAX_DEG,
+    Limits,
+    make_limits,
+)
 
 RECOMMENDED_MODE = "JD+CFS"
 LIMITS_SATURATION = "continuous"  # the spring-force saturation with limits (the paper's, continuous)
 LIMITS_GOVERNOR = "clip"  # eq. (3) imposed on the nominal acceleration, joint by joint
 LIMITS_MARGIN = 0.95  # the governor keeps 0.95 x the limits: room for the real plant's NRIC transient
 
-# (limit scale s, f_cut [N], b0 [N m s/rad], a [m^3]): at each scale the pick with the lowest
-# training objective among the four tuners of studies/results/compare_tuners (Indy7, nominal
-# plant, JD + constraint_smooth, margin 0.95; 8 training crossings of 1 s): the Sobol sweep's at
-# both. On that study's held-out crossings it kept 33 % (s = 0.5) and 67 % (s = 0.75) inside the
-# limits, against 8 % and 25 % for the paper's gains, at 5-6 mm on the Fig. 7 path where the
-# paper's gains give 0.2 mm: short of the issue's targets (see the study's results.md).
-TUNED = (
-    (0.5, 930.2617829694291, 237.5407425843654, 0.17530101863618752),
-    (0.75, 930.2617829694291, 237.5407425843654, 0.17530101863618752),
-)
-
 
 class Recommendation(NamedTuple):
-    """Gains, the controller they were tuned for, and the limits it keeps."""
+    """Gains, the controller they are meant for, and the limits it keeps."""
 
     gains: Gains
     config: ControllerConfig
@@ -72,24 +73,16 @@ def _as_limits(limits, nv: int = NV) -> Limits:
 
 def recommendation(limits=None, robot=None) -> Recommendation:
     """The recommended gains and controller for `limits` (a `Limits` or {"qd_max_deg": [...],
-    "qdd_max_deg": [...]}) on `robot` (default: the Indy7 the table was tuned on)."""
+    "qdd_max_deg": [...]}) on `robot` (default: the Indy7); the module docstring says why."""
     nv = NV if robot is None else robot.nv  # the NRIC gains follow the arm (`nric_defaults`)
     if limits is None:
         return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=nv), mode(RECOMMENDED_MODE), None, None,
                               "the paper's gains, JD+CFS with f_cut = 300 N (no limits given)")
     lim = _as_limits(limits, nv)
-    # Another arm's limits are its own scale (1): the table was tuned against eq. (24) on the Indy7.
+    # Another arm's limits are its own scale (1): eq. (24) is the Indy7's.
     s = limit_scale(lim) if lim.qd_max.shape[0] == len(PAPER_QD_MAX_DEG) else 1.0
-    table = np.asarray(TUNED)
-    ls = np.log(table[:, 0])
-    x = float(np.clip(math.log(s), ls[0], ls[-1]))
-    f_cut, b0, a = (float(np.exp(np.interp(x, ls, np.log(table[:, k])))) for k in (1, 2, 3))
-    gains = make_gains(PAPER_K, damping_ratio=30.0, b0=b0, a=a, f_cut=f_cut, nv=nv)  # eq. (23) K and D
+    gains = paper(f_cut=F_CUT_DEFAULT, nv=nv)
     note = f"limit scale {s:.3g} x eq. (24)"
-    if not table[0, 0] <= s <= table[-1, 0]:
-        note += f" (outside the tuned {table[0, 0]:g}-{table[-1, 0]:g}: the nearest row is used)"
-    if robot is not None and getattr(robot, "name", "indy7") not in ("indy7", "indy7_real"):
-        note += f"; tuned on the Indy7, not on '{robot.name}': the governor still keeps its limits"
     config = mode(RECOMMENDED_MODE, saturation=LIMITS_SATURATION, governor=LIMITS_GOVERNOR, margin=LIMITS_MARGIN)
     return Recommendation(gains, config, lim, s, note)
 

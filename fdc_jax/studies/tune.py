@@ -88,6 +88,7 @@ class TuneProblem:
     base_ratio: float = 30.0  # D = r dt K of the base gains (for damping_ratio)
     aggregate: str = "mean"  # how members' constraints combine: "mean", "max", "per_path" (`_combine`)
     temperature: float = 20.0  # of the smooth maximum
+    tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref) (`member_terms`)
 
     def theta0(self) -> dict[str, jax.Array]:
         """log of the base values (k_scale starts at 1)."""
@@ -126,7 +127,10 @@ class TuneProblem:
     def member_terms(self, theta, traj: Trajectory, refs: jax.Array):
         """(f_k, g_k1, g_k2) of one trajectory, (3,), and whether it counts (did not diverge)."""
         m = self.member_metrics(theta, traj)
-        terms = jnp.stack([m.pos_err_rms_mm / refs[0] + m.rot_err_rms_deg / refs[1],
+        pos, rot = m.pos_err_rms_mm / refs[0], m.rot_err_rms_deg / refs[1]
+        if self.tracking == "log":  # scale-free: a path's error doubling costs log 2, however small it is
+            pos, rot = jnp.log(jnp.maximum(pos, 1e-9)), jnp.log(jnp.maximum(rot, 1e-9))
+        terms = jnp.stack([pos + rot,
                            jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0)])
         return terms, ~m.diverged & jnp.all(jnp.isfinite(terms))
 
@@ -233,7 +237,7 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        real=real_plant_for(nominal, st.real_model, dtype=dtype)[0] if st.nric else None,
                        base=base, control=control, limits=lim, params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
-                       temperature=ts.temperature)
+                       temperature=ts.temperature, tracking=ts.tracking)
 
 
 def _trajectories(spec, given, st, dtype):

@@ -54,7 +54,7 @@ def test_box_is_never_empty_and_holds_zero_inside():
 def test_inside_the_box_nothing_changes_and_scale_keeps_direction():
     qd, qdd, qd_max, qdd_max = _draws(2)
     for kind in ("clip", "scale"):
-        g = np.asarray(jax.vmap(lambda *x: govern(*x, DT, MARGIN, kind))(qdd, qd, qd_max, qdd_max))
+        g = np.asarray(jax.vmap(lambda *x, k=kind: govern(*x, DT, MARGIN, k))(qdd, qd, qd_max, qdd_max))
         lo, hi = map(np.asarray, jax.vmap(lambda *x: acceleration_box(*x, DT, MARGIN))(qd, qd_max, qdd_max))
         free = np.all((qdd >= lo) & (qdd <= hi), axis=1)
         assert free.any()
@@ -90,7 +90,7 @@ def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
                mode("JD+CFS", governor=governor, margin=MARGIN)]
     peaks = []
     for config in configs:
-        run = jax.jit(jax.vmap(lambda tr: simulate(fdc(nominal, None, gains, config, limits), tr, limits)))
+        run = jax.jit(jax.vmap(lambda tr, c=config: simulate(fdc(nominal, None, gains, c, limits), tr, limits)))
         m, log = run(hard_paths)
         assert not np.any(np.asarray(m.diverged))
         qd = np.abs(np.asarray(log.qd)) / np.asarray(limits.qd_max)
@@ -131,7 +131,7 @@ def test_gradient_through_a_governed_rollout_is_finite(nominal):
         return m.pos_err_rms_mm, m.qdd_ratio_max
 
     x = jnp.log(jnp.asarray([50.0, 0.04, 300.0]))
-    err, peak = jax.jit(loss)(x)
+    _, peak = jax.jit(loss)(x)
     assert float(peak) <= MARGIN * (1 + _ROUNDING) and float(peak) > 0.99 * MARGIN
     grad = np.asarray(jax.jit(jax.grad(lambda x: loss(x)[0]))(x))
     assert np.all(np.isfinite(grad)) and np.max(np.abs(grad)) > 0

@@ -113,6 +113,21 @@ def test_diverged_members_are_masked(setup):
     assert float(fake.objective(theta, flags, mult, jnp.ones(2))[0]) == pytest.approx(10.0)
 
 
+def test_log_tracking_counts_relative_change(setup):
+    problem = setup[0]
+    fields = {f: getattr(problem, f) for f in problem.__dataclass_fields__}
+    fake = _FakeProblem(**{**fields, "tracking": "log"})
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    flags = Trajectory(*(jnp.array([0.0, 1.0]),) * 8)
+    mult = Multipliers(jnp.array([1.0, 0.0]), jnp.asarray(0.0))
+    (loss, _), grads = fake.value_and_grad(theta, flags, mult, jnp.ones(2))
+    assert float(loss) == pytest.approx(np.log(2.0) + np.log(4.0) + 4)  # log pos + log rot + qd excess
+    assert float(grads["f_cut"]) == pytest.approx(1 + 1 + 8)  # d/dlog x of log x + log 2x + x^2
+    assert parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tracking": "log"}}).tune.tracking == "log"
+    with pytest.raises(ValueError, match="key 'tune.tracking'"):
+        parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tracking": "square"}})
+
+
 def test_gains_json_round_trip(tmp_path):
     g = paper().replace(f_cut=jnp.asarray(123.5), b0=jnp.asarray(7.0))
     text = gains_to_json(g, tmp_path / "g.json")

@@ -43,7 +43,8 @@ from fdc_jax.sim.trajectories.files import (load_npz, mat_to_quat, rotation_vect
                                             starts_off_path)
 from fdc_jax.sim.trajectories.joint_paths import from_joint_path, joint_path_kinematics
 from fdc_jax.sim.trajectories.paper_paths import nonsingular, regulation
-from fdc_jax.sim.trajectories.random_family import KINDS, random_singular, random_singular_specs, stack
+from fdc_jax.sim.trajectories.random_family import (KINDS, random_nonsingular, random_singular,
+                                                    random_singular_specs, stack)
 from fdc_jax.sim.trajectories.singular import (ELBOW_SPEC, LINE_SCALE, LOST_BLEND, SHOULDER_SPEC, WRIST_SPEC,
                                                SingularSpec, shoulder_q2, singular_crossing, singular_line,
                                                singular_paths, wrist_fig5)

@@ -11,6 +11,7 @@ from fdc_jax.control.config import DT
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.model.robot import Robot
 from fdc_jax.sim.trajectories.joint_paths import joint_path_kinematics
+from fdc_jax.sim.trajectories.paper_paths import nonsingular
 from fdc_jax.sim.trajectories.singular import SingularSpec, shoulder_q2, singular_line
 from fdc_jax.sim.trajectories.timing import _CHUNK, _DEG, _robot, _times
 
@@ -145,6 +146,34 @@ def random_singular(key, n: int, duration: float = 2.0, dt: float = DT,
                 spec = random_singular_specs(base + 7919 * (i + 1) + attempt, 1, duration, dt, robot, (spec.kind,))[0]
         else:
             raise ValueError(f"random_singular: no reachable {spec.kind} line after 100 draws")
+    return stack(out)
+
+
+def random_nonsingular(key, n: int, duration: float = 6.0, dt: float = DT,
+                       robot: Robot | None = None) -> Trajectory:
+    """n random non-singular figure-eights about home (the family of Fig. 7's path), stacked.
+
+    `nonsingular` with each amplitude of Fig. 7's (4, 7.5, 2 cm) scaled by U(0.5, 1.2), tilts
+    U(2, 10) deg about x and y, and 1 or 2 loops: motions away from singularities for training a
+    tuner not to trade their accuracy away; the Fig. 7 path itself is not among them.
+
+    Args:
+      key: a JAX PRNG key or an int seed.
+      n: number of trajectories.
+      duration: trajectory length [s].
+      dt: sample period [s].
+      robot: the arm (default: the Indy7).
+
+    Returns:
+      The stacked `Trajectory`.
+    """
+    rng = _rng(key)
+    out = []
+    for _ in range(n):
+        amp = np.array([0.04, 0.075, 0.02]) * rng.uniform(0.5, 1.2, 3)
+        tilt = rng.uniform(2.0, 10.0, 2)
+        out.append(nonsingular(robot, duration, dt, amplitude=tuple(amp), tilt=tuple(tilt),
+                               cycles=int(rng.integers(1, 3))))
     return stack(out)
 
 
