@@ -23,7 +23,8 @@ tuner started from the best of them ("sobol+gradient").
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
 non-singular path: the fraction inside s x eq. (24) (`within_limits`) and the mean RMS position
 error, per type, beside the paper's gains (eq. 23, JD+CFS continuous, f_cut = 300 N) as the
-reference row. Writes DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv.
+reference row, and the same gains under the study's controller ("paper (study controller)": with
+the governor, the point the tuners must beat). Writes DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv.
 """
 
 from __future__ import annotations
@@ -225,7 +226,11 @@ def main(argv=None):
         paper_th = np.log([[300.0, 50.0, 0.04]])
         m0 = ev(paper_th, train_j)
         refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
-        methods = {}
+        J0, worst0 = objective(m0, refs, cfg["mu"], cfg.get("tracking", "ratio"))
+        # the paper's gains under the study's own controller (governor, saturation): the point to beat
+        methods = {"paper (study controller)": {"theta": paper_th[0], "train_J": float(J0[0]),
+                                                "train_worst_excess": float(worst0[0]), "row_steps": 0,
+                                                "wall_s": 0.0, "trials": 1}}
         for name, fn in (("sobol", lambda: run_sobol(ev, train_j, refs, cfg, seed)),
                          ("optuna_tpe", lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed)),
                          ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):

@@ -7,13 +7,13 @@ motion inside 0.95 x the limits at every step (its guarantee, for any gains and 
 
 Why the paper's gains and not tuned ones: with the governor on, the tuners of
 `studies/compare_tuners.py` (config compare_tuners_governor.toml, results in
-studies/results/compare_tuners_governor) found (f_cut, b0, a) that cut the mean error on the
-training crossings by at most 9 %, all with more and wider joint damping (b0 up to 210, a up to
-0.28), which cost 1.4-6.7 x the paper's error on the non-singular Fig. 7 path; and on the held-out
-crossings at scale (studies/results/holdout: 600 paths of 8 s, real plant through NRIC, payloads
-0-3 kg) the paper's gains with the governor keep 100 % inside 0.5 x and 0.75 x eq. (24) at the
-error of the paper's gains without it. The limit scale of the limits given is reported
-(`limit_scale`), not used to change the gains.
+studies/results/compare_tuners_governor: crossings and non-singular figure-eights, log errors)
+found no set with a lower held-out crossing error than these gains at 0.5 x eq. (24), and at most
+9 % lower at 0.75 x, with rankings on the training paths that did not carry over to the held-out
+ones; and on held-out crossings at scale (studies/results/holdout: 600 paths of 8 s, real plant
+through NRIC, payloads 0-3 kg) these gains with the governor keep 100 % inside 0.5 x and 0.75 x
+eq. (24) at the error of the paper's gains without it. The limit scale of the limits given is
+reported (`limit_scale`), not used to change the gains.
 """
 
 from __future__ import annotations
