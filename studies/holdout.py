@@ -13,7 +13,9 @@ A diverged rollout counts as outside and its error is left out of the means (and
 Writes DIR/rows.csv (one row per candidate, scale and path; appended candidate by candidate, so a
 killed run resumes with --resume without repeating or losing rows), DIR/results.csv and
 DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
-payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json.
+payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json. A
+candidate's `start = "held"` starts the real plant holding q0 under its payload
+(`fdc_jax.control.nric.held_integral`) instead of released from rest.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 KINDS = ("wrist", "elbow", "shoulder")
-CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "f_cut", "b0", "a", "k_scale"}
+CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale"}
 
 
 def load_config(path: Path) -> dict:
@@ -135,7 +137,7 @@ def main(argv=None):
                 continue
             limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
             config = mode(cand.get("mode", "JD+CFS"), nric=cfg["nric"], governor=cand.get("governor", "none"),
-                          margin=cand.get("margin", 0.95),
+                          margin=cand.get("margin", 0.95), start=cand.get("start", "rest"),
                           **({"saturation": cand["saturation"]} if "saturation" in cand else {}))
             base = paper()
             ks = cand.get("k_scale", 1.0)
