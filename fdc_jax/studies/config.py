@@ -238,7 +238,8 @@ def _to_dict(cfg) -> dict:
 
 
 def config_hash(cfg, extra: str = "") -> str:
-    """16 hex digits of sha256 over the canonical JSON of the config (source path excluded).
+    """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
+    fields added later left out while at their defaults: study.governor "none", tune.tracking "ratio").
 
     Args:
       cfg: a study config dataclass.
