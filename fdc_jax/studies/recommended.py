@@ -12,7 +12,9 @@ found no set with a lower held-out crossing error than these gains at 0.5 x eq. 
 9 % lower at 0.75 x, with rankings on the training paths that did not carry over to the held-out
 ones; and on held-out crossings at scale (studies/results/holdout: 600 paths of 8 s, real plant
 through NRIC, payloads 0-3 kg) these gains with the governor keep 100 % inside 0.5 x and 0.75 x
-eq. (24) at the error of the paper's gains without it. The limit scale of the limits given is
+eq. (24) at the error of the paper's gains without it, where the set tuned on 64 crossings
+(studies/results/tune_governor) tracks 9-12 % better but keeps only 87 % inside (the real plant
+overshoots the governed motion under NRIC). The limit scale of the limits given is
 reported (`limit_scale`), not used to change the gains.
 """
 
