@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 KINDS = ("wrist", "elbow", "shoulder")
+METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")  # kept per row
 CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale"}
 
 
@@ -54,10 +55,9 @@ def _markdown(df) -> str:
     return "\n".join(lines) + "\n"
 
 
-def summarize(rows, paper_name: str):
+def summarize(df, paper_name: str):
     """Per candidate and scale: inside fraction and mean RMS error per type and payload band."""
     import pandas as pd
-    df = rows
     out = []
     for (scale, name), g in df.groupby(["scale", "candidate"], sort=False):
         held = g[g.kind != "nonsingular"]
@@ -149,23 +149,21 @@ def main(argv=None):
                 return simulate(nominal, gains, tr, config, limits, real=plant, decimation=tr.t.shape[0])[0]
 
             f = jax.jit(jax.vmap(one))
+            def record(m, j, kind, path, kg, name=cand["name"], scale=scale):
+                """One row: member j of the metrics m."""
+                return {"candidate": name, "scale": scale, "kind": kind, "path": path, "payload_kg": kg,
+                        **{k: float(np.asarray(getattr(m, k))[j]) for k in METRICS},
+                        "diverged": bool(np.asarray(m.diverged)[j])}
+
             recs = []
             bar = tqdm(total=len(kinds) + 1, desc=f"{cand['name']} s={scale}", unit="path", file=sys.stderr)
             for i in range(0, len(kinds), chunk):
                 sl = slice(i, min(i + chunk, len(kinds)))
                 m = jax.device_get(f(jax.tree_util.tree_map(lambda x: x[sl], held), jnp.asarray(payloads[sl])))
-                for j in range(sl.stop - sl.start):
-                    recs.append({"candidate": cand["name"], "scale": scale, "kind": kinds[i + j], "path": i + j,
-                                 "payload_kg": float(payloads[i + j]),
-                                 **{k: float(np.asarray(getattr(m, k))[j]) for k in
-                                    ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")},
-                                 "diverged": bool(np.asarray(m.diverged)[j])})
+                recs += [record(m, j, kinds[i + j], i + j, float(payloads[i + j])) for j in range(sl.stop - sl.start)]
                 bar.update(sl.stop - sl.start)
             m = jax.device_get(f(ns, jnp.asarray([1.0])))
-            recs.append({"candidate": cand["name"], "scale": scale, "kind": "nonsingular", "path": -1, "payload_kg": 1.0,
-                         **{k: float(np.asarray(getattr(m, k))[0]) for k in
-                            ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")},
-                         "diverged": bool(np.asarray(m.diverged)[0])})
+            recs.append(record(m, 0, "nonsingular", -1, 1.0))
             bar.update(1)
             bar.close()
             df = pd.DataFrame(recs)

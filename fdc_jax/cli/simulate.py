@@ -50,8 +50,8 @@ def run_simulate(args) -> int:
         if args.gains:
             from fdc_jax.studies.gains_file import controller_from_json
             saved = controller_from_json(args.gains)  # the controller the gains were chosen for
-        name = args.mode or saved.pop("mode", "JD+CFS")
-        saved.pop("mode", None)
+        name = args.mode or saved.get("mode", "JD+CFS")
+        saved.pop("mode", None)  # the rest are ControllerConfig fields
         given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin}
         overrides = {**saved, **{k: v for k, v in given.items() if v is not None}, "nric": bool(args.nric)}
         config = mode(name, **overrides)

@@ -39,6 +39,13 @@ def needs_limits(config: "ControllerConfig") -> bool:
     return config.saturation in CONSTRAINT_SATURATIONS or config.governor != "none"
 
 
+def require_limits(config: "ControllerConfig", limits) -> None:
+    """Raise (one line) if the step reads the limits of eq. (3) (`needs_limits`) and none were given."""
+    if needs_limits(config) and limits is None:
+        what = f"governor '{config.governor}'" if config.governor != "none" else f"saturation '{config.saturation}'"
+        raise ValueError(f"{what} needs the limits of eq. (3): pass limits to fdc()")
+
+
 def check_choice(kind: str, value, choices) -> None:
     """Check `value` against `choices` (the mode check of fdc_jax).
 

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig, needs_limits
+from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig, require_limits
 from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
@@ -103,8 +103,7 @@ def constrained_acceleration(nominal_terms: RobotTerms, gains: Gains, config: Co
     ||Ke||)] that keeps |qddot| and the next |qdot| within config.margin x `limits`
     (`constraint_spring_scale`; smooth for "constraint_smooth"). Set f_cut large for no constant cap.
     """
-    if limits is None:
-        raise ValueError(f"saturation '{config.saturation}' needs the limits of eq. (3): pass limits to fdc()")
+    require_limits(config, limits)
     q0, q1 = stable_pd_affine(nominal_terms, qd, gains.K, e, gains.D, edot, b, config.dt,
                               config.damping_form == "implicit")
     ke = so3.safe_norm(gains.K * e)
@@ -133,12 +132,11 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     Returns:
       (next state, `StepLog` of this period).
     """
+    require_limits(config, limits)
     dt = config.dt
     tn = robot_terms(nominal, state.q, state.qd, config.backend)
     qdd, e, b, sat = impedance_acceleration(tn, gains, config, state.qd, target, state.q, state.q_rest, limits)
     if config.governor != "none":
-        if limits is None:
-            raise ValueError(f"governor '{config.governor}' needs the limits of eq. (3): pass limits to fdc()")
         qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor)
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
     q_next, qd_next = nominal_plant_step(state.q, state.qd, qdd, dt)
@@ -176,9 +174,7 @@ def fdc(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConf
     """
     if config.nric and real is None:
         raise ValueError("config.nric is set but no real plant was given")
-    if needs_limits(config) and limits is None:
-        what = f"governor '{config.governor}'" if config.governor != "none" else f"saturation '{config.saturation}'"
-        raise ValueError(f"{what} needs the limits of eq. (3): pass limits to fdc()")
+    require_limits(config, limits)
 
     def init(q0):
         state = init_state(q0)
