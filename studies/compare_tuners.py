@@ -21,8 +21,9 @@ the budget on the first f x n_trials points of the same Sobol sequence and the r
 tuner started from the best of them ("sobol+gradient").
 
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
-non-singular path: the fraction inside s x eq. (24) (`within_limits`) and the mean RMS position
-error, per type, beside the paper's gains (eq. 23, JD+CFS continuous, f_cut = 300 N) as the
+non-singular path: the fraction inside s x eq. (24) (`within_limits`), the mean RMS position
+error per type, the mean RMS orientation error, and `holdout_J`, the tuners' own objective J on
+the held-out paths (tracking in position and orientation, with the training refs), beside the paper's gains (eq. 23, JD+CFS continuous, f_cut = 300 N) as the
 reference row, and the same gains under the study's controller ("paper (study controller)": with
 the governor, the point the tuners must beat). Writes DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv.
 """
@@ -157,7 +158,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "learning_rate": cfg["learning_rate"], "constraint": "augmented_lagrangian",
                  "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
                  "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
-                 "tracking": cfg.get("tracking", "ratio")},
+                 "tracking": cfg.get("tracking", "ratio"), "schedule": cfg.get("schedule", "constant"),
+                 "gradient_saturation": cfg.get("gradient_saturation", "smooth")},
         "train": {"builtin": ["wrist"]},
         "holdout": {"builtin": ["wrist"]},
     }
@@ -274,18 +276,26 @@ def main(argv=None):
                 picks.setdefault(str(scale), {})[name] = {k: float(v) for k, v in zip(PARAMS, np.exp(mth["theta"]))}
             else:
                 row.update(f_cut=300.0, b0=50.0, a=0.04)
-            inside, errs = [], []
+            inside, errs, rots, Js = [], [], [], []
             for kind, trajs in hold.items():
                 m = judge(trajs)
                 ok = np.asarray(within_limits(np.asarray(m.diverged), np.asarray(m.qd_ratio_max),
                                               np.asarray(m.qdd_ratio_max)))
-                err = np.asarray(m.pos_err_rms_mm)[~np.asarray(m.diverged)]
+                live = ~np.asarray(m.diverged)
+                err, rot = np.asarray(m.pos_err_rms_mm)[live], np.asarray(m.rot_err_rms_deg)[live]
                 row[f"inside_{kind}"] = float(ok.mean())
                 row[f"err_mm_{kind}"] = float(err.mean()) if err.size else float("nan")
                 inside.append(ok)
                 errs.append(err)
+                rots.append(rot)
+                # the tuners' own objective on these paths (per-path terms; diverged paths count 10)
+                Js.append(objective(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs, cfg["mu"],
+                                    cfg.get("tracking", "ratio"))[0][0] * len(ok))
+            n_hold = sum(len(x) for x in inside)
             row["inside_all"] = float(np.concatenate(inside).mean())
             row["err_mm_all"] = float(np.concatenate(errs).mean())
+            row["err_deg_all"] = float(np.concatenate(rots).mean())
+            row["holdout_J"] = float(sum(Js) / n_hold)
             m = judge(ns)
             row["nonsingular_err_mm"] = float(np.asarray(m.pos_err_rms_mm)[0])
             row["nonsingular_inside"] = bool(within_limits(bool(np.asarray(m.diverged)[0]),
@@ -304,7 +314,7 @@ def main(argv=None):
             "picks": picks}
     (out / "picks.json").write_text(json.dumps(meta, indent=2) + "\n")
     cols = ["scale", "method", "f_cut", "b0", "a", "budget_row_steps", "inside_all", "inside_wrist", "inside_elbow",
-            "inside_shoulder", "err_mm_all", "err_mm_wrist", "err_mm_elbow", "err_mm_shoulder", "nonsingular_err_mm",
+            "inside_shoulder", "holdout_J", "err_deg_all", "err_mm_all", "err_mm_wrist", "err_mm_elbow", "err_mm_shoulder", "nonsingular_err_mm",
             "nonsingular_err_vs_paper", "nonsingular_inside"]
     (out / "results.md").write_text(_markdown(df[cols]))
     print(df[cols].to_string(index=False))

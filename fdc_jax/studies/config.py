@@ -31,6 +31,8 @@ DTYPES = ("float32", "float64")
 CONSTRAINTS = ("penalty", "augmented_lagrangian")
 AGGREGATES = ("mean", "max", "per_path")  # how the training paths' constraints combine
 TRACKINGS = ("ratio", "log")  # tracking term per path: error / ref, or log(error / ref) (scale-free)
+SCHEDULES = ("constant", "cosine")  # adam's step size over the run
+GRADIENT_SATURATIONS = ("smooth", "exact")  # what the gradient flows through: a smooth surrogate, or the judged one
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
 
@@ -199,6 +201,8 @@ class TuneSettings:
     temperature: float = 20.0  # of the smooth maximum over paths (aggregate = "max")
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref), every path's relative change counts alike
     checkpoint_every: int = 1  # [steps] between checkpoints (--resume continues from the last)
+    schedule: str = "constant"  # "cosine": the step size decays to 0 over the run, so the last iterate settles
+    gradient_saturation: str = "smooth"  # "exact": train through the study's own saturation (a.e. differentiable)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,7 +228,8 @@ class TuneConfig:
 
 # Fields added after studies were first saved: left out of the hash at their default, so that a
 # sweep or tuning run started before they existed still resumes.
-_LATER_DEFAULTS = {"study": {"governor": "none"}, "tune": {"tracking": "ratio"}}
+_LATER_DEFAULTS = {"study": {"governor": "none"},
+                   "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth"}}
 
 
 def _to_dict(cfg) -> dict:
@@ -239,7 +244,8 @@ def _to_dict(cfg) -> dict:
 
 def config_hash(cfg, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
-    fields added later left out while at their defaults: study.governor "none", tune.tracking "ratio").
+    fields added later left out while at their defaults: study.governor "none", tune.tracking "ratio",
+    tune.schedule "constant", tune.gradient_saturation "smooth").
 
     Args:
       cfg: a study config dataclass.

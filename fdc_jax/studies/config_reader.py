@@ -8,12 +8,11 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-
 from fdc_jax.control.config import DT, GOVERNORS, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
 
 
 class _Reader:
@@ -322,13 +321,14 @@ def _tune(r: _Reader, data: dict, study: Study) -> TuneSettings:
         aggregate=r.string(t, "tune", "aggregate", d.aggregate, AGGREGATES),
         temperature=r.number(t, "tune", "temperature", d.temperature, positive=True),
         tracking=r.string(t, "tune", "tracking", d.tracking, TRACKINGS),
+        schedule=r.string(t, "tune", "schedule", d.schedule, SCHEDULES),
+        gradient_saturation=r.string(t, "tune", "gradient_saturation", d.gradient_saturation, GRADIENT_SATURATIONS),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
-    if s.rho_growth < 1:
-        r.fail("tune.rho_growth", f"must be >= 1, got {s.rho_growth}")
+    for key, low in (("rho_growth", 1), ("sharpness", 1)):
+        if getattr(s, key) < low:
+            r.fail(f"tune.{key}", f"must be >= {low}, got {getattr(s, key)}")
     if s.margin >= 1:
         r.fail("tune.margin", f"must be < 1 (limits shrink to (1 - margin) x eq. (3)), got {s.margin}")
-    if s.sharpness < 1:
-        r.fail("tune.sharpness", f"must be >= 1, got {s.sharpness}")
     return s
 
 

@@ -22,8 +22,15 @@ weakly near the limit, so tuned gains left the limits on held-out paths.
   epoch lambda_i <- lambda_i + rho mean_epoch(g_i), and rho <- min(growth rho, rho_max) when the
   epoch's total violation fell by less than 4x. lambda starts at 0, rho at `penalty`.
 
-Gradients flow through the "smooth" spring-force saturation and checkpointed rollouts (one
-rematerialised segment of `chunk` steps at a time). The result is judged on held-out trajectories
+Gradients flow through checkpointed rollouts (one rematerialised segment of `chunk` steps at a
+time) and, by default (``gradient_saturation = "smooth"``), through a smooth surrogate of the
+spring-force saturation. ``gradient_saturation = "exact"`` trains through the study's own
+saturation instead: "continuous", s = min(1, f_cut / ||K e||), is differentiable almost everywhere
+(d s / d f_cut = 1 / ||K e|| where it bites, 0 where it does not), so the optimiser sees the
+controller it is judged on; the smooth form (n = 8) is 8 % softer at the knee ||K e|| = f_cut.
+The step size is adam's `learning_rate`, constant, or with ``schedule = "cosine"`` decayed to 0
+over the run's steps, so that minibatch noise does not leave the last iterate wherever its
+last few steps threw it. The result is judged on held-out trajectories
 the optimiser never sees, with the study's own saturation ("continuous" for JD+CFS; "smooth" is
 replaced by "continuous"), the limits of eq. (3) without margin, and the hard metrics (peak
 ratios <= 1, time outside the limits). The tuned gains are the last iterate.
@@ -224,7 +231,9 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
     """The TuneProblem of a config (models loaded in the study's dtype)."""
     st, ts = cfg.study, cfg.tune
     dtype = np.dtype(st.dtype)
-    control = st.controller(saturation=_GRADIENT_SATURATION[st.controller().saturation], sharpness=ts.sharpness)
+    judged = st.controller().saturation
+    control = st.controller(saturation=judged if ts.gradient_saturation == "exact" else _GRADIENT_SATURATION[judged],
+                            sharpness=ts.sharpness)
     base = cfg.base.gains(st.dt, control.impedance)
     base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), base)
     lim = cfg.limits.limits()
@@ -253,8 +262,12 @@ def _batches(n: int, m: int, rng: np.random.Generator) -> list[np.ndarray]:
     return [idx[i * m:(i + 1) * m] for i in range(k)]
 
 
-def _optimizer(cfg: TuneConfig) -> optax.GradientTransformation:
-    return optax.adam(cfg.tune.learning_rate)
+def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformation:
+    """adam on the log-parameters; tune.schedule "cosine" decays its step size to 0 over n_steps."""
+    ts = cfg.tune
+    lr = optax.cosine_decay_schedule(ts.learning_rate, max(n_steps, 1)) if ts.schedule == "cosine" \
+        else ts.learning_rate
+    return optax.adam(lr)
 
 
 def _memory(compiled) -> dict:

@@ -60,7 +60,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     n_train = len(train_names)
     m = min(ts.batch_size, n_train)
     theta = problem.theta0()
-    opt = _optimizer(cfg)
+    opt = _optimizer(cfg, ts.epochs * -(-n_train // m))  # the run's step count (for a schedule)
     opt_state = opt.init(theta)
     step = make_step(problem, opt)
 

@@ -20,7 +20,8 @@ from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, TuneProblem
-from fdc_jax.studies.tune import gradient_step_cost
+from fdc_jax.studies.tune import _optimizer, gradient_step_cost
+from fdc_jax.studies.config import config_hash
 from fdc_jax.studies.tune_run import run_tune
 from testlib import wrist_line
 
@@ -126,6 +127,37 @@ def test_log_tracking_counts_relative_change(setup):
     assert parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tracking": "log"}}).tune.tracking == "log"
     with pytest.raises(ValueError, match="key 'tune.tracking'"):
         parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tracking": "square"}})
+
+
+def test_cosine_schedule_settles_and_exact_saturation_is_the_judged_one():
+    """schedule = "cosine": adam's steps shrink to 0 by the run's end (the last iterate settles);
+    gradient_saturation = "exact": the gradient flows through the study's own saturation. Both
+    leave the hash of a config that does not set them unchanged."""
+    default = parse_study_config(TUNE)
+    cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "schedule": "cosine",
+                                               "gradient_saturation": "exact"}})
+    assert make_problem(default).control.saturation == "smooth"  # the surrogate of JD+CFS's "continuous"
+    assert make_problem(cfg).control.saturation == default.study.controller().saturation == "continuous"
+    n = 10
+    theta = {"x": jnp.asarray(0.0)}
+    moves = {}
+    for name, c in (("constant", default), ("cosine", cfg)):
+        opt = _optimizer(c, n)
+        state, sizes = opt.init(theta), []
+        for _ in range(n):
+            upd, state = opt.update({"x": jnp.asarray(1.0)}, state, theta)
+            sizes.append(abs(float(upd["x"])))
+        moves[name] = sizes
+    lr = cfg.tune.learning_rate
+    np.testing.assert_allclose(moves["constant"], lr, rtol=1e-6)  # adam on a constant gradient: lr per step
+    assert moves["cosine"][0] == pytest.approx(lr) and moves["cosine"][-1] < 0.03 * lr
+    assert all(a >= b for a, b in zip(moves["cosine"], moves["cosine"][1:]))
+    assert config_hash(parse_study_config({**TUNE, "tune": {**TUNE["tune"], "schedule": "constant",
+                                                              "gradient_saturation": "smooth"}})) \
+        == config_hash(default) != config_hash(cfg)
+    for key in ("schedule", "gradient_saturation"):
+        with pytest.raises(ValueError, match=f"key 'tune.{key}'"):
+            parse_study_config({**TUNE, "tune": {**TUNE["tune"], key: "sometimes"}})
 
 
 def test_gains_json_round_trip(tmp_path):
