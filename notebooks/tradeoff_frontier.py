@@ -125,7 +125,9 @@ if results_path is None:
     print(f"tiny sweep: {len(df)} rows in {time.perf_counter() - t0:.1f} s")
 else:
     df = pd.read_parquet(results_path)
-    print(f"read {len(df)} rows from {results_path}")
+    shown = results_path.relative_to(REPO) if results_path.is_relative_to(REPO) else \
+        f"{results_path.name} (given by FDC_NB_FRONTIER, outside the repository)"
+    print(f"read {len(df)} rows from {shown}")
     cfg = load_study_config(REPO / CONFIG)
     if df["config_hash"].iloc[0] != cfg.hash():
         print(f"note: the rows come from another config than {CONFIG} (hash {df['config_hash'].iloc[0]} "
