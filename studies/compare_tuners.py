@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 PARAMS = ("f_cut", "b0", "a")
+PAPER_GAINS = {"f_cut": 300.0, "b0": 50.0, "a": 0.04}  # eq. (23) and the paper's f_cut [N, N m s/rad, m^3]
 LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
 
 
@@ -121,12 +122,19 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
     if kind == "tpe":
         sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=cfg["batch"], constant_liar=True)
     else:
-        sampler = optuna.samplers.CmaEsSampler(seed=seed, popsize=cfg["batch"],
-                                               x0={"f_cut": 300.0, "b0": 50.0, "a": 0.04})
+        sampler = optuna.samplers.CmaEsSampler(seed=seed, popsize=cfg["batch"], x0=PAPER_GAINS, n_startup_trials=0,
+                                               warn_independent_sampling=False)
     study = optuna.create_study(sampler=sampler, direction="minimize")
     th_all, J_all, w_all = [], [], []
-    for _ in range(-(-cfg["n_trials"] // cfg["batch"])):
-        trials = [study.ask(dist) for _ in range(cfg["batch"])]
+    sizes = [cfg["batch"]] * -(-cfg["n_trials"] // cfg["batch"])
+    if kind != "tpe":
+        # CMA-ES learns its search space from completed trials: a first batch asked before any tell
+        # would be sampled at random, x0 unused. So x0 is trial 0, told alone; then batches follow.
+        study.enqueue_trial(PAPER_GAINS)
+        rest = cfg["n_trials"] - 1
+        sizes = [1] + [cfg["batch"]] * (rest // cfg["batch"]) + ([rest % cfg["batch"]] if rest % cfg["batch"] else [])
+    for size in sizes:
+        trials = [study.ask(dist) for _ in range(size)]
         th = np.log([[t.params[k] for k in PARAMS] for t in trials])
         J, w = objective(ev(th, trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
         for t, j in zip(trials, J):
