@@ -14,7 +14,8 @@ Writes DIR/rows.csv (one row per candidate, scale and path; appended candidate b
 killed run resumes with --resume without repeating or losing rows), DIR/results.csv and
 DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
 payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json. A
-candidate's `start = "held"` starts the real plant holding q0 under its payload
+candidate's `scales` restricts it to those limit scales; `picks = "picks.json"` adds the picks of a
+`compare_tuners.py` run, each at the scale it was tuned for. A candidate's `start = "held"` starts the real plant holding q0 under its payload
 (`fdc_jax.control.nric.held_integral`) instead of released from rest.
 """
 
@@ -31,11 +32,29 @@ import numpy as np
 
 KINDS = ("wrist", "elbow", "shoulder")
 METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")  # kept per row
-CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale"}
+CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale",
+                  "scales"}
+PICK_CONTROLLER = ("saturation", "governor", "margin")  # what a compare_tuners pick was tuned under
+
+
+def picks_candidates(path: Path) -> list[dict]:
+    """Candidates from a `compare_tuners.py` picks.json: each method's pick at its own limit scale only,
+    under the controller it was tuned with (the config's saturation, governor and margin)."""
+    meta = json.loads(Path(path).read_text())
+    ctl = {k: meta["config"][k] for k in PICK_CONTROLLER if k in meta["config"]}
+    return [{"name": name, **ctl, **{k: float(v) for k, v in gains.items()}, "scales": [float(scale)]}
+            for scale, methods in meta["picks"].items() for name, gains in methods.items()]
 
 
 def load_config(path: Path) -> dict:
-    cfg = tomllib.loads(Path(path).read_text())
+    """The config, with `picks = "PICKS.json"` (relative to the config) added as candidates."""
+    path = Path(path)
+    cfg = tomllib.loads(path.read_text())
+    if "picks" in cfg:
+        picks = path.parent / cfg["picks"]
+        if not picks.is_file():
+            raise ValueError(f"holdout config {path}: picks file not found: {picks}")
+        cfg["candidate"] = cfg.get("candidate", []) + picks_candidates(picks)
     need = {"seed", "duration", "per_kind", "payload_kg", "scales", "nric", "candidate"}
     missing = need - set(cfg)
     if missing:
@@ -134,6 +153,8 @@ def main(argv=None):
     for cand in cfg["candidate"]:
         for scale in cfg["scales"]:
             if done is not None and ((done.candidate == cand["name"]) & (done.scale == scale)).any():
+                continue
+            if "scales" in cand and scale not in cand["scales"]:  # a pick tuned for another scale
                 continue
             limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
             config = mode(cand.get("mode", "JD+CFS"), nric=cfg["nric"], governor=cand.get("governor", "none"),

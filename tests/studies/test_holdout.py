@@ -69,3 +69,26 @@ def test_config_errors_name_the_problem(holdout, tmp_path):
     cfg.write_text(TINY.replace("per_kind = 1\n", ""))
     with pytest.raises(ValueError, match="missing keys.*per_kind"):
         holdout.load_config(cfg)
+
+
+def test_picks_are_judged_at_their_own_scale(holdout, tmp_path):
+    """`picks = "picks.json"` of a compare_tuners run: each pick is a candidate at the scale it was
+    tuned for, under the controller it was tuned with; picks for other scales are not judged."""
+    import json
+    (tmp_path / "picks.json").write_text(json.dumps({
+        "config": {"saturation": "continuous", "governor": "clip", "margin": 0.9, "seed": 0},
+        "picks": {"0.5": {"tuned": {"f_cut": 900.0, "b0": 20.0, "a": 0.05}},
+                  "0.75": {"other": {"f_cut": 40.0, "b0": 1.0, "a": 0.2}}}}))
+    cfg = tmp_path / "picks.toml"
+    cfg.write_text('picks = "picks.json"\n' + TINY.split("[[candidate]]\nname = \"paper+governor\"")[0])
+    loaded = holdout.load_config(cfg)
+    tuned = [c for c in loaded["candidate"] if c["name"] == "tuned"][0]
+    assert tuned == {"name": "tuned", "saturation": "continuous", "governor": "clip", "margin": 0.9,
+                     "f_cut": 900.0, "b0": 20.0, "a": 0.05, "scales": [0.5]}
+    out = tmp_path / "out"
+    holdout.main(["--config", str(cfg), "--out", str(out)])
+    rows = pd.read_csv(out / "rows.csv")
+    assert sorted(set(rows.candidate)) == ["paper", "tuned"] and set(rows.scale) == {0.5}
+    (tmp_path / "gone.toml").write_text('picks = "nowhere.json"\n' + TINY)
+    with pytest.raises(ValueError, match="picks file not found"):
+        holdout.load_config(tmp_path / "gone.toml")
