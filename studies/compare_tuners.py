@@ -23,9 +23,15 @@ tuner started from the best of them ("sobol+gradient").
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
 non-singular path: the fraction inside s x eq. (24) (`within_limits`), the mean RMS position
 error per type, the mean RMS orientation error, and `holdout_J`, the tuners' own objective J on
-the held-out paths (tracking in position and orientation, with the training refs), beside the paper's gains (eq. 23, JD+CFS continuous, f_cut = 300 N) as the
-reference row, and the same gains under the study's controller ("paper (study controller)": with
-the governor, the point the tuners must beat). Writes DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv.
+the held-out crossings (tracking in position and orientation, with the training refs). With
+`holdout_nonsingular` N, also on N held-out random figure-eights, and `holdout_J_mix`, J on the
+held-out paths in the training set's mix of crossings and figure-eights (the generalisation of
+the very objective the tuners minimise). Beside them: the paper's gains (eq. 23, JD+CFS
+continuous, f_cut = 300 N) as the reference row, and the same gains under the study's controller
+("paper (study controller)": with the governor, the point the tuners must beat). Writes
+DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv; `--judge-only` judges the picks
+of an earlier run in DIR again (new held-out keys of the config) and writes DIR/results.csv,
+DIR/results.md and DIR/judge.json.
 """
 
 from __future__ import annotations
@@ -194,6 +200,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "compare_tuners_small.toml"))
     ap.add_argument("--out", default="out/compare_tuners")
+    ap.add_argument("--judge-only", action="store_true",
+                    help="judge the picks of an earlier run in --out (its results.csv) again, without tuning")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
     import jax
@@ -224,7 +232,16 @@ def main(argv=None):
     hold = {kind: jax.tree_util.tree_map(jnp.asarray, random_singular(seed + 101 + k, cfg["holdout_per_kind"],
                                                                       duration=dur, kinds=(kind,)))
             for k, kind in enumerate(("wrist", "elbow", "shoulder"))}
+    if cfg.get("holdout_nonsingular"):  # held-out figure-eights, as the training set mixes them in
+        from fdc_jax.sim.trajectories import random_nonsingular
+        hold_ns = jax.tree_util.tree_map(jnp.asarray, random_nonsingular(seed + 201, cfg["holdout_nonsingular"],
+                                                                         duration=dur))
+    n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
+    prior = pd.read_csv(out / "results.csv") if args.judge_only else None
+    if prior is not None and cfg.get("holdout_nonsingular"):
+        prior = prior.drop(columns=[c for c in prior.columns if c.startswith("heldout_ns_")] + ["holdout_J_mix"],
+                           errors="ignore")
     lim = paper_limits()
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
@@ -238,34 +255,41 @@ def main(argv=None):
         refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
         J0, worst0 = objective(m0, refs, cfg["mu"], cfg.get("tracking", "ratio"))
         # the paper's gains under the study's own controller (governor, saturation): the point to beat
-        methods = {"paper (study controller)": {"theta": paper_th[0], "train_J": float(J0[0]),
-                                                "train_worst_excess": float(worst0[0]), "row_steps": 0,
-                                                "wall_s": 0.0, "trials": 1}}
-        for name, fn in (("sobol", lambda: run_sobol(ev, train_j, refs, cfg, seed)),
-                         ("optuna_tpe", lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed)),
-                         ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):
-            t0, s0 = time.perf_counter(), ev.row_steps
-            th, J, worst = fn()
-            best = int(np.argmin(J))
-            methods[name] = {"theta": th[best], "train_J": float(J[best]), "train_worst_excess": float(worst[best]),
-                             "row_steps": ev.row_steps - s0, "wall_s": time.perf_counter() - t0, "trials": len(J)}
-            trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
-                        "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
-        th, info = run_gradient(train, scale, cfg, out, refs, T)
-        J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
-        methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]), **info}
-        warm = cfg.get("warm_start_fraction")
-        if warm:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
-            t0, s0 = time.perf_counter(), ev.row_steps
-            k = max(1, int(round(warm * cfg["n_trials"])))
-            th_s, J_s, _ = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
-            sobol_steps = ev.row_steps - s0
-            th, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[int(np.argmin(J_s))],
-                                    fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
+        if prior is not None:  # --judge-only: the methods and their tuning record from the earlier run
+            methods = {r.method: {"theta": np.log([r.f_cut, r.b0, r.a]), "train_J": r.train_J,
+                                  "train_worst_excess": r.train_worst_excess, "row_steps": r.budget_row_steps,
+                                  "wall_s": r.tune_wall_s}
+                       for r in prior[(prior.scale == scale) & prior.train_J.notna()].itertuples()}
+        else:
+            methods = {"paper (study controller)": {"theta": paper_th[0], "train_J": float(J0[0]),
+                                                    "train_worst_excess": float(worst0[0]), "row_steps": 0,
+                                                    "wall_s": 0.0, "trials": 1}}
+            for name, fn in (("sobol", lambda: run_sobol(ev, train_j, refs, cfg, seed)),
+                             ("optuna_tpe", lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed)),
+                             ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):
+                t0, s0 = time.perf_counter(), ev.row_steps
+                th, J, worst = fn()
+                best = int(np.argmin(J))
+                methods[name] = {"theta": th[best], "train_J": float(J[best]),
+                                 "train_worst_excess": float(worst[best]), "row_steps": ev.row_steps - s0,
+                                 "wall_s": time.perf_counter() - t0, "trials": len(J)}
+                trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
+                            "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
+            th, info = run_gradient(train, scale, cfg, out, refs, T)
             J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
-            info.update(row_steps=info["row_steps"] + sobol_steps, wall_s=time.perf_counter() - t0)
-            methods["sobol+gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
-                                         **info}
+            methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]), **info}
+            warm = cfg.get("warm_start_fraction")
+            if warm:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+                t0, s0 = time.perf_counter(), ev.row_steps
+                k = max(1, int(round(warm * cfg["n_trials"])))
+                th_s, J_s, _ = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
+                sobol_steps = ev.row_steps - s0
+                th, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[int(np.argmin(J_s))],
+                                        fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
+                J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+                info.update(row_steps=info["row_steps"] + sobol_steps, wall_s=time.perf_counter() - t0)
+                methods["sobol+gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
+                                             **info}
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS"), limits,
@@ -304,6 +328,16 @@ def main(argv=None):
             row["err_mm_all"] = float(np.concatenate(errs).mean())
             row["err_deg_all"] = float(np.concatenate(rots).mean())
             row["holdout_J"] = float(sum(Js) / n_hold)
+            if cfg.get("holdout_nonsingular"):
+                m = judge(hold_ns)
+                live = ~np.asarray(m.diverged)
+                row["heldout_ns_inside"] = float(np.asarray(within_limits(np.asarray(m.diverged), np.asarray(
+                    m.qd_ratio_max), np.asarray(m.qdd_ratio_max))).mean())
+                row["heldout_ns_err_mm"] = float(np.asarray(m.pos_err_rms_mm)[live].mean())
+                row["heldout_ns_J"] = float(objective(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs,
+                                                      cfg["mu"], cfg.get("tracking", "ratio"))[0][0])
+                # the held-out objective in the training set's mix of crossings and figure-eights
+                row["holdout_J_mix"] = (n_cross * row["holdout_J"] + n_ns * row["heldout_ns_J"]) / (n_cross + n_ns)
             m = judge(ns)
             row["nonsingular_err_mm"] = float(np.asarray(m.pos_err_rms_mm)[0])
             row["nonsingular_inside"] = bool(within_limits(bool(np.asarray(m.diverged)[0]),
@@ -316,17 +350,23 @@ def main(argv=None):
         ref = df[(df.scale == scale) & (df.method == "paper (JD+CFS)")]["nonsingular_err_mm"].iloc[0]
         df.loc[df.scale == scale, "nonsingular_err_vs_paper"] = df.loc[df.scale == scale, "nonsingular_err_mm"] / ref
     df.to_csv(out / "results.csv", index=False)
-    pd.DataFrame(trials).to_csv(out / "trials.csv", index=False)
     meta = {"config": cfg, "device": device_label(), "wall_s": round(time.perf_counter() - t_start, 1),
             "samples_per_path": T, "n_holdout": {k: int(v.t.shape[0]) for k, v in hold.items()},
-            "picks": picks}
-    (out / "picks.json").write_text(json.dumps(meta, indent=2) + "\n")
+            "n_holdout_nonsingular": int(cfg.get("holdout_nonsingular", 0))}
+    if prior is None:  # a --judge-only run keeps the tuning run's picks and trials
+        pd.DataFrame(trials).to_csv(out / "trials.csv", index=False)
+        (out / "picks.json").write_text(json.dumps({**meta, "picks": picks}, indent=2) + "\n")
+    else:
+        (out / "judge.json").write_text(json.dumps(meta, indent=2) + "\n")
     cols = ["scale", "method", "f_cut", "b0", "a", "budget_row_steps", "inside_all", "inside_wrist", "inside_elbow",
-            "inside_shoulder", "holdout_J", "err_deg_all", "err_mm_all", "err_mm_wrist", "err_mm_elbow", "err_mm_shoulder", "nonsingular_err_mm",
-            "nonsingular_err_vs_paper", "nonsingular_inside"]
+            "inside_shoulder", "holdout_J", "err_deg_all", "err_mm_all", "err_mm_wrist", "err_mm_elbow",
+            "err_mm_shoulder"] + (["heldout_ns_inside", "heldout_ns_err_mm", "holdout_J_mix"]
+                                  if cfg.get("holdout_nonsingular") else []) + [
+            "nonsingular_err_mm", "nonsingular_err_vs_paper", "nonsingular_inside"]
     (out / "results.md").write_text(_markdown(df[cols]))
     print(df[cols].to_string(index=False))
-    print(f"wrote {out}/results.csv, results.md, picks.json, trials.csv in {meta['wall_s']} s")
+    print(f"wrote {out}/results.csv, results.md, " + ("picks.json, trials.csv" if prior is None else "judge.json")
+          + f" in {meta['wall_s']} s")
 
 
 if __name__ == "__main__":
