@@ -149,6 +149,13 @@ def test_fuzzed_configs_raise_only_value_errors(data):
         assert len(cfg.hash()) == 16
 
 
+def test_a_key_with_a_line_break_gets_a_one_line_error():
+    """The case the fuzzing found: a TOML key may hold any character; the message escapes it."""
+    with pytest.raises(ValueError) as info:
+        parse_study_config({"study": {"a\nb\t": 1}, "design": {}}, source="fuzz.toml", base_dir=_FUZZ_DIR)
+    assert "\n" not in str(info.value) and "key 'study.a\\nb\\t' is unknown" in str(info.value)
+
+
 @pytest.mark.parametrize("section, edit, key", [
     ("study", {"nominal_model": 5}, "study.nominal_model"),
     ("study", {"real_model": "~no-such-user/indy7_real.xml"}, "study.real_model"),

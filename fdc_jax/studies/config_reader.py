@@ -22,6 +22,7 @@ class _Reader:
         self.source, self.base_dir = source, base_dir
 
     def fail(self, key: str, msg: str):
+        key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)  # one line, whatever the key holds
         raise ValueError(f"study config {self.source}: key '{key}' {msg}")
 
     def table(self, value, key: str, allowed) -> dict:
