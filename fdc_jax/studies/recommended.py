@@ -6,15 +6,17 @@ the same gains, with the acceleration governor of `fdc_jax.control.governor` kee
 motion inside 0.95 x the limits at every step (its guarantee, for any gains and path).
 
 Why the paper's gains and not tuned ones: with the governor on, the tuners of
-`studies/compare_tuners.py` (config compare_tuners_governor.toml, results in
-studies/results/compare_tuners_governor: crossings and non-singular figure-eights, log errors)
-found no set with a lower held-out crossing error than these gains at 0.5 x eq. (24), and at most
-9 % lower at 0.75 x, with rankings on the training paths that did not carry over to the held-out
-ones; and on held-out crossings at scale (studies/results/holdout: 600 paths of 8 s, real plant
-through NRIC, payloads 0-3 kg) these gains with the governor keep 100 % inside 0.5 x and 0.75 x
-eq. (24) at the error of the paper's gains without it, where the set tuned on 64 crossings
-(studies/results/tune_governor) tracks 9-12 % better but keeps only 87 % inside (the real plant
-overshoots the governed motion under NRIC). The limit scale of the limits given is
+`studies/compare_tuners.py` (config compare_tuners_scale.toml, results in
+studies/results/compare_tuners_scale: 64 training paths, crossings and figure-eights, log errors)
+track better than these gains on the nominal plant (held-out objective 0.4-0.7 lower in log
+error: mostly in orientation and away from singularities; within 1-10 % in position on the
+crossings). On the
+real plant through NRIC with payloads 0-3 kg (studies/results/holdout_tuners: 600 held-out
+crossings of 4 s), every one of their picks keeps only 71-85 % inside 0.5 x and 0.75 x eq. (24),
+against 99.2 % and 99.7 % for these gains with the governor: the stiffer springs they choose drive
+the governed motion into the limits, and the real plant overshoots there under NRIC. On 8 s
+crossings (studies/results/holdout) these gains with the governor keep 100 % inside at the error
+of the paper's gains without it. The limit scale of the limits given is
 reported (`limit_scale`), not used to change the gains.
 """
 
