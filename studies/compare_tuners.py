@@ -47,7 +47,6 @@ from pathlib import Path
 import numpy as np
 
 PARAMS = ("f_cut", "b0", "a")
-PAPER_GAINS = {"f_cut": 300.0, "b0": 50.0, "a": 0.04}  # eq. (23) and the paper's f_cut [N, N m s/rad, m^3]
 LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
 
 
@@ -121,6 +120,13 @@ def run_sobol(ev, trajs, refs, cfg, seed):
     return th, np.concatenate(J), np.concatenate(worst)
 
 
+def paper_gains() -> dict:
+    """(f_cut, b0, a) of `fdc_jax.control.gains.paper` (eq. 23 and the paper's f_cut), as floats."""
+    from fdc_jax.control.gains import paper
+    g = paper()
+    return {k: float(getattr(g, k)) for k in PARAMS}
+
+
 def run_optuna(kind, ev, trajs, refs, cfg, seed):
     import optuna
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -128,7 +134,7 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
     if kind == "tpe":
         sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=cfg["batch"], constant_liar=True)
     else:
-        sampler = optuna.samplers.CmaEsSampler(seed=seed, popsize=cfg["batch"], x0=PAPER_GAINS, n_startup_trials=0,
+        sampler = optuna.samplers.CmaEsSampler(seed=seed, popsize=cfg["batch"], x0=paper_gains(), n_startup_trials=0,
                                                warn_independent_sampling=False)
     study = optuna.create_study(sampler=sampler, direction="minimize")
     th_all, J_all, w_all = [], [], []
@@ -136,7 +142,7 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
     if kind != "tpe":
         # CMA-ES learns its search space from completed trials: a first batch asked before any tell
         # would be sampled at random, x0 unused. So x0 is trial 0, told alone; then batches follow.
-        study.enqueue_trial(PAPER_GAINS)
+        study.enqueue_trial(paper_gains())
         rest = cfg["n_trials"] - 1
         sizes = [1] + [cfg["batch"]] * (rest // cfg["batch"]) + ([rest % cfg["batch"]] if rest % cfg["batch"] else [])
     for size in sizes:
@@ -239,9 +245,6 @@ def main(argv=None):
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
-    if prior is not None and cfg.get("holdout_nonsingular"):
-        prior = prior.drop(columns=[c for c in prior.columns if c.startswith("heldout_ns_")] + ["holdout_J_mix"],
-                           errors="ignore")
     lim = paper_limits()
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
@@ -250,7 +253,7 @@ def main(argv=None):
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
         ev = Evaluator(nominal, config, limits)
         # tracking normalisation: the paper's gains on the training set (shared by all methods, not charged)
-        paper_th = np.log([[300.0, 50.0, 0.04]])
+        paper_th = np.log([[paper_gains()[k] for k in PARAMS]])
         m0 = ev(paper_th, train_j)
         refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
         J0, worst0 = objective(m0, refs, cfg["mu"], cfg.get("tracking", "ratio"))

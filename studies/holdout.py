@@ -15,8 +15,9 @@ killed run resumes with --resume without repeating or losing rows), DIR/results.
 DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
 payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json. A
 candidate's `scales` restricts it to those limit scales; `picks = "picks.json"` adds the picks of a
-`compare_tuners.py` run, each at the scale it was tuned for. A candidate's `start = "held"` starts the real plant holding q0 under its payload
-(`fdc_jax.control.nric.held_integral`) instead of released from rest.
+`compare_tuners.py` run, each at the scale it was tuned for. A candidate's `start = "held"` starts
+the real plant holding q0 under its payload (`fdc_jax.control.nric.held_integral`) instead of
+released from rest.
 """
 
 from __future__ import annotations

@@ -10,14 +10,13 @@ Why the paper's gains and not tuned ones: with the governor on, the tuners of
 studies/results/compare_tuners_scale: 64 training paths, crossings and figure-eights, log errors)
 track better than these gains on the nominal plant (held-out objective 0.4-0.7 lower in log
 error: mostly in orientation and away from singularities; within 1-10 % in position on the
-crossings). On the
-real plant through NRIC with payloads 0-3 kg (studies/results/holdout_tuners: 600 held-out
-crossings of 4 s), every one of their picks keeps only 71-85 % inside 0.5 x and 0.75 x eq. (24),
+crossings). On the real plant through NRIC with payloads 0-3 kg (studies/results/holdout_tuners:
+600 held-out crossings of 4 s), every one of their picks keeps only 71-85 % inside 0.5 x and 0.75 x eq. (24),
 against 99.2 % and 99.7 % for these gains with the governor: the stiffer springs they choose drive
 the governed motion into the limits, and the real plant overshoots there under NRIC. On 8 s
 crossings (studies/results/holdout) these gains with the governor keep 100 % inside at the error
-of the paper's gains without it. The limit scale of the limits given is
-reported (`limit_scale`), not used to change the gains.
+of the paper's gains without it. The limit scale of the limits given is reported (`limit_scale`),
+not used to change the gains.
 """
 
 from __future__ import annotations
