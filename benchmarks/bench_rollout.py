@@ -10,7 +10,7 @@ and the achieved GFLOP/s (XLA's cost-analysis FLOPs of one step x steps/s) besid
 nominal peak. Variants: "nominal" is FDC+SPD+JD+CFS on the nominal plant (the paper's
 simulations); "nric" adds the NRIC loop and the real plant; "nominal-lapack" is the nominal step
 with the LAPACK solve and det that `fdc_jax.model.linalg` replaces (the baseline of the kernels);
-with `--devices N` (N host devices, XLA's --xla_force_host_platform_device_count, one per core)
+with `--devices N` (N host devices, `fdc_jax.common.devices.set_cpu_devices`, one per core)
 "nominal/Nd" shards the batch over them. The peers (benchmarks/peer_numpy.py over MuJoCo C,
 benchmarks/peer_pinocchio.py over Pinocchio, skipped if it is not installed) run in the same
 process as the baselines of the ratios. The gradient row is d(loss)/d(f_cut, b0, a, K scale) through a
@@ -21,13 +21,12 @@ estimate.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 if "--devices" in sys.argv:  # host devices must be set before JAX starts
-    _n = sys.argv[sys.argv.index("--devices") + 1]
-    os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}"
+    from fdc_jax.common.devices import set_cpu_devices
+    set_cpu_devices(sys.argv[sys.argv.index("--devices") + 1])
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

@@ -1,11 +1,12 @@
 """End-to-end sweep: N gain sets x the 3 singular paths of Fig. 8 x D seconds at 2 kHz, results written.
 
     python benchmarks/bench_sweep.py [--n 10000] [--duration 10] [--dtype float32] [--batch 10000]
-                                     [--out out/bench_sweep]
+                                     [--cpu-devices auto] [--out out/bench_sweep]
 
 A Sobol design over f_cut [10, 3000] N (log), b0 [0, 200] N m s/rad, a [0.005, 0.2] m^3 (log),
 mode JD+CFS on the nominal plant, through `fdc_jax.studies.sweep.run_sweep` (sharded over all local
-devices, Parquet parts, assembled results.parquet). Prints the machine, compile and run seconds,
+devices, Parquet parts, assembled results.parquet). `--cpu-devices` splits the CPU into that many XLA
+devices first, as `fdc-jax sweep` does (default auto: one per core; 1 is the unsplit baseline). Prints the machine, compile and run seconds,
 rows/s and steps/s; the result table is the frontier data set of studies/.
 """
 
@@ -45,8 +46,11 @@ def main(argv=None):
     ap.add_argument("--k-scale", action="store_true", help="also vary the stiffness scale")
     ap.add_argument("--out", default="out/bench_sweep")
     ap.add_argument("--backend", default="auto")
+    ap.add_argument("--cpu-devices", default="auto", help="XLA devices the CPU is split into (N or auto)")
     ap.add_argument("--export", help="also write the design and scalar metrics alone to this Parquet file")
     args = ap.parse_args(argv)
+    from fdc_jax.common.devices import set_cpu_devices
+    set_cpu_devices(args.cpu_devices)
     import jax
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     from fdc_jax.studies.config_reader import parse_study_config

@@ -11,6 +11,9 @@ This module re-exports the public API. See README.md.
 
 __version__ = "0.1.0"
 
+# common: the host CPU's split into XLA devices (before the first JAX computation)
+from fdc_jax.common.devices import set_cpu_devices
+
 # model: robots and their terms
 from fdc_jax.model.chain import site_pose
 from fdc_jax.model.robot import NOMINAL_MODEL
@@ -92,6 +95,7 @@ __all__ = [
     "load_robot",
     "load_trajectory",
     "make_gains",
+    "set_cpu_devices",
     "make_limits",
     "mode",
     "nominal_plant_step",

@@ -3,7 +3,7 @@
     fdc-jax reproduce [--out DIR] [--quick]       the paper's figures and Table I, beside the peers
     fdc-jax simulate --trajectory FILE.npz ...    one controller on one trajectory
     fdc-jax gains [--out GAINS.json]              the recommended gains, to edit
-    fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet)
+    fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
     fdc-jax terms                                 the Indy7's robot terms at home and singular poses
 
@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from fdc_jax.cli.arm import add_arm_options, load_arm
+from fdc_jax.common.devices import ENV as ENV_CPU_DEVICES, set_cpu_devices
 
 EXIT_USAGE = 2
 
@@ -181,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--num-processes", type=int, help="with --coordinator: how many processes")
     w.add_argument("--process-id", type=int, help="with --coordinator: this process's index")
     w.add_argument("--no-progress", action="store_true")
+    w.add_argument("--cpu-devices", help="XLA devices the CPU is split into, each batch sharded over them: "
+                   f"N or auto (one per core; the default of a one-process sweep, or ${ENV_CPU_DEVICES})")
     w.set_defaults(fn=_cmd_sweep)
 
     t = sub.add_parser("tune", help="gradient-tune the gains from a TOML study config")
@@ -212,6 +215,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     _setup_jax(args.dtype)
     try:
+        cpu_devices = getattr(args, "cpu_devices", None) or os.environ.get(ENV_CPU_DEVICES)
+        if cpu_devices is None and args.command == "sweep" and not (args.distributed or args.coordinator):
+            cpu_devices = "auto"  # one process: a device per core (several processes share the cores)
+        if cpu_devices:  # before any JAX computation: the split is fixed when JAX starts
+            set_cpu_devices(cpu_devices)
         return args.fn(args)
     except (ValueError, OSError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__

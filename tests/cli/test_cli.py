@@ -312,6 +312,13 @@ def test_config_of_the_wrong_kind(files, main, tmp_path):
     _one_line(*main("tune", tmp_path / "absent.toml"), "study config not found")
 
 
+def test_bad_cpu_devices(files, main, monkeypatch):
+    _one_line(*main("sweep", files / "sweep.toml", "--cpu-devices", "0"), "fdc-jax sweep: error:", "got '0'")
+    _one_line(*main("sweep", files / "sweep.toml", "--cpu-devices", "99"), "cannot use 99 CPU devices")
+    monkeypatch.setenv("FDC_JAX_CPU_DEVICES", "many")
+    _one_line(*main("terms"), "fdc-jax terms: error:", "positive integer or 'auto', got 'many'")
+
+
 def test_unwritable_tune_output(files, main):
     _one_line(*main("tune", files / "tune.toml", "--out", files / "blocker" / "out", "--no-progress"),
               "fdc-jax tune: error:", "not writable")

@@ -13,17 +13,12 @@ import textwrap
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
 
 import fdc_jax.studies.sweep as sweep
-from fdc_jax.model.chain import site_pose
-from fdc_jax.control.config import DT
 from fdc_jax.sim.metrics import Metrics
-from fdc_jax.model.robot import load_robot
 from fdc_jax.studies.config_reader import load_study_config, parse_study_config
 from fdc_jax.studies.sweep import design_points, run_sweep, summarize
 from fdc_jax.control.targets import Trajectory
@@ -193,6 +188,8 @@ def _script(tmp_path: Path) -> Path:
         import os, sys, time
         sys.path[:0] = [{str(Path(__file__).parent)!r}, {str(Path(__file__).parents[1])!r}]
         import jax
+        from fdc_jax.common.devices import set_cpu_devices
+        set_cpu_devices(sys.argv[3] if len(sys.argv) > 3 else 1)
         jax.config.update("jax_enable_x64", True)
         jax.config.update("jax_compilation_cache_dir", {os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache"))!r})
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -261,8 +258,7 @@ def test_corrupt_part_is_recomputed(reference, tmp_path):
 
 def test_four_devices_equal_one(reference, tmp_path):
     out = tmp_path / "sharded"
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
-    subprocess.run([sys.executable, str(_script(tmp_path)), str(out), "0"], env=env, check=True, timeout=300)
+    subprocess.run([sys.executable, str(_script(tmp_path)), str(out), "0", "4"], check=True, timeout=300)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["device"].endswith("x4") and manifest["padded_batch_rows"] == 8
     _assert_same_rows(reference, out, drop=("device",))

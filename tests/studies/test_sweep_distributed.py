@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from fdc_jax.common.devices import usable_cores
+
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = """
 [study]
@@ -37,7 +39,8 @@ def _free_port() -> int:
 
 
 def _sweep(cfg: Path, out: Path, *extra) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FDC_JAX_CPU_DEVICES")}
+    env["PYTHONPATH"] = str(REPO)
     return subprocess.Popen([sys.executable, "-c", "import sys; from fdc_jax.cli import main; sys.exit(main())", "sweep", str(cfg), "--out", str(out),
                              "--no-progress", *extra], env=env, cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -55,5 +58,6 @@ def test_two_processes_equal_one(tmp_path):
         assert p.wait(timeout=600) == 0, p.stdout.read()
     a = pd.read_parquet(tmp_path / "one" / "results.parquet")
     b = pd.read_parquet(tmp_path / "two" / "results.parquet")
-    assert set(a["device"]) == {"cpu:cpu x1"} and set(b["device"]) == {"cpu:cpu x2"}
+    # one process splits the CPU into a device per core by default; each of two processes keeps one
+    assert set(a["device"]) == {f"cpu:cpu x{usable_cores()}"} and set(b["device"]) == {"cpu:cpu x2"}
     pd.testing.assert_frame_equal(a.drop(columns="device"), b.drop(columns="device"), check_exact=True)

@@ -1,0 +1,73 @@
+"""How many XLA devices the host CPU is split into.
+
+One XLA CPU device runs a vmapped batch on a thread pool that does not keep every core busy on a
+step this small: on the 2-core development machine, sharding a batch of 1024 over two host
+devices runs the nominal step 1.48x (float64) and 1.90x (float32) faster than one device
+(`benchmarks/bench_rollout.py --devices 2`, benchmarks/RESULTS.md). A sweep shards its batches
+over all local devices, so splitting the CPU is what lets it use the cores.
+
+The split is fixed when JAX starts its backend (the first array or computation), so
+`set_cpu_devices` must run before that. An explicit `XLA_FLAGS=--xla_force_host_platform_device_count=N`
+is the older way to ask for the same thing, and it wins when given.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import jax
+
+AUTO = "auto"
+ENV = "FDC_JAX_CPU_DEVICES"
+_XLA_FLAG = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
+
+
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1
+
+
+def parse_cpu_devices(value) -> int | str:
+    """A device count from a CLI string, an env var or an int: a positive int, or "auto"."""
+    if isinstance(value, str) and value.strip().lower() == AUTO:
+        return AUTO
+    try:
+        n = int(value)
+        if n < 1 or float(value) != n:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ValueError(f"cpu devices must be a positive integer or 'auto', got {value!r}") from None
+    return n
+
+
+def _started() -> bool:
+    from jax._src import xla_bridge  # no public query; stable across jax 0.4-0.10
+    return xla_bridge.backends_are_initialized()
+
+
+def set_cpu_devices(n=AUTO) -> int:
+    """Split the host CPU into `n` XLA devices before JAX starts; return the count JAX will use.
+
+    Args:
+      n: a positive int, or "auto" for one device per usable core.
+
+    "auto" never fails: once JAX has started, or when `XLA_FLAGS` already sets the count, it keeps
+    the devices there are. An explicit `n` that can no longer be had raises a one-line ValueError.
+    Devices change how a batch is split, not what a row computes: a sweep's rows are the same on
+    one device or many (bit for bit when `sweep.vector_width` is set).
+    """
+    want = parse_cpu_devices(n)
+    flag = _XLA_FLAG.search(os.environ.get("XLA_FLAGS", ""))
+    if flag or _started():
+        have = int(flag.group(1)) if flag else len(jax.devices("cpu"))
+        if want not in (AUTO, have):
+            why = "XLA_FLAGS sets" if flag else "JAX has already started with"
+            raise ValueError(f"cannot use {want} CPU devices: {why} {have}; choose them before any JAX computation")
+        return have
+    count = usable_cores() if want == AUTO else want
+    jax.config.update("jax_num_cpu_devices", count)
+    return count

@@ -1,0 +1,69 @@
+"""Splitting the host CPU into XLA devices: before JAX starts, or a one-line error after."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import pytest
+
+from fdc_jax.common.devices import parse_cpu_devices, set_cpu_devices, usable_cores
+
+
+def _child(code: str, **env) -> list[str]:
+    """Run `code` in a fresh interpreter (JAX not started yet); its stdout lines."""
+    clean = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FDC_JAX_CPU_DEVICES")}
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env={**clean, **env, "JAX_PLATFORMS": "cpu"},
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.split()
+
+
+@pytest.mark.parametrize("value, expected", [("auto", "auto"), (" AUTO ", "auto"), ("3", 3), (2, 2), ("1", 1)])
+def test_parse(value, expected):
+    assert parse_cpu_devices(value) == expected
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", 1.5, None, ""])
+def test_parse_rejects(value):
+    with pytest.raises(ValueError, match="positive integer or 'auto'"):
+        parse_cpu_devices(value)
+
+
+def test_split_before_start():
+    out = _child("""
+        from fdc_jax.common.devices import set_cpu_devices
+        n = set_cpu_devices(3)
+        import jax, jax.numpy as jnp
+        x = jax.device_put(jnp.arange(6.0), jax.sharding.NamedSharding(
+            jax.sharding.Mesh(jax.devices(), ("b",)), jax.sharding.PartitionSpec("b")))
+        print(n, jax.device_count(), len(x.addressable_shards), set_cpu_devices("auto"), set_cpu_devices(3))
+    """)
+    assert out == ["3"] * 5
+
+
+def test_auto_is_one_per_core_and_the_xla_flag_wins():
+    assert _child("""
+        from fdc_jax.common.devices import set_cpu_devices
+        import jax
+        print(set_cpu_devices("auto"), jax.device_count())
+    """) == [str(usable_cores())] * 2
+    flag = {"XLA_FLAGS": "--xla_force_host_platform_device_count=5"}
+    assert _child("""
+        from fdc_jax.common.devices import set_cpu_devices
+        import jax
+        n = set_cpu_devices("auto")
+        try:
+            set_cpu_devices(2)
+        except ValueError as e:
+            print(n, jax.device_count(), "XLA_FLAGS" in str(e))
+    """, **flag) == ["5", "5", "True"]
+
+
+def test_too_late_is_a_clear_error():
+    jax.numpy.zeros(1).block_until_ready()  # JAX has started in this process
+    have = len(jax.devices("cpu"))
+    assert set_cpu_devices("auto") == have == set_cpu_devices(have)
+    with pytest.raises(ValueError, match=f"cannot use {have + 1} CPU devices: JAX has already started with {have}"):
+        set_cpu_devices(have + 1)
