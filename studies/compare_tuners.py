@@ -20,6 +20,10 @@ rollouts (forward, recomputed forward, backward). Each method's pick is its best
 the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient").
 
+With `nric = true` every rollout, in training and in judgement, drives the real plant
+(models/indy7_real.xml, no payload) through NRIC (eq. 6), and the limits bind the real plant's joint
+rates; the gradient tuner gets the same plant through study.nric.
+
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
 non-singular path: the fraction inside s x eq. (24) (`within_limits`), the mean RMS position
 error per type, the mean RMS orientation error, and `holdout_J`, the tuners' own objective J on
@@ -68,7 +72,7 @@ def _stack(batch, idx):
 class Evaluator:
     """Metrics of many gain sets on many paths, one jitted vmap(vmap(simulate)) per shape."""
 
-    def __init__(self, nominal, config, limits):
+    def __init__(self, nominal, config, limits, real=None):
         import jax
         import jax.numpy as jnp
         from fdc_jax.control.fdc import fdc
@@ -78,7 +82,7 @@ class Evaluator:
 
         def one(theta, traj):
             g = base.replace(f_cut=jnp.exp(theta[0]), b0=jnp.exp(theta[1]), a=jnp.exp(theta[2]))
-            return simulate(fdc(nominal, None, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
+            return simulate(fdc(nominal, real, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
 
         self._f = jax.jit(jax.vmap(lambda th, trajs: jax.vmap(lambda tr: one(th, tr))(trajs), in_axes=(0, None)))
         self.row_steps = 0
@@ -171,7 +175,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     tune_cfg = {
         "study": {"name": f"compare_s{scale}", "seed": cfg["seed"], "mode": "JD+CFS",
                   "saturation": cfg.get("saturation", "constraint_smooth"), "governor": cfg.get("governor", "none"),
-                  "duration": cfg["duration"]},
+                  "duration": cfg["duration"], "nric": bool(cfg.get("nric", False))},
         "limits": {"qd_max_deg": [scale * x for x in PAPER_QD_MAX_DEG],
                    "qdd_max_deg": [scale * x for x in PAPER_QDD_MAX_DEG]},
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
@@ -217,6 +221,7 @@ def main(argv=None):
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
     from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
@@ -227,6 +232,7 @@ def main(argv=None):
     t_start = time.perf_counter()
     dur, seed = cfg["duration"], cfg["seed"]
     nominal = load_robot()
+    real = real_plant_for(nominal)[0] if cfg.get("nric") else None  # as the gradient tuner's study.nric
     train_b = random_singular(seed + 11, cfg["n_train"], duration=dur)
     if cfg.get("nonsingular_train"):  # figure-eights away from singularities, so accuracy there counts too
         from fdc_jax.sim.trajectories import random_nonsingular
@@ -249,9 +255,9 @@ def main(argv=None):
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
         limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
-        config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"),
+        config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
-        ev = Evaluator(nominal, config, limits)
+        ev = Evaluator(nominal, config, limits, real)
         # tracking normalisation: the paper's gains on the training set (shared by all methods, not charged)
         paper_th = np.log([[paper_gains()[k] for k in PARAMS]])
         m0 = ev(paper_th, train_j)
@@ -295,7 +301,7 @@ def main(argv=None):
                                              **info}
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
-        ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS"), limits,
+        ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits, real=real,
                                                      decimation=tr.t.shape[0])[0]))
         judged = {"paper (JD+CFS)": lambda trajs: jax.device_get(ref_f(trajs))}
         for name, mth in methods.items():
@@ -353,7 +359,7 @@ def main(argv=None):
         ref = df[(df.scale == scale) & (df.method == "paper (JD+CFS)")]["nonsingular_err_mm"].iloc[0]
         df.loc[df.scale == scale, "nonsingular_err_vs_paper"] = df.loc[df.scale == scale, "nonsingular_err_mm"] / ref
     df.to_csv(out / "results.csv", index=False)
-    meta = {"config": cfg, "device": device_label(), "wall_s": round(time.perf_counter() - t_start, 1),
+    meta = {"config": cfg, "plant": "real (NRIC)" if real is not None else "nominal", "device": device_label(), "wall_s": round(time.perf_counter() - t_start, 1),
             "samples_per_path": T, "n_holdout": {k: int(v.t.shape[0]) for k, v in hold.items()},
             "n_holdout_nonsingular": int(cfg.get("holdout_nonsingular", 0))}
     if prior is None:  # a --judge-only run keeps the tuning run's picks and trials

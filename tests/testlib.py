@@ -1,7 +1,8 @@
-"""What several test modules share: the repository root and a small test trajectory."""
+"""What several test modules share: the repository root, the study scripts, a small test trajectory."""
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import jax
@@ -16,6 +17,14 @@ from fdc_jax.model.robot import load_robot
 
 REPO = Path(__file__).resolve().parents[1]
 _T = 200  # steps (0.1 s) per test trajectory
+
+
+def load_study(name: str):
+    """The script studies/<name>.py as a module (the study scripts are not a package)."""
+    spec = importlib.util.spec_from_file_location(f"{name}_study", REPO / "studies" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def wrist_line(T: int = _T, q5_end_deg: float = -80.0, dt: float = DT) -> Trajectory:

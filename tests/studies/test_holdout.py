@@ -3,12 +3,10 @@ and a resume after a lost candidate that ends with the rows of the uninterrupted
 
 from __future__ import annotations
 
-import importlib.util
-
 import pandas as pd
 import pytest
 
-from testlib import REPO
+from testlib import load_study
 
 TINY = """
 seed = 3
@@ -32,10 +30,7 @@ margin = 0.9
 
 @pytest.fixture(scope="module")
 def holdout():
-    spec = importlib.util.spec_from_file_location("holdout_study", REPO / "studies" / "holdout.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_study("holdout")
 
 
 def test_rows_summary_and_resume(holdout, tmp_path):
