@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -309,19 +309,11 @@ print(ref_agg[["point", "kind", "n_diverged", *METRICS]].round(4).to_string(inde
 #
 # A gain set is on the frontier of (error, violation) when no other gain set is at least as good
 # in both and better in one. The helper sorts by error and keeps each point that lowers the best
-# violation seen so far; the cell after it checks it against the definition.
+# violation seen so far (`fdc_jax.studies.frontier.pareto_front`); this cell checks it against the
+# definition.
 
 # %%
-def pareto_front(x, y) -> np.ndarray:
-    """Mask of the non-dominated points of (x, y), both minimised (of equal points, one is kept)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    mask = np.zeros(len(x), dtype=bool)
-    best = np.inf
-    for i in np.lexsort((y, x)):  # by x, ties by y
-        if y[i] < best:
-            mask[i], best = True, y[i]
-    return mask
-
+from fdc_jax.studies.frontier import pareto_front  # noqa: E402
 
 _x, _y = np.random.default_rng(0).random((2, 200))
 _dominated = [np.any((_x <= _x[i]) & (_y <= _y[i]) & ((_x < _x[i]) | (_y < _y[i]))) for i in range(len(_x))]
