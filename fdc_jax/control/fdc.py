@@ -28,6 +28,7 @@ from fdc_jax.control.reshaping import applied_spring_scale, f_cut_schedule, join
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model import so3
 from fdc_jax.model.robot import Robot, RobotTerms
+from fdc_jax.model.linalg import full_precision
 from fdc_jax.model.terms import robot_terms
 
 
@@ -114,6 +115,7 @@ def constrained_acceleration(nominal_terms: RobotTerms, gains: Gains, config: Co
     return q0 + scale.s * q1, scale
 
 
+@full_precision
 def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConfig,
              state: ControllerState, target: TargetSample,
              limits: Limits | None = None) -> tuple[ControllerState, StepLog]:

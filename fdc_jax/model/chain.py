@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from fdc_jax.model import so3
 from fdc_jax.model.robot import Robot, RobotTerms, singularity_measure
+from fdc_jax.model.linalg import full_precision
 
 
 
@@ -54,6 +55,7 @@ def body_positions(robot: Robot, q: jax.Array) -> jax.Array:
     return jnp.stack(_forward_kinematics(robot, q).xpos)
 
 
+@full_precision
 def site_pose(robot: Robot, q: jax.Array) -> tuple[jax.Array, jax.Array]:
     """End-effector position (3,) and rotation (3, 3) by the serial-chain forward kinematics."""
     fr = _forward_kinematics(robot, q)

@@ -12,14 +12,36 @@ column slices cost more copies), see benchmarks/RESULTS.md.
 - `det`: the signed determinant by LU with partial pivoting done by selects, exact derivatives at
   structural zeros;
 - `manipulability`: Yoshikawa's sqrt(det(J J^T)) of a 6 x n Jacobian;
+- `full_precision`: a decorator that traces every matrix product of a function at full float32
+  precision (GPUs default to TF32 passes).
 
 Gradients are those of the unrolled arithmetic (reverse mode differentiates the loops).
 """
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
+
+
+def full_precision(fn):
+    """`fn` with every matrix product it traces at full precision ("highest").
+
+    On GPUs a float32 `@` defaults to TF32 tensor-core passes (a 10-bit mantissa). Measured on an
+    H100 (benchmarks/RESULTS.md), the chain backend's float32 robot terms then differ from MuJoCo C
+    by up to 1.4e-3 relative (det J), against 5e-7 at full precision, and a float32 tuning loss of
+    a 20,000-step rollout was 24 % off its float64 value. XLA's CPU backend computes products at
+    full precision whatever the setting, so on CPUs nothing changes. The setting is read when an
+    operation is traced, so decorating the public entry points (robot terms, controller steps,
+    rollouts) covers everything they call, derivatives included.
+    """
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        with jax.default_matmul_precision("highest"):
+            return fn(*args, **kwargs)
+    return wrapped
 
 
 def _sum(terms):

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from fdc_jax.model.chain import chain_terms
-from fdc_jax.model.linalg import spd_solve
+from fdc_jax.model.linalg import full_precision, spd_solve
 from fdc_jax.model.mjx_terms import mjx_terms
 from fdc_jax.model.robot import Robot, RobotTerms
 
@@ -47,6 +47,7 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
+@full_precision
 def robot_terms(robot: Robot, q: jax.Array, qdot: jax.Array, backend: str = "auto") -> RobotTerms:
     """All terms of eq. (1) plus pose, Jacobian, Jdot qdot and det J at (q, qdot). Pure; vmappable."""
     backend = resolve_backend(backend)
@@ -62,6 +63,7 @@ def passive_torque(robot: Robot, qdot: jax.Array) -> jax.Array:
     return -m.dof_damping * qdot - m.dof_frictionloss * jnp.tanh(qdot / FRICTION_VELOCITY)
 
 
+@full_precision
 def forward_dynamics(terms: RobotTerms, tau: jax.Array) -> jax.Array:
     """qddot = M^-1 (tau - C qdot - g), eq. (1) solved for the acceleration."""
     return spd_solve(terms.M, tau - terms.coriolis - terms.gravity)

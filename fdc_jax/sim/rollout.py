@@ -24,9 +24,11 @@ from fdc_jax.control.gains import Gains
 from fdc_jax.control.limits import Limits
 from fdc_jax.sim.metrics import Metrics, accumulate, blew_up, finalize, init_acc
 from fdc_jax.model.robot import Robot
+from fdc_jax.model.linalg import full_precision
 from fdc_jax.control.targets import Trajectory
 
 
+@full_precision
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
             decimation: int = 1, checkpoint: bool = False) -> tuple[Metrics, StepLog]:
     """Scan `step` over `traj`; return (metrics over every step, the logs of steps 0, d, 2d, ...).

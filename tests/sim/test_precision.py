@@ -97,3 +97,45 @@ def test_float32_gradient_matches_float64():
     assert scale > 0
     for k, v in grads["float64"].items():
         assert abs(grads["float32"][k] - v) <= _TOL_GRAD * scale, (k, v, grads["float32"][k])
+
+
+def _dot_precisions(fn, *args) -> list[str]:
+    """The precision of every dot_general in the StableHLO of jit(fn)(*args)."""
+    text = jax.jit(fn).lower(*args).as_text()
+    return [line.split("precision = ")[1].split("]")[0] + "]" if "precision = " in line else "none"
+            for line in text.splitlines() if "stablehlo.dot_general" in line]
+
+
+def test_float32_products_trace_at_full_precision():
+    """GPUs run a float32 product at TF32 by default (1e-3 relative on the H100's robot terms,
+    benchmarks/RESULTS.md); every product of the terms, the controllers and their rollouts and
+    gradients is traced at HIGHEST instead."""
+    from fdc_jax.control.baselines import controller as baseline_controller, default_gains
+    from fdc_jax.control.fdc import fdc
+    from fdc_jax.control.gains import paper
+    from fdc_jax.model.terms import robot_terms
+    from fdc_jax.sim.rollout import simulate_baseline
+    nominal, real = load_robot(dtype="float32"), load_robot(REAL_MODEL, dtype="float32")
+    q, qd = jnp.full(6, 0.3, jnp.float32), jnp.full(6, 0.1, jnp.float32)
+    tr = cast(trajectories.singular_paths(duration=0.001)["wrist"], jnp.float32)  # 3 steps
+    lim, g = cast(paper_limits(), jnp.float32), cast(paper(), jnp.float32)
+    cfg = mode("JD+CFS", nric=True, saturation="constraint", governor="clip")
+
+    def loss(f_cut):
+        m = simulate(nominal, g.replace(f_cut=f_cut), tr, cfg, lim, real=real, checkpoint=True, decimation=3)[0]
+        return m.pos_err_rms_mm + m.qdd_ratio_max
+
+    cases = {f"terms/{b}": (lambda q, qd, b=b: robot_terms(nominal, q, qd, backend=b), q, qd) for b in ("chain", "mjx")}
+    cases["fdc+nric grad"] = (jax.grad(loss), jnp.float32(300.0))
+    target = jax.tree_util.tree_map(lambda x: x[0], tr.samples())
+    ctl = fdc(nominal, real, g, cfg, lim)
+    cases["fdc step"] = (lambda q0: ctl.step(ctl.init(q0), target), tr.q0)  # a user's own loop: no rollout
+    for name in ("hinf", "dls", "jt"):
+        peer = cast(default_gains(name), jnp.float32)  # validated outside the trace
+        cases[name] = (lambda tr, name=name, peer=peer: simulate_baseline(name, nominal, peer, tr, lim, real=real)[0], tr)
+        step = baseline_controller(name, nominal, real, peer)
+        cases[f"{name} step"] = (lambda q0, step=step: step.step(step.init(q0), target), tr.q0)
+    for name, (fn, *args) in cases.items():
+        precisions = _dot_precisions(fn, *args)
+        assert precisions, name
+        assert set(precisions) == {"[HIGHEST, HIGHEST]"}, (name, sorted(set(precisions)))

@@ -19,6 +19,7 @@ from fdc_jax.control.gains import NRIC_KA, NRIC_KI, NRIC_KP, NV, _vec, pytree_da
 from fdc_jax.control.impedance import pose_error
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model.robot import Robot
+from fdc_jax.model.linalg import full_precision
 from fdc_jax.model.terms import robot_terms
 
 # DLS: CLIK gain 100 1/s (dt K = 0.05, the error halves in 7 ms); lambda = 0.05 bounds
@@ -100,6 +101,7 @@ def damped_least_squares(J, u, lam2) -> jax.Array:
     return J.T @ jnp.linalg.solve(J @ J.T + lam2 * jnp.eye(J.shape[0], dtype=J.dtype), u)
 
 
+@full_precision
 def dls_step(nominal: Robot, real: Robot | None, gains: DLSGains, config: BaselineConfig,
              state: TrackingState, target: TargetSample) -> tuple[TrackingState, StepLog]:
     """One period of closed-loop DLS IK, then the reference is tracked (`track_reference`). Pure.

@@ -25,6 +25,7 @@ from fdc_jax.control.plants import real_plant_step
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model.robot import Robot, RobotTerms
 from fdc_jax.model.terms import robot_terms
+from fdc_jax.model.linalg import full_precision
 
 # H-infinity PID, task space: critically damped composite error, Ki = Kp^2 / 4, so that e obeys
 # e'' + Kp e' + Ki e = 0 (double pole at -Kp/2) once qd_ref - qd has converged. Kp = 10 1/s, eq.
@@ -190,6 +191,7 @@ def hinf_pid_torque(terms: RobotTerms, C_qd_ref, qd_ref, qdd_ref, qd, K) -> jax.
     return terms.M @ qdd_ref + C_qd_ref + terms.gravity + K * (qd_ref - qd)
 
 
+@full_precision
 def hinf_step(nominal: Robot, real: Robot | None, gains: HinfGains, config: BaselineConfig,
               state: HinfState, target: TargetSample) -> tuple[HinfState, StepLog]:
     """One period of the inverse-Jacobian H-infinity PID (eqs. 26-27) on the plant. Pure.

@@ -19,6 +19,7 @@ from fdc_jax.control.targets import TargetSample
 from fdc_jax.model import so3
 from fdc_jax.model.robot import Robot
 from fdc_jax.model.terms import robot_terms, spd_solve
+from fdc_jax.model.linalg import full_precision
 
 # Jacobian transpose, cartesian_controllers' values: pd_gains of its example configuration
 # (p = 1 translation, 0.5 rotation, d = 0), forward_dynamics link_mass 0.1 kg with 1e-6 kg m^2,
@@ -166,6 +167,7 @@ def jt_virtual_step(virtual: Robot, gains: JTGains, h: float, backend: str, targ
     return q + h * v, gains.decay * (v + h * qdd), e
 
 
+@full_precision
 def jt_step(nominal: Robot, real: Robot | None, gains: JTGains, config: BaselineConfig,
             state: TrackingState, target: TargetSample) -> tuple[TrackingState, StepLog]:
     """One control period of the Jacobian-transpose solver, then the reference is tracked. Pure.
