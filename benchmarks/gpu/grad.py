@@ -1,0 +1,85 @@
+"""Gradient of a checkpointed rollout (bench_rollout.bench_grad's loss) on one GPU: time vs forward, memory.
+
+    python benchmarks/gpu/grad.py --dtype float32 [--batch 1024] [--steps 20000] [--backend chain] [--repeats 3]
+"""
+import argparse
+import time
+
+import gpulock  # noqa: F401  (sys.path)
+import bench_rollout as br  # sets jax_enable_x64 from argv
+import jax
+import jax.numpy as jnp
+
+from _common import machine, median_time
+from fdc_jax.control.config import mode
+from fdc_jax.control.gains import paper
+from fdc_jax.control.limits import paper_limits
+from fdc_jax.model.robot import load_robot
+from fdc_jax.sim.rollout import simulate
+from gpulock import compile_iter, gpu, left
+
+ap = argparse.ArgumentParser()
+ap.add_argument("--dtype", required=True)
+ap.add_argument("--batch", type=int, default=1024)
+ap.add_argument("--steps", type=int, default=20000)
+ap.add_argument("--backend", default="chain")
+ap.add_argument("--repeats", type=int, default=3)
+a = ap.parse_args()
+print(machine(), flush=True)
+dt_ = jnp.dtype(a.dtype)
+nom = load_robot(dtype=dt_)
+traj = br.circle(nom, a.steps)
+cfg = mode("JD+CFS", saturation="smooth", backend=a.backend)
+lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
+base = br.batch_gains(paper(), a.batch, dt_)
+
+
+def loss(theta):
+    g = base.replace(f_cut=base.f_cut * jnp.exp(theta[0]), b0=base.b0 * jnp.exp(theta[1]),
+                     a=base.a * jnp.exp(theta[2]), K=base.K * jnp.exp(theta[3]))
+    m = jax.vmap(lambda g: simulate(nom, g, traj, cfg, lim, decimation=100, checkpoint=True)[0])(g)
+    return jnp.mean(m.pos_err_rms_mm + m.qd_violation + m.qdd_violation)
+
+
+theta = jnp.zeros(4, dt_)
+t0 = time.perf_counter()
+comp, secs = {}, {}
+for k, c, s in compile_iter({"fwd": lambda: jax.jit(loss).lower(theta),
+                             "grad": lambda: jax.jit(jax.value_and_grad(loss)).lower(theta)}, workers=2):
+    comp[k], secs[k] = c, s
+if comp["fwd"] is None or comp["grad"] is None:
+    raise SystemExit("not compiled")
+print(f"compile (parallel) fwd {secs['fwd']:.1f} s grad {secs['grad']:.1f} s", flush=True)
+dev = jax.local_devices()[0]
+
+
+def peak():
+    try:
+        s = dev.memory_stats()
+        return s.get("peak_bytes_in_use", float("nan")) / 2 ** 30, s.get("bytes_limit", float("nan")) / 2 ** 30
+    except Exception:
+        return float("nan"), float("nan")
+
+
+with gpu(f"grad {a.dtype} {a.backend}"):
+    p0 = peak()
+    t1 = time.perf_counter()
+    v = jax.block_until_ready(comp["fwd"](theta))
+    wf = time.perf_counter() - t1
+    pf = peak()
+    tf, tfs = median_time(lambda: jax.block_until_ready(comp["fwd"](theta)), a.repeats if left() > 10 * wf else 1)
+    t1 = time.perf_counter()
+    vg, gr = jax.block_until_ready(comp["grad"](theta))
+    wg = time.perf_counter() - t1
+    pg = peak()
+    tg, tgs = median_time(lambda: jax.block_until_ready(comp["grad"](theta)), a.repeats if left() > 6 * wg else 1)
+ma = comp["grad"].memory_analysis()
+xla = (ma.temp_size_in_bytes + ma.argument_size_in_bytes + ma.output_size_in_bytes) / 2 ** 30 if ma else float("nan")
+maf = comp["fwd"].memory_analysis()
+xlaf = (maf.temp_size_in_bytes + maf.argument_size_in_bytes + maf.output_size_in_bytes) / 2 ** 30 if maf else float("nan")
+print(f"loss {float(v):.6g} (value_and_grad: {float(vg):.6g}), grad {[float(x) for x in gr]}")
+print(f"gradient {a.dtype} backend={a.backend} batch={a.batch} steps={a.steps} (checkpoint every 100): "
+      f"forward {tf:.3f} s {[round(t, 3) for t in tfs]}, value_and_grad {tg:.3f} s {[round(t, 3) for t in tgs]} "
+      f"= {tg / tf:.2f}x forward; steps/s forward {a.batch * a.steps / tf:,.0f}")
+print(f"memory: device peak_bytes_in_use before {p0[0]:.3f} GiB, after forward {pf[0]:.3f} GiB, after gradient "
+      f"{pg[0]:.3f} GiB (limit {pg[1]:.1f} GiB); XLA estimate fwd {xlaf:.3f} GiB, grad {xla:.3f} GiB", flush=True)
