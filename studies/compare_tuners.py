@@ -18,7 +18,8 @@ gets floor(budget / (3 m T)) steps of m paths: a checkpointed gradient step cost
 rollouts (forward, recomputed forward, backward). Each method's pick is its best trial by J
 (the gradient tuner's: its last iterate). With `warm_start_fraction` f, a fifth method spends f of
 the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
-tuner started from the best of them ("sobol+gradient").
+tuner started from the best of them ("sobol+gradient"), its step-size schedule
+`warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small).
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
 (models/indy7_real.xml, no payload) through NRIC (eq. 6), and the limits bind the real plant's joint
@@ -182,7 +183,9 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "learning_rate": cfg["learning_rate"], "constraint": "augmented_lagrangian",
                  "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
                  "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
-                 "tracking": cfg.get("tracking", "ratio"), "schedule": cfg.get("schedule", "constant"),
+                 "tracking": cfg.get("tracking", "ratio"),
+                 "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
+                                     cfg.get("schedule", "constant")),
                  "gradient_saturation": cfg.get("gradient_saturation", "smooth")},
         "train": {"builtin": ["wrist"]},
         "holdout": {"builtin": ["wrist"]},

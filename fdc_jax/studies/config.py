@@ -31,7 +31,7 @@ DTYPES = ("float32", "float64")
 CONSTRAINTS = ("penalty", "augmented_lagrangian")
 AGGREGATES = ("mean", "max", "per_path")  # how the training paths' constraints combine
 TRACKINGS = ("ratio", "log")  # tracking term per path: error / ref, or log(error / ref) (scale-free)
-SCHEDULES = ("constant", "cosine")  # adam's step size over the run
+SCHEDULES = ("constant", "cosine", "warmup_cosine")  # adam's step size over the run (studies.tune._optimizer)
 GRADIENT_SATURATIONS = ("smooth", "exact")  # what the gradient flows through: a smooth surrogate, or the judged one
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
@@ -201,7 +201,8 @@ class TuneSettings:
     temperature: float = 20.0  # of the smooth maximum over paths (aggregate = "max")
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref), every path's relative change counts alike
     checkpoint_every: int = 1  # [steps] between checkpoints (--resume continues from the last)
-    schedule: str = "constant"  # "cosine": the step size decays to 0 over the run, so the last iterate settles
+    schedule: str = "constant"  # "cosine": the step size decays to 0 over the run, so the last iterate settles;
+    # "warmup_cosine": it first rises from 0 over WARMUP_FRACTION of the run (for warm starts)
     gradient_saturation: str = "smooth"  # "exact": train through the study's own saturation (a.e. differentiable)
 
 

@@ -262,12 +262,25 @@ def _batches(n: int, m: int, rng: np.random.Generator) -> list[np.ndarray]:
     return [idx[i * m:(i + 1) * m] for i in range(k)]
 
 
+WARMUP_FRACTION = 0.1  # of the run's steps, over which "warmup_cosine" raises the step size from 0
+
+
 def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformation:
-    """adam on the log-parameters; tune.schedule "cosine" decays its step size to 0 over n_steps."""
-    ts = cfg.tune
-    lr = optax.cosine_decay_schedule(ts.learning_rate, max(n_steps, 1)) if ts.schedule == "cosine" \
-        else ts.learning_rate
-    return optax.adam(lr)
+    """adam on the log-parameters, its step size by tune.schedule over the run's n_steps.
+
+    "constant": tune.learning_rate throughout. "cosine": decays from it to 0, so the last iterate
+    settles. "warmup_cosine": rises linearly from 0 over the first WARMUP_FRACTION of the steps,
+    then decays the same way. adam's first steps are about the step size whatever the gradient's
+    scale, so a run started from a good point (a sweep's best) moves away from it at full size
+    under "cosine"; the warm-up keeps its first steps small.
+    """
+    ts, n = cfg.tune, max(n_steps, 1)
+    if ts.schedule == "cosine":
+        return optax.adam(optax.cosine_decay_schedule(ts.learning_rate, n))
+    if ts.schedule == "warmup_cosine":
+        warm = max(1, round(WARMUP_FRACTION * n))
+        return optax.adam(optax.warmup_cosine_decay_schedule(0.0, ts.learning_rate, warm, max(n, warm + 1)))
+    return optax.adam(ts.learning_rate)
 
 
 def _memory(compiled) -> dict:

@@ -20,7 +20,7 @@ from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, TuneProblem
-from fdc_jax.studies.tune import _optimizer, gradient_step_cost
+from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, gradient_step_cost
 from fdc_jax.studies.config import config_hash
 from fdc_jax.studies.tune_run import run_tune
 from testlib import wrist_line
@@ -152,6 +152,16 @@ def test_cosine_schedule_settles_and_exact_saturation_is_the_judged_one():
     np.testing.assert_allclose(moves["constant"], lr, rtol=1e-6)  # adam on a constant gradient: lr per step
     assert moves["cosine"][0] == pytest.approx(lr) and moves["cosine"][-1] < 0.03 * lr
     assert all(a >= b for a, b in zip(moves["cosine"], moves["cosine"][1:]))
+    warm = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "schedule": "warmup_cosine"}})
+    opt, n = _optimizer(warm, 50), 50
+    state, sizes = opt.init(theta), []
+    for _ in range(n):
+        upd, state = opt.update({"x": jnp.asarray(1.0)}, state, theta)
+        sizes.append(abs(float(upd["x"])))
+    k = round(WARMUP_FRACTION * n)  # the step size rises from 0 to lr over k steps, then decays
+    assert sizes[0] == 0.0 and sizes[1] == pytest.approx(lr / k) and max(sizes) == pytest.approx(lr)
+    assert all(a < b for a, b in zip(sizes[:k], sizes[1:k + 1])) and sizes[-1] < 0.01 * lr
+    assert all(a >= b for a, b in zip(sizes[k:], sizes[k + 1:]))
     assert config_hash(parse_study_config({**TUNE, "tune": {**TUNE["tune"], "schedule": "constant",
                                                               "gradient_saturation": "smooth"}})) \
         == config_hash(default) != config_hash(cfg)
