@@ -20,6 +20,7 @@ rollouts (forward, recomputed forward, backward). Each method's pick is its best
 the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient"), its step-size schedule
 `warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small).
+`methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
 (models/indy7_real.xml, no payload) through NRIC (eq. 6), and the limits bind the real plant's joint
@@ -52,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 PARAMS = ("f_cut", "b0", "a")
+METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
 LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
 
 
@@ -62,6 +64,9 @@ def load_config(path: Path) -> dict:
     missing = need - set(cfg)
     if missing:
         raise ValueError(f"compare config {path}: missing keys {sorted(missing)}")
+    unknown = set(cfg.get("methods", ())) - set(METHODS)
+    if unknown:
+        raise ValueError(f"compare config {path}: unknown methods {sorted(unknown)}, expected some of {list(METHODS)}")
     return cfg
 
 
@@ -276,9 +281,12 @@ def main(argv=None):
             methods = {"paper (study controller)": {"theta": paper_th[0], "train_J": float(J0[0]),
                                                     "train_worst_excess": float(worst0[0]), "row_steps": 0,
                                                     "wall_s": 0.0, "trials": 1}}
+            run = set(cfg.get("methods", METHODS))  # the config may pick some of METHODS
             for name, fn in (("sobol", lambda: run_sobol(ev, train_j, refs, cfg, seed)),
                              ("optuna_tpe", lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed)),
                              ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):
+                if name not in run:
+                    continue
                 t0, s0 = time.perf_counter(), ev.row_steps
                 th, J, worst = fn()
                 best = int(np.argmin(J))
@@ -287,11 +295,13 @@ def main(argv=None):
                                  "wall_s": time.perf_counter() - t0, "trials": len(J)}
                 trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
                             "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
-            th, info = run_gradient(train, scale, cfg, out, refs, T)
-            J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
-            methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]), **info}
+            if "gradient" in run:
+                th, info = run_gradient(train, scale, cfg, out, refs, T)
+                J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+                methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
+                                       **info}
             warm = cfg.get("warm_start_fraction")
-            if warm:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+            if warm and "sobol+gradient" in run:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
                 t0, s0 = time.perf_counter(), ev.row_steps
                 k = max(1, int(round(warm * cfg["n_trials"])))
                 th_s, J_s, _ = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
