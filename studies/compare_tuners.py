@@ -19,7 +19,8 @@ rollouts (forward, recomputed forward, backward). Each method's pick is its best
 (the gradient tuner's: its last iterate). With `warm_start_fraction` f, a fifth method spends f of
 the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient"), its step-size schedule
-`warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small).
+`warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small) and
+its peak step size `warm_start_learning_rate` (default: `learning_rate`).
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
@@ -185,7 +186,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
         "limits": {"qd_max_deg": [scale * x for x in PAPER_QD_MAX_DEG],
                    "qdd_max_deg": [scale * x for x in PAPER_QDD_MAX_DEG]},
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
-                 "learning_rate": cfg["learning_rate"], "constraint": "augmented_lagrangian",
+                 "learning_rate": cfg.get("warm_start_learning_rate", cfg["learning_rate"]) if theta0 is not None
+                 else cfg["learning_rate"], "constraint": "augmented_lagrangian",
                  "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
                  "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
                  "tracking": cfg.get("tracking", "ratio"),
