@@ -13,7 +13,10 @@ error: mostly in orientation and away from singularities; within 1-10 % in posit
 crossings). On the real plant through NRIC with payloads 0-3 kg (studies/results/holdout_tuners:
 600 held-out crossings of 4 s), every one of their picks keeps only 71-85 % inside 0.5 x and 0.75 x eq. (24),
 against 99.2 % and 99.7 % for these gains with the governor: the stiffer springs they choose drive
-the governed motion into the limits, and the real plant overshoots there under NRIC. On 8 s
+the governed motion into the limits, and the real plant overshoots there under NRIC. Tuned on the
+real plant itself (compare_tuners_nric.toml, 0.5 x eq. (24), studies/results/holdout_tuners_nric),
+the best sweep pick matches these gains' 99.2 % at 0.9 mm less error but keeps fewer held-out
+figure-eights inside (95 % against 99.5 %), and the gradient tuner's pick keeps 80 %. On 8 s
 crossings (studies/results/holdout) these gains with the governor keep 100 % inside at the error
 of the paper's gains without it. The limit scale of the limits given is reported (`limit_scale`),
 not used to change the gains.
