@@ -112,6 +112,9 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true", help="keep the rows of candidates already judged")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
+    import os
+    from fdc_jax.common.devices import ENV, set_cpu_devices
+    set_cpu_devices(os.environ.get(ENV, "auto"))  # one XLA device per core; the paths are split over them
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -127,6 +130,7 @@ def main(argv=None):
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import nonsingular, random_singular
     from fdc_jax.studies.results import device_label
+    from fdc_jax.studies.sweep import vmap_sharded
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,7 +174,7 @@ def main(argv=None):
                 plant = with_payload(real, kg) if real is not None else None
                 return simulate(nominal, gains, tr, config, limits, real=plant, decimation=tr.t.shape[0])[0]
 
-            f = jax.jit(jax.vmap(one))
+            f = vmap_sharded(one, (True, True))
             def record(m, j, kind, path, kg, name=cand["name"], scale=scale):
                 """One row: member j of the metrics m."""
                 return {"candidate": name, "scale": scale, "kind": kind, "path": path, "payload_kg": kg,

@@ -67,3 +67,19 @@ def test_too_late_is_a_clear_error():
     assert set_cpu_devices("auto") == have == set_cpu_devices(have)
     with pytest.raises(ValueError, match=f"cannot use {have + 1} CPU devices: JAX has already started with {have}"):
         set_cpu_devices(have + 1)
+
+
+def test_vmap_sharded_splits_the_batch_and_pads():
+    code = """
+        from fdc_jax.common.devices import set_cpu_devices
+        set_cpu_devices(3)
+        import jax, numpy as np
+        jax.config.update("jax_enable_x64", True)
+        from fdc_jax.studies.sweep import vmap_sharded
+        fn = lambda x, w: {"y": np.float64(2.0) * jax.numpy.sin(x) @ w, "n": x.sum()}
+        x, w = np.random.default_rng(0).random((5, 4)), np.random.default_rng(1).random((4, 2))
+        got, want = vmap_sharded(fn, (True, False))(x, w), jax.jit(jax.vmap(fn, in_axes=(0, None)))(x, w)
+        print(got["y"].shape[0], len(got["y"].sharding.device_set) if hasattr(got["y"], "sharding") else 0,
+              bool(np.allclose(got["y"], want["y"], rtol=1e-14) and np.allclose(got["n"], want["n"], rtol=1e-14)))
+    """
+    assert _child(code) == ["5", "3", "True"]  # 5 members on 3 devices: padded to 6, cut back to 5

@@ -99,6 +99,38 @@ def batch_mesh(devices=None) -> jax.sharding.Mesh:
     return jax.sharding.Mesh(np.array(devices if devices is not None else jax.devices()), ("batch",))
 
 
+def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None = None):
+    """`jit(vmap(fn))` over the arguments marked in `batched`, the batch split over the devices.
+
+    The other arguments are broadcast to every device. Each device vmaps its share. A batch that is
+    not a multiple of the device count is padded with its last member, and the padding is dropped
+    from the result. Used by the study scripts for their held-out judging
+    (`fdc_jax.common.devices.set_cpu_devices` gives a CPU one device per core).
+
+    Args:
+      fn: a function of one member (batched arguments without their leading axis).
+      batched: per positional argument, whether it carries the batch on its leading axis.
+      mesh: a 1-D mesh named "batch" (default: this process's devices).
+    """
+    mesh = mesh if mesh is not None else batch_mesh(jax.local_devices())
+    n = mesh.devices.size
+    P = jax.sharding.PartitionSpec
+    specs = tuple(P("batch") if b else P() for b in batched)
+    axes = tuple(0 if b else None for b in batched)
+    inner = jax.jit(jax.shard_map(jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=specs, out_specs=P("batch"),
+                                  check_vma=False))
+
+    def call(*args):
+        size = jax.tree_util.tree_leaves(args[batched.index(True)])[0].shape[0]
+        pad = -size % n
+        if pad:
+            grow = lambda x: np.concatenate([np.asarray(x), np.repeat(np.asarray(x)[-1:], pad, axis=0)])
+            args = tuple(jax.tree_util.tree_map(grow, a) if b else a for a, b in zip(args, batched))
+        out = inner(*args)
+        return jax.tree_util.tree_map(lambda x: x[:size], out) if pad else out
+    return call
+
+
 def _to_global(x: np.ndarray, sharding) -> jax.Array:
     """A global array from a host array every process holds in full."""
     return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
