@@ -85,13 +85,17 @@ class Evaluator:
         from fdc_jax.control.fdc import fdc
         from fdc_jax.control.gains import paper
         from fdc_jax.sim.rollout import simulate
+        from fdc_jax.studies.sweep import vmap_sharded
         base = paper()
 
         def one(theta, traj):
             g = base.replace(f_cut=jnp.exp(theta[0]), b0=jnp.exp(theta[1]), a=jnp.exp(theta[2]))
             return simulate(fdc(nominal, real, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
 
-        self._f = jax.jit(jax.vmap(lambda th, trajs: jax.vmap(lambda tr: one(th, tr))(trajs), in_axes=(0, None)))
+        # the paths split over the devices (one per core on a CPU), every gain set on each path
+        per_path = vmap_sharded(lambda tr, thetas: jax.vmap(lambda th: one(th, tr))(thetas), (True, False))
+        self._f = lambda thetas, trajs: jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1),
+                                                               per_path(trajs, thetas))
         self.row_steps = 0
 
     def __call__(self, thetas, trajs):
@@ -224,6 +228,9 @@ def main(argv=None):
                     help="judge the picks of an earlier run in --out (its results.csv) again, without tuning")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
+    import os
+    from fdc_jax.common.devices import ENV, set_cpu_devices
+    set_cpu_devices(os.environ.get(ENV, "auto"))  # one XLA device per core; the paths are split over them
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp

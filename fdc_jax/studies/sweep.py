@@ -124,7 +124,7 @@ def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None =
         size = jax.tree_util.tree_leaves(args[batched.index(True)])[0].shape[0]
         pad = -size % n
         if pad:
-            grow = lambda x: np.concatenate([np.asarray(x), np.repeat(np.asarray(x)[-1:], pad, axis=0)])
+            grow = lambda x: jax.numpy.concatenate([x, jax.numpy.repeat(x[-1:], pad, axis=0)])
             args = tuple(jax.tree_util.tree_map(grow, a) if b else a for a, b in zip(args, batched))
         out = inner(*args)
         return jax.tree_util.tree_map(lambda x: x[:size], out) if pad else out
