@@ -213,13 +213,6 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                 "row_steps": int(3 * epochs * per_epoch * m * T)}
 
 
-def _markdown(df) -> str:
-    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
-    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "compare_tuners_small.toml"))
@@ -243,6 +236,7 @@ def main(argv=None):
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import nonsingular, random_singular
+    from fdc_jax.common.files import markdown_table
     from fdc_jax.studies.results import device_label
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -394,7 +388,7 @@ def main(argv=None):
             "err_mm_shoulder"] + (["heldout_ns_inside", "heldout_ns_err_mm", "holdout_J_mix"]
                                   if cfg.get("holdout_nonsingular") else []) + [
             "nonsingular_err_mm", "nonsingular_err_vs_paper", "nonsingular_inside"]
-    (out / "results.md").write_text(_markdown(df[cols]))
+    (out / "results.md").write_text(markdown_table(df[cols]))
     print(df[cols].to_string(index=False))
     print(f"wrote {out}/results.csv, results.md, " + ("picks.json, trials.csv" if prior is None else "judge.json")
           + f" in {meta['wall_s']} s")

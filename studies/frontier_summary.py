@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     import numpy as np
     import pandas as pd
     from fdc_jax.common.figures import save_figure
-    from fdc_jax.common.files import write_json
+    from fdc_jax.common.files import markdown_table, write_json
     from fdc_jax.control.gains import paper
     from fdc_jax.studies.frontier import ERROR, PEAK, front, headline, nearest, plot
     out = Path(args.out)
@@ -52,10 +52,7 @@ def main(argv=None) -> int:
     f = front(s)
     keep = np.unique(np.linspace(0, len(f) - 1, min(25, len(f))).round().astype(int))
     cols = ["f_cut", "b0", "a", ERROR, "pos_err_rms_mm_max", "rot_err_rms_deg_mean", PEAK, "feasible"]
-    rows = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    rows += ["| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r) + " |"
-             for r in f.iloc[keep][cols].itertuples(index=False)]
-    (out / "front.md").write_text("\n".join(rows) + "\n")
+    (out / "front.md").write_text(markdown_table(f.iloc[keep][cols], digits=4))
     save_figure(plot(s, nearest(s, point), args.title), out / "frontier.png")
     write_json(out / "headline.json", head)
     print(json.dumps(head, indent=1))

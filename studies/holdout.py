@@ -68,13 +68,6 @@ def load_config(path: Path) -> dict:
     return cfg
 
 
-def _markdown(df) -> str:
-    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
-    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
-
-
 def summarize(df, paper_name: str):
     """Per candidate and scale: inside fraction and mean RMS error per type and payload band."""
     import pandas as pd
@@ -121,7 +114,7 @@ def main(argv=None):
     import pandas as pd
     from tqdm import tqdm
 
-    from fdc_jax.common.files import atomic_write_bytes
+    from fdc_jax.common.files import atomic_write_bytes, markdown_table
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
     from fdc_jax.control.limits import Limits, paper_limits
@@ -199,7 +192,7 @@ def main(argv=None):
             atomic_write_bytes(rows_path, lambda fh, d=done: fh.write(d.to_csv(index=False).encode()))  # one candidate x scale at a time
     s = summarize(done, cfg["candidate"][0]["name"])
     s.to_csv(out / "results.csv", index=False)
-    (out / "results.md").write_text(_markdown(s))
+    (out / "results.md").write_text(markdown_table(s))
     meta = {"config": cfg, "device": device_label(), "wall_s": round(time.perf_counter() - t0, 1),
             "samples_per_path": int(held.t.shape[1]), "paths_per_kind": cfg["per_kind"]}
     (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")

@@ -493,3 +493,11 @@ def test_metrics_do_not_depend_on_log_decimation(decimated, log_f_cut, b0, log_k
             assert np.asarray(b).shape[0] == -(-_T_DECIMATION // d)
             np.testing.assert_allclose(np.asarray(b), np.asarray(a)[::d], rtol=_TOL_DECIMATION, atol=1e-300,
                                        err_msg=f"log {name}, decimation {d}")
+
+
+def test_markdown_table():
+    import pandas as pd
+    from fdc_jax.common.files import markdown_table
+    df = pd.DataFrame({"name": ["a", "b"], "x": [1.23456, 1e-9], "n": [3, 4]})
+    assert markdown_table(df) == "| name | x | n |\n|---|---|---|\n| a | 1.23 | 3 |\n| b | 1e-09 | 4 |\n"
+    assert markdown_table(df, digits=5).splitlines()[2] == "| a | 1.2346 | 3 |"

@@ -119,3 +119,11 @@ def write_json(path: str | os.PathLike, obj) -> None:
     """Write `obj` to `path` as strict JSON (`to_json`), atomically (`atomic_write_bytes`)."""
     text = to_json(obj).encode()
     atomic_write_bytes(Path(path), lambda f: f.write(text))
+
+
+def markdown_table(df, digits: int = 3) -> str:
+    """A DataFrame as a Markdown table: floats to `digits` significant digits, the rest as str."""
+    fmt = lambda v: f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
