@@ -24,7 +24,7 @@ Saturation = Literal["none", "paper", "continuous", "smooth", "constraint", "con
 ModeName = Literal["Simple", "JD", "JD+CFS", "FDC"]
 DampingForm = Literal["implicit", "explicit"]
 Start = Literal["rest", "held"]
-Governor = Literal["none", "clip", "scale"]
+Governor = Literal["none", "clip", "scale", "smooth"]
 IMPEDANCES: tuple[str, ...] = get_args(Impedance)
 SATURATIONS: tuple[str, ...] = get_args(Saturation)
 MODES: tuple[str, ...] = get_args(ModeName)
@@ -92,7 +92,7 @@ class ControllerConfig:
     start: Start = "rest"  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
     margin: float = 0.95  # the constraint saturations and the governor keep |qdot|, |qddot| <= margin x eq. (3)
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
-    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale" (control.governor)
+    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth"
 
     def __post_init__(self):
         check_choice("impedance", self.impedance, IMPEDANCES)

@@ -139,7 +139,8 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     tn = robot_terms(nominal, state.q, state.qd, config.backend)
     qdd, e, b, sat = impedance_acceleration(tn, gains, config, state.qd, target, state.q, state.q_rest, limits)
     if config.governor != "none":
-        qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor)
+        qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor,
+                     config.sharpness)
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
     q_next, qd_next = nominal_plant_step(state.q, state.qd, qdd, dt)
 

@@ -19,7 +19,10 @@ l <= u. Two ways into it (`govern`):
 - "scale": qddot <- clip(s qddot, l, u) with s = min(1, min_i m qddot_max_i / |qddot_i|): the
   whole acceleration shortened until the fastest-accelerating joint meets its limit, so the
   direction of the joint (and, to first order, task-space) acceleration is kept; the clip then only
-  acts at a velocity limit, where shortening the whole vector would freeze every joint.
+  acts at a velocity limit, where shortening the whole vector would freeze every joint;
+- "smooth": the clip's smooth counterpart for gradients (`smooth_clip`), as "smooth" is the
+  spring-force saturation's: where the clip bites, its output no longer depends on the
+  acceleration asked for, so a derivative through it cannot see that asking less would help.
 
 What it guarantees (nominal plant, eq. 5): if |qdot_0| <= m qdot_max (a start at rest), then at
 every step |qddot_t| <= m qddot_max and |qdot_{t+1}| <= m qdot_max, exactly up to rounding in
@@ -72,8 +75,21 @@ def acceleration_scale(qdd: jax.Array, qdd_max: jax.Array, margin: float) -> jax
     return 1.0 / jnp.maximum(excess, 1.0)
 
 
+def smooth_clip(x: jax.Array, lo: jax.Array, hi: jax.Array, width: jax.Array) -> jax.Array:
+    """lo + w softplus((x - lo) / w) - w softplus((x - hi) / w): a smooth, increasing clip into [lo, hi].
+
+    Inside [lo, hi] for lo <= hi (softplus has slope below 1; a final clip removes rounding), so
+    the governor's guarantee holds with it too; within w log 2 of `jnp.clip` at the box's edges, and equal to it far from
+    them. Its slope, in (0, 1), is what a gradient through a governed rollout sees.
+    """
+    sp = jax.nn.softplus
+    below = lo + width * (sp((x - lo) / width) - sp((x - hi) / width))  # no cancellation below the middle
+    above = hi + width * (sp((lo - x) / width) - sp((hi - x) / width))  # the same function, written from hi
+    return jnp.clip(jnp.where(x <= 0.5 * (lo + hi), below, above), lo, hi)  # the clip only removes rounding
+
+
 def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float, margin: float,
-           kind: str) -> jax.Array:
+           kind: str, sharpness: float = 8.0) -> jax.Array:
     """The governed acceleration (module docstring): eq. (3) holds after the step of eq. (5).
 
     Args:
@@ -81,8 +97,10 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
       qd: (nv,) joint velocities now [rad/s].
       qd_max, qdd_max: (nv,) limits of eq. (3).
       dt: control period [s]; margin: m in (0, 1].
-      kind: "clip" (per joint) or "scale" (shortened along its direction, then clipped at a
-        velocity limit); "none" returns `qdd` unchanged.
+      kind: "clip" (per joint), "scale" (shortened along its direction, then clipped at a
+        velocity limit) or "smooth" (`smooth_clip` with w = margin qdd_max / (2 sharpness));
+        "none" returns `qdd` unchanged.
+      sharpness: n of "smooth" (`ControllerConfig.sharpness`, as for the smooth saturations).
 
     Returns:
       (nv,) the acceleration the nominal plant integrates.
@@ -90,8 +108,10 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     if kind == "none":
         return qdd
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
+    if kind == "smooth":
+        return smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
     if kind == "scale":
         qdd = acceleration_scale(qdd, qdd_max, margin) * qdd
     elif kind != "clip":
-        raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale")
+        raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth")
     return jnp.clip(qdd, lo, hi)

@@ -10,7 +10,7 @@ import pytest
 from fdc_jax.control.config import ControllerConfig, mode
 from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import paper
-from fdc_jax.control.governor import acceleration_box, govern
+from fdc_jax.control.governor import acceleration_box, govern, smooth_clip
 from fdc_jax.control.limits import Limits, paper_limits
 from fdc_jax.sim.rollout import simulate
 
@@ -29,14 +29,36 @@ def _draws(seed, n=4000, nv=6, outside=False):
     return qd, qdd, qd_max, qdd_max
 
 
-@pytest.mark.parametrize("kind", ["clip", "scale"])
+@pytest.mark.parametrize("kind", ["clip", "scale", "smooth"])
 def test_governed_step_keeps_the_limits_from_inside(kind):
     qd, qdd, qd_max, qdd_max = _draws(0)
     g = np.asarray(jax.vmap(lambda *x: govern(*x, DT, MARGIN, kind))(qdd, qd, qd_max, qdd_max))
     assert np.all(np.abs(g) <= MARGIN * qdd_max * (1 + _ROUNDING))
     assert np.all(np.abs(qd + DT * g) <= MARGIN * qd_max * (1 + _ROUNDING))
     moved = np.any(g != qdd, axis=1)
-    assert 0.2 < moved.mean() < 1.0  # some draws were governed, some were already inside
+    if kind != "smooth":  # the smooth clip moves everything a little
+        assert 0.2 < moved.mean() < 1.0  # some draws were governed, some were already inside
+
+
+def test_smooth_clip_is_a_smooth_increasing_clip_with_a_slope_where_the_clip_has_none():
+    qd, qdd, qd_max, qdd_max = _draws(3)
+    lo, hi = map(np.asarray, jax.vmap(lambda *x: acceleration_box(*x, DT, MARGIN))(qd, qd_max, qdd_max))
+    w = MARGIN * qdd_max / 16.0  # govern's width at sharpness 8
+    s = np.asarray(govern(jnp.asarray(qdd), qd, qd_max, qdd_max, DT, MARGIN, "smooth"))
+    np.testing.assert_allclose(s, np.asarray(smooth_clip(qdd, lo, hi, w)), rtol=1e-13, atol=1e-13)
+    c = np.clip(qdd, lo, hi)
+    assert np.all((s >= lo) & (s <= hi))
+    assert np.all(np.abs(s - c) <= w * np.log(2.0) * (1 + 1e-12))  # the largest gap is at a box edge
+    far = (qdd < lo - 40 * w) | (qdd > hi + 40 * w) | ((qdd > lo + 40 * w) & (qdd < hi - 40 * w))
+    assert far.mean() > 0.3
+    np.testing.assert_allclose(s[far], c[far], rtol=0, atol=1e-12 * np.max(qdd_max))
+    slope = np.asarray(jax.vmap(jax.vmap(jax.grad(smooth_clip)))(qdd, lo, hi, w))
+    assert np.all((slope >= 0) & (slope <= 1))
+    clipped = ((qdd > hi) | (qdd < lo)) & (np.abs(qdd - c) < w)  # just past an edge: the clip's slope is 0
+    assert clipped.any() and np.all(slope[clipped] > 0.25)
+    x = np.linspace(-3, 3, 2001)  # increasing along a line through the box
+    y = np.asarray(smooth_clip(jnp.asarray(x), -1.0, 1.0, 0.1))
+    assert np.all(np.diff(y) > 0)
 
 
 def test_box_is_never_empty_and_holds_zero_inside():
@@ -83,7 +105,7 @@ def _half_limits():
     return Limits(lim.qd_max * 0.5, lim.qdd_max * 0.5)
 
 
-@pytest.mark.parametrize("governor", ["clip", "scale"])
+@pytest.mark.parametrize("governor", ["clip", "scale", "smooth"])
 def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
     limits, gains = _half_limits(), paper()
     configs = [mode("JD+CFS"), mode("JD+CFS", saturation="constraint", margin=MARGIN),
