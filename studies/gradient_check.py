@@ -51,9 +51,8 @@ def main(argv=None):
     ap.add_argument("--out", default="studies/results/gradient_check")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
-    import os
-    from fdc_jax.common.devices import ENV, set_cpu_devices
-    set_cpu_devices(os.environ.get(ENV, "auto"))
+    from fdc_jax.common.devices import set_cpu_devices
+    set_cpu_devices()
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp

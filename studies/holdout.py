@@ -105,9 +105,8 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true", help="keep the rows of candidates already judged")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
-    import os
-    from fdc_jax.common.devices import ENV, set_cpu_devices
-    set_cpu_devices(os.environ.get(ENV, "auto"))  # one XLA device per core; the paths are split over them
+    from fdc_jax.common.devices import set_cpu_devices
+    set_cpu_devices()  # one XLA device per core; the paths are split over them
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp

@@ -61,6 +61,16 @@ def test_auto_is_one_per_core_and_the_xla_flag_wins():
     """, **flag) == ["5", "5", "True"]
 
 
+def test_no_argument_reads_the_environment_variable_else_auto():
+    code = """
+        from fdc_jax.common.devices import set_cpu_devices
+        import jax
+        print(set_cpu_devices(), jax.device_count())
+    """
+    assert _child(code, FDC_JAX_CPU_DEVICES="3") == ["3", "3"]
+    assert _child(code) == [str(usable_cores())] * 2
+
+
 def test_too_late_is_a_clear_error():
     jax.numpy.zeros(1).block_until_ready()  # JAX has started in this process
     have = len(jax.devices("cpu"))

@@ -49,18 +49,19 @@ def _started() -> bool:
     return xla_bridge.backends_are_initialized()
 
 
-def set_cpu_devices(n=AUTO) -> int:
+def set_cpu_devices(n=None) -> int:
     """Split the host CPU into `n` XLA devices before JAX starts; return the count JAX will use.
 
     Args:
-      n: a positive int, or "auto" for one device per usable core.
+      n: a positive int, or "auto" for one device per usable core; None (the default): the value
+        of $FDC_JAX_CPU_DEVICES (`ENV`), else "auto".
 
     "auto" never fails: once JAX has started, or when `XLA_FLAGS` already sets the count, it keeps
     the devices there are. An explicit `n` that can no longer be had raises a one-line ValueError.
     Devices change how a batch is split, not what a row computes: a sweep's rows are the same on
     one device or many (bit for bit when `sweep.vector_width` is set).
     """
-    want = parse_cpu_devices(n)
+    want = parse_cpu_devices(os.environ.get(ENV, AUTO) if n is None else n)
     flag = _XLA_FLAG.search(os.environ.get("XLA_FLAGS", ""))
     if flag or _started():
         have = int(flag.group(1)) if flag else len(jax.devices("cpu"))
