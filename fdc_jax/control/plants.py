@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 
 from fdc_jax.model.robot import Robot, RobotTerms
-from fdc_jax.model.terms import FRICTION_VELOCITY, passive_torque, spd_solve
+from fdc_jax.model.terms import passive_torque, spd_solve
 
 
 def nominal_plant_step(q: jax.Array, qdot: jax.Array, qddot: jax.Array,
@@ -47,8 +47,8 @@ def real_plant_step(robot: Robot, terms: RobotTerms, q: jax.Array, qdot: jax.Arr
     Returns:
       (q_next [rad], qdot_next [rad/s], qddot [rad/s^2]), each (nv,).
     """
-    m = robot.model
-    slope = m.dof_damping + m.dof_frictionloss / FRICTION_VELOCITY * (1.0 - jnp.tanh(qdot / FRICTION_VELOCITY) ** 2)
+    m, v = robot.model, robot.friction_velocity
+    slope = m.dof_damping + m.dof_frictionloss / v * (1.0 - jnp.tanh(qdot / v) ** 2)
     A = terms.M + dt * jnp.diag(slope)
     rhs = tau + passive_torque(robot, qdot) - terms.coriolis - terms.gravity
     qdd = spd_solve(A, rhs)

@@ -59,10 +59,14 @@ def singularity_measure(J: jax.Array) -> jax.Array:
     return linalg.manipulability(J)
 
 
+FRICTION_VELOCITY = 0.01  # [rad/s] width of the smooth Coulomb friction, tanh(qdot / v)
+
+
 @functools.partial(
     jax.tree_util.register_dataclass,
     data_fields=["model"],
-    meta_fields=["path", "site_id", "site_body", "dof_body", "carries", "body_parent", "name", "site"],
+    meta_fields=["path", "site_id", "site_body", "dof_body", "carries", "body_parent", "name", "site",
+                 "friction_velocity"],
 )
 @dataclasses.dataclass(frozen=True)
 class Robot:
@@ -77,6 +81,7 @@ class Robot:
     body_parent: tuple[int, ...]  # (nbody,)
     name: str
     site: str = "tcp"  # end-effector name: a site, or a body (URDF link) given a site at its origin
+    friction_velocity: float = FRICTION_VELOCITY  # [rad/s] v of the smooth Coulomb friction tanh(qdot / v)
 
     @property
     def nv(self) -> int:

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from fdc_jax.model.chain import chain_terms
 from fdc_jax.model.linalg import full_precision, spd_solve
 from fdc_jax.model.mjx_terms import mjx_terms
-from fdc_jax.model.robot import Robot, RobotTerms
+from fdc_jax.model.robot import FRICTION_VELOCITY, Robot, RobotTerms
 
 __all__ = ["BACKENDS", "FRICTION_VELOCITY", "forward_dynamics", "passive_torque", "resolve_backend",
            "robot_terms", "spd_solve"]
@@ -54,13 +54,13 @@ def robot_terms(robot: Robot, q: jax.Array, qdot: jax.Array, backend: str = "aut
     return chain_terms(robot, q, qdot) if backend == "chain" else mjx_terms(robot, q, qdot)
 
 
-FRICTION_VELOCITY = 0.01  # [rad/s] width of the smooth Coulomb friction, tanh(qdot / v)
-
-
 def passive_torque(robot: Robot, qdot: jax.Array) -> jax.Array:
-    """Joint viscous damping and smooth Coulomb friction, -b qdot - f_c tanh(qdot / v) [N m]."""
+    """Joint viscous damping and smooth Coulomb friction, -b qdot - f_c tanh(qdot / v) [N m].
+
+    v is `Robot.friction_velocity` (`FRICTION_VELOCITY`, 0.01 rad/s, unless replaced).
+    """
     m = robot.model
-    return -m.dof_damping * qdot - m.dof_frictionloss * jnp.tanh(qdot / FRICTION_VELOCITY)
+    return -m.dof_damping * qdot - m.dof_frictionloss * jnp.tanh(qdot / robot.friction_velocity)
 
 
 @full_precision

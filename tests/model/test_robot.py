@@ -14,6 +14,7 @@ use fewer random states than the chain backend's (`_N_RANDOM`).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -467,6 +468,12 @@ def test_passive_torque(real, nominal):
     slope = jax.jacfwd(lambda v: passive_torque(real, v))(jnp.zeros(6))
     np.testing.assert_allclose(slope, np.diag(-b - fc / 0.01), rtol=1e-12)
     np.testing.assert_array_equal(passive_torque(nominal, jnp.asarray(qd)), np.zeros(6))
+    # A wider friction (a smooth surrogate of the plant) changes only the width v.
+    wide = dataclasses.replace(real, friction_velocity=0.1)
+    np.testing.assert_allclose(passive_torque(wide, jnp.asarray(qd)), -b * qd - fc * np.tanh(qd / 0.1),
+                               rtol=1e-14, atol=1e-14)
+    slope = jax.jacfwd(lambda v: passive_torque(wide, v))(jnp.zeros(6))
+    np.testing.assert_allclose(slope, np.diag(-b - fc / 0.1), rtol=1e-12)
 
 
 _batched_forward_dynamics = jax.jit(jax.vmap(forward_dynamics))
