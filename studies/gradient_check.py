@@ -11,9 +11,11 @@ limit scale, saturation, governor and margin), at each gain set of `POINTS`, for
   `compare_tuners.objective` (log tracking, peak excesses g_k) under the study's own controller,
   steps h = 0.01 and 0.1 in the log-parameter;
 - the slope the gradient tuner sees: the forward-mode derivative of the same J_k through the
-  controller it trains on, for each of `VARIANTS` (the smooth spring-force saturation with the
-  exact governor clip, as `fdc_jax.studies.tune` trained until now; the smooth saturation with the
-  smooth governor; the judged controller itself).
+  controller it trains on, for each of `VARIANTS` (`--variants`, default all): the smooth
+  spring-force saturation with the exact governor clip, as `fdc_jax.studies.tune` trained until
+  now; the smooth saturation with the smooth governor; the judged controller itself; and either
+  of those two with the real plant's Coulomb friction tanh(qdot / v) widened from
+  v = 0.01 to 0.1 rad/s (`Robot.friction_velocity`), a smooth surrogate of the plant.
 
 Writes DIR/slopes.csv (one row per point, path and parameter) and DIR/summary.md (per variant: sign
 agreement with the h = 0.1 difference, its correlation, the median relative error, on all rows and
@@ -39,8 +41,10 @@ from compare_tuners import PARAMS, load_config  # noqa: E402
 POINTS = {"paper": (300.0, 50.0, 0.04), "grad step 20": (3136.8, 5.92, 0.0715),
           "grad step 30": (5031.6, 10.31, 0.1044), "grad step 60": (2544.7, 26.41, 0.1220),
           "grad pick": (2478.0, 28.0, 0.125), "sobol pick": (442.0, 56.0, 0.089)}
-VARIANTS = {"smooth sat + clip": ("smooth", "clip"), "smooth sat + smooth gov": ("smooth", "smooth"),
-            "judged (exact)": (None, None)}
+# (saturation, governor, Coulomb friction width of the real plant [rad/s]); None: the judged one
+VARIANTS = {"smooth sat + clip": ("smooth", "clip", None), "smooth sat + smooth gov": ("smooth", "smooth", None),
+            "judged (exact)": (None, None, None), "exact + friction v x10": (None, None, 0.1),
+            "smooth sat + friction v x10": ("smooth", "clip", 0.1)}
 STEPS = (0.01, 0.1)
 
 
@@ -49,6 +53,8 @@ def main(argv=None):
     ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "compare_tuners_nric.toml"))
     ap.add_argument("--paths", type=int, default=8)
     ap.add_argument("--out", default="studies/results/gradient_check")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), metavar="NAME",
+                    help=f"which AD slopes to compute, of: {'; '.join(VARIANTS)}")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
     from fdc_jax.common.devices import set_cpu_devices
@@ -85,13 +91,13 @@ def main(argv=None):
                   governor=cfg.get("governor", "none"), margin=cfg["margin"])
     base = paper()
 
-    def metrics(control, theta, traj):
+    def metrics(control, theta, traj, plant=real):
         g = base.replace(f_cut=jnp.exp(theta[0]), b0=jnp.exp(theta[1]), a=jnp.exp(theta[2]))
         from fdc_jax.control.fdc import fdc
-        return simulate(fdc(nominal, real, g, control, limits), traj, limits, decimation=traj.t.shape[0])[0]
+        return simulate(fdc(nominal, plant, g, control, limits), traj, limits, decimation=traj.t.shape[0])[0]
 
-    def path_J(control, theta, traj, refs):
-        m = metrics(control, theta, traj)
+    def path_J(control, theta, traj, refs, plant=real):
+        m = metrics(control, theta, traj, plant)
         e = jnp.log(jnp.maximum(m.pos_err_rms_mm / refs[0], 1e-9)) + jnp.log(jnp.maximum(m.rot_err_rms_deg / refs[1],
                                                                                           1e-9))
         if cfg.get("tracking", "ratio") != "log":
@@ -115,13 +121,15 @@ def main(argv=None):
             k = 1 + 6 * j + 2 * i
             fd[(h, i)] = (V[:, k] - V[:, k + 1]) / (2 * h)  # (paths, points, 2)
     ad = {}
-    for name, (sat, gov) in VARIANTS.items():
+    variants = {k: VARIANTS[k] for k in args.variants}
+    for name, (sat, gov, v) in variants.items():
         ctl = judged if sat is None else judged.replace(saturation=sat, governor=gov)
+        plant = real if v is None or real is None else dataclasses.replace(real, friction_velocity=v)
         tangents = jnp.asarray(np.repeat(np.eye(3)[None], len(pts), 0).reshape(-1, 3))
         th_rep = jnp.asarray(np.repeat(pts, 3, axis=0))
 
-        def jvp_one(tr, th, tg, ctl=ctl):
-            return jax.vmap(lambda t, d: jax.jvp(lambda x: path_J(ctl, x, tr, refs), (t,), (d,))[1])(th, tg)
+        def jvp_one(tr, th, tg, ctl=ctl, plant=plant):
+            return jax.vmap(lambda t, d: jax.jvp(lambda x: path_J(ctl, x, tr, refs, plant), (t,), (d,))[1])(th, tg)
         t0 = time.perf_counter()
         ad[name] = np.asarray(vmap_sharded(jvp_one, (True, False, False))(trajs, th_rep, tangents)).reshape(
             len(pick), len(pts), 3, 2)
@@ -132,7 +140,7 @@ def main(argv=None):
                 row = {"point": point, "path": int(path), "param": par, "J": V[p, 0, q, 0], "excess": V[p, 0, q, 1]}
                 for h in STEPS:
                     row[f"fd_J_h{h}"], row[f"fd_excess_h{h}"] = fd[(h, i)][p, q]
-                for name in VARIANTS:
+                for name in variants:
                     row[f"ad_J {name}"], row[f"ad_excess {name}"] = ad[name][p, q, i]
                 rows.append(row)
     df = pd.DataFrame(rows)
@@ -143,7 +151,7 @@ def main(argv=None):
     for what in ("J", "excess"):
         ref = df[f"fd_{what}_h0.1"].to_numpy()
         for subset, mask in (("all rows", np.abs(ref) > 1e-6), ("paths outside", (df.excess > 0).to_numpy())):
-            for name in VARIANTS:
+            for name in variants:
                 a = df[f"ad_{what} {name}"].to_numpy()[mask]
                 r = ref[mask]
                 summary.append({"slope of": what, "rows": f"{subset} ({int(mask.sum())})", "variant": name,
@@ -156,7 +164,8 @@ def main(argv=None):
             "wall_s": round(time.perf_counter() - t_start, 1), "refs": [float(x) for x in refs]}
     (out / "summary.md").write_text(
         "# AD slopes against finite differences of the judged objective\n\n"
-        f"`python studies/gradient_check.py --config {args.config} --paths {args.paths}`; "
+        f"`python studies/gradient_check.py --config {args.config} --paths {args.paths} --variants "
+        + " ".join(f"'{v}'" for v in variants) + f"`; "
         f"{meta['device']}; {meta['wall_s']} s.\n\n" + markdown_table(s) + "\n")
     (out / "meta.json").write_text(json.dumps(meta, indent=1))
     print(markdown_table(s))
