@@ -48,6 +48,12 @@ VARIANTS = {"smooth sat + clip": ("smooth", "clip", None), "smooth sat + smooth 
 STEPS = (0.01, 0.1)
 
 
+def _shown(path) -> str:
+    """A path as written in the results: relative to the working directory where it can be."""
+    p = Path(path).resolve()
+    return str(p.relative_to(Path.cwd())) if p.is_relative_to(Path.cwd()) else str(p)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "compare_tuners_nric.toml"))
@@ -160,11 +166,11 @@ def main(argv=None):
                                 "median |ad - fd| / |fd|": float(np.median(np.abs(a - r) / np.maximum(np.abs(r), 1e-12)))
                                 if len(r) else np.nan})
     s = pd.DataFrame(summary)
-    meta = {"config": str(args.config), "paths": pick.tolist(), "scale": scale, "device": device_label(),
+    meta = {"config": _shown(args.config), "paths": pick.tolist(), "scale": scale, "device": device_label(),
             "wall_s": round(time.perf_counter() - t_start, 1), "refs": [float(x) for x in refs]}
     (out / "summary.md").write_text(
         "# AD slopes against finite differences of the judged objective\n\n"
-        f"`python studies/gradient_check.py --config {args.config} --paths {args.paths} --variants "
+        f"`python studies/gradient_check.py --config {_shown(args.config)} --paths {args.paths} --variants "
         + " ".join(f"'{v}'" for v in variants) + f"`; "
         f"{meta['device']}; {meta['wall_s']} s.\n\n" + markdown_table(s) + "\n")
     (out / "meta.json").write_text(json.dumps(meta, indent=1))
