@@ -28,6 +28,11 @@ spring-force saturation. ``gradient_saturation = "exact"`` trains through the st
 saturation instead: "continuous", s = min(1, f_cut / ||K e||), is differentiable almost everywhere
 (d s / d f_cut = 1 / ||K e|| where it bites, 0 where it does not), so the optimiser sees the
 controller it is judged on; the smooth form (n = 8) is 8 % softer at the knee ||K e|| = f_cut.
+On the real plant (study.nric) the peak excesses are rough in the gains, and there the exact form
+predicts the judged objective better: where a training path leaves the limits, its derivative had
+the sign of the 10 % secant in 72 % of the cases measured, the smooth one's in 44 %; a smooth
+governor or a 10x wider Coulomb friction in the differentiated rollout did not help
+(studies/results/gradient_check*/).
 The step size is adam's `learning_rate`, constant, or with ``schedule = "cosine"`` decayed to 0
 over the run's steps, so that minibatch noise does not leave the last iterate wherever its
 last few steps threw it. The result is judged on held-out trajectories
