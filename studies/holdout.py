@@ -15,7 +15,8 @@ killed run resumes with --resume without repeating or losing rows), DIR/results.
 DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
 payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json. A
 candidate's `scales` restricts it to those limit scales; `picks = "picks.json"` adds the picks of a
-`compare_tuners.py` run, each at the scale it was tuned for. A candidate's `start = "held"` starts
+`compare_tuners.py` run, each at the scale it was tuned for (a list of files adds the picks of
+several runs; a pick two runs share, same name, scale and gains, is judged once). A candidate's `start = "held"` starts
 the real plant holding q0 under its payload (`fdc_jax.control.nric.held_integral`) instead of
 released from rest.
 """
@@ -48,14 +49,21 @@ def picks_candidates(path: Path) -> list[dict]:
 
 
 def load_config(path: Path) -> dict:
-    """The config, with `picks = "PICKS.json"` (relative to the config) added as candidates."""
+    """The config, with `picks = "PICKS.json"` or a list of them (relative to the config) added as candidates."""
     path = Path(path)
     cfg = tomllib.loads(path.read_text())
-    if "picks" in cfg:
-        picks = path.parent / cfg["picks"]
+    files = cfg.get("picks", [])
+    for f in [files] if isinstance(files, str) else files:
+        picks = path.parent / f
         if not picks.is_file():
             raise ValueError(f"holdout config {path}: picks file not found: {picks}")
-        cfg["candidate"] = cfg.get("candidate", []) + picks_candidates(picks)
+        for c in picks_candidates(picks):
+            same = [d for d in cfg.get("candidate", []) if d["name"] == c["name"] and d.get("scales") == c["scales"]]
+            if same and same[0] != c:
+                raise ValueError(f"holdout config {path}: pick {c['name']!r} at scale {c['scales'][0]} differs "
+                                 f"between picks files (rename one method)")
+            if not same:
+                cfg["candidate"] = cfg.get("candidate", []) + [c]
     need = {"seed", "duration", "per_kind", "payload_kg", "scales", "nric", "candidate"}
     missing = need - set(cfg)
     if missing:

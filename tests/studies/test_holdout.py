@@ -87,3 +87,25 @@ def test_picks_are_judged_at_their_own_scale(holdout, tmp_path):
     (tmp_path / "gone.toml").write_text('picks = "nowhere.json"\n' + TINY)
     with pytest.raises(ValueError, match="picks file not found"):
         holdout.load_config(tmp_path / "gone.toml")
+
+
+def test_picks_of_several_runs(holdout, tmp_path):
+    """`picks = [A, B]`: the picks of both runs; a pick they share (same name, scale and gains) is
+    judged once, and one name with two gain sets at one scale is refused by name."""
+    import json
+
+    def run(name, picks):
+        (tmp_path / name).write_text(json.dumps({"config": {"governor": "clip", "margin": 0.95},
+                                                 "picks": {"0.5": picks}}))
+
+    ref = {"f_cut": 300.0, "b0": 50.0, "a": 0.04}
+    run("a.json", {"paper (study controller)": ref, "sobol": {"f_cut": 400.0, "b0": 9.0, "a": 0.1}})
+    run("b.json", {"paper (study controller)": ref, "exact": {"f_cut": 366.0, "b0": 17.0, "a": 0.2}})
+    run("c.json", {"sobol": {"f_cut": 401.0, "b0": 9.0, "a": 0.1}})
+    body = TINY.split("[[candidate]]\nname = \"paper+governor\"")[0]
+    (tmp_path / "two.toml").write_text('picks = ["a.json", "b.json"]\n' + body)
+    names = [c["name"] for c in holdout.load_config(tmp_path / "two.toml")["candidate"]]
+    assert names.count("paper (study controller)") == 1 and {"sobol", "exact"} <= set(names)
+    (tmp_path / "clash.toml").write_text('picks = ["a.json", "c.json"]\n' + body)
+    with pytest.raises(ValueError, match="'sobol' at scale 0.5 differs"):
+        holdout.load_config(tmp_path / "clash.toml")
