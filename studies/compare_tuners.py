@@ -16,7 +16,9 @@ ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
 gets floor(budget / (3 m T)) steps of m paths: a checkpointed gradient step costs about three
 rollouts (forward, recomputed forward, backward). Each method's pick is its best trial by J
-(the gradient tuner's: its last iterate). With `warm_start_fraction` f, a fifth method spends f of
+(the gradient tuner's: its last iterate; with `select_iterates` k, the best by J of its start and
+k of its epoch ends, evenly spaced back from the last, each judged on every training path as a
+sweep's trial is and charged to its budget: k x n_train x T fewer steps for the gradient). With `warm_start_fraction` f, a fifth method spends f of
 the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient"), its step-size schedule
 `warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small) and
@@ -68,6 +70,9 @@ def load_config(path: Path) -> dict:
     unknown = set(cfg.get("methods", ())) - set(METHODS)
     if unknown:
         raise ValueError(f"compare config {path}: unknown methods {sorted(unknown)}, expected some of {list(METHODS)}")
+    k = cfg.get("select_iterates", 0)
+    if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+        raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
     return cfg
 
 
@@ -115,6 +120,46 @@ def objective(m, refs, mu, tracking="ratio"):
     bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
     e, g = np.where(bad, 10.0, e), np.where(bad, 10.0, g)
     return e.mean(axis=1) + mu * g.mean(axis=1), g.max(axis=1)
+
+
+def epoch_iterates(run_dir: Path, k: int) -> tuple[np.ndarray, list[int]]:
+    """Log-parameters of a gradient run (`run_tune` output) at the end of k of its epochs, evenly
+    spaced back from the last (its final iterate), and the epochs they end.
+
+    Read from run_dir/history.csv, whose rows hold the iterate each step evaluated (so epoch e ends
+    at the first row of epoch e + 1), and run_dir/summary.json ("tuned": the final iterate).
+    """
+    import pandas as pd
+    hist = pd.read_csv(run_dir / "history.csv")
+    tuned = json.loads((run_dir / "summary.json").read_text())["tuned"]
+    firsts = hist.groupby("epoch", sort=True).head(1)
+    ends = [np.log(firsts.iloc[e + 1][list(PARAMS)].to_numpy(float)) for e in range(len(firsts) - 1)]
+    ends.append(np.log([tuned[p] for p in PARAMS]))
+    n = len(ends)
+    k = min(k, n)
+    idx = sorted({n - 1 - i * n // k for i in range(k)})
+    return np.array([ends[i] for i in idx]), idx
+
+
+def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
+    """The gradient tuner's pick: its final iterate, or (`select_iterates` k > 0) the best by J of
+    its start (theta, J, worst excess: already judged, free) and k epoch ends (`epoch_iterates`),
+    judged on `trajs`. Returns theta, train_J, train_worst_excess, the pick's name and the judging's
+    rollout steps."""
+    k, s0 = int(cfg.get("select_iterates", 0)), ev.row_steps
+    if k:
+        cand, epochs = epoch_iterates(run_dir, k)
+    else:
+        cand = np.log([[json.loads((run_dir / "summary.json").read_text())["tuned"][p] for p in PARAMS]])
+        epochs = [None]
+    J, worst = objective(ev(cand, trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+    names = ["last" if e is None or e == epochs[-1] else f"epoch {e + 1}" for e in epochs]
+    if k:
+        cand, J, worst = np.vstack([start[0][None], cand]), np.r_[start[1], J], np.r_[start[2], worst]
+        names = ["start"] + names
+    best = int(np.argmin(J))
+    return {"theta": cand[best], "train_J": float(J[best]), "train_worst_excess": float(worst[best]),
+            "pick": names[best], "select_row_steps": ev.row_steps - s0 if k else 0}
 
 
 def to_theta(u):
@@ -179,7 +224,9 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     from fdc_jax.studies.gains_file import gains_from_json
     from fdc_jax.studies.tune_run import run_tune
     n_train, m = len(train_trajs), cfg["grad_batch"]
-    budget = int(fraction * cfg["n_trials"] * n_train * T)
+    budget = int(fraction * cfg["n_trials"] * n_train * T) - int(cfg.get("select_iterates", 0)) * n_train * T
+    if budget < 3 * m * T:
+        raise ValueError(f"select_iterates = {cfg['select_iterates']} leaves the gradient tuner no step of its budget")
     steps = max(1, budget // (3 * m * T))
     per_epoch = -(-n_train // m)
     epochs = max(1, steps // per_epoch)
@@ -210,7 +257,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     g = gains_from_json(path)
     th = np.log([float(g.f_cut), float(g.b0), float(g.a)])
     return th, {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
-                "row_steps": int(3 * epochs * per_epoch * m * T)}
+                "row_steps": int(3 * epochs * per_epoch * m * T), "run_dir": path.parent}
 
 
 def main(argv=None):
@@ -277,7 +324,8 @@ def main(argv=None):
         if prior is not None:  # --judge-only: the methods and their tuning record from the earlier run
             methods = {r.method: {"theta": np.log([r.f_cut, r.b0, r.a]), "train_J": r.train_J,
                                   "train_worst_excess": r.train_worst_excess, "row_steps": r.budget_row_steps,
-                                  "wall_s": r.tune_wall_s}
+                                  "wall_s": r.tune_wall_s,
+                                  **({"pick": r.pick} if isinstance(getattr(r, "pick", None), str) else {})}
                        for r in prior[(prior.scale == scale) & prior.train_J.notna()].itertuples()}
         else:
             methods = {"paper (study controller)": {"theta": paper_th[0], "train_J": float(J0[0]),
@@ -298,22 +346,23 @@ def main(argv=None):
                 trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
                             "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
             if "gradient" in run:
-                th, info = run_gradient(train, scale, cfg, out, refs, T)
-                J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
-                methods["gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
-                                       **info}
+                t0 = time.perf_counter()
+                _, info = run_gradient(train, scale, cfg, out, refs, T)
+                sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (paper_th[0], J0[0], worst0[0]))
+                info.update(row_steps=info["row_steps"] + sel.pop("select_row_steps"), wall_s=time.perf_counter() - t0)
+                methods["gradient"] = {**sel, **info}
             warm = cfg.get("warm_start_fraction")
             if warm and "sobol+gradient" in run:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
                 t0, s0 = time.perf_counter(), ev.row_steps
                 k = max(1, int(round(warm * cfg["n_trials"])))
-                th_s, J_s, _ = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
-                sobol_steps = ev.row_steps - s0
-                th, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[int(np.argmin(J_s))],
-                                        fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
-                J, worst = objective(ev(th[None], train_j), refs, cfg["mu"], cfg.get("tracking", "ratio"))
-                info.update(row_steps=info["row_steps"] + sobol_steps, wall_s=time.perf_counter() - t0)
-                methods["sobol+gradient"] = {"theta": th, "train_J": float(J[0]), "train_worst_excess": float(worst[0]),
-                                             **info}
+                th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
+                sobol_steps, i0 = ev.row_steps - s0, int(np.argmin(J_s))
+                _, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[i0],
+                                       fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
+                sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (th_s[i0], J_s[i0], w_s[i0]))
+                info.update(row_steps=info["row_steps"] + sobol_steps + sel.pop("select_row_steps"),
+                            wall_s=time.perf_counter() - t0)
+                methods["sobol+gradient"] = {**sel, **info}
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits, real=real,
@@ -329,6 +378,8 @@ def main(argv=None):
                 row.update({k: float(v) for k, v in zip(PARAMS, np.exp(mth["theta"]))},
                            train_J=mth["train_J"], train_worst_excess=mth["train_worst_excess"],
                            budget_row_steps=mth["row_steps"], tune_wall_s=round(mth["wall_s"], 1))
+                if mth.get("pick"):  # which iterate the gradient tuner returned
+                    row["pick"] = mth["pick"]
                 picks.setdefault(str(scale), {})[name] = {k: float(v) for k, v in zip(PARAMS, np.exp(mth["theta"]))}
             else:
                 row.update(f_cut=300.0, b0=50.0, a=0.04)
@@ -387,6 +438,9 @@ def main(argv=None):
             "err_mm_shoulder"] + (["heldout_ns_inside", "heldout_ns_err_mm", "holdout_J_mix"]
                                   if cfg.get("holdout_nonsingular") else []) + [
             "nonsingular_err_mm", "nonsingular_err_vs_paper", "nonsingular_inside"]
+    if "pick" in df:
+        cols.insert(cols.index("a") + 1, "pick")
+        df["pick"] = df["pick"].fillna("-")
     (out / "results.md").write_text(markdown_table(df[cols]))
     print(df[cols].to_string(index=False))
     print(f"wrote {out}/results.csv, results.md, " + ("picks.json, trials.csv" if prior is None else "judge.json")

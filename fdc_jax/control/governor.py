@@ -76,11 +76,14 @@ def acceleration_scale(qdd: jax.Array, qdd_max: jax.Array, margin: float) -> jax
 
 
 def smooth_clip(x: jax.Array, lo: jax.Array, hi: jax.Array, width: jax.Array) -> jax.Array:
-    """lo + w softplus((x - lo) / w) - w softplus((x - hi) / w): a smooth, increasing clip into [lo, hi].
+    """A smooth, increasing clip of x into [lo, hi] with corner width w.
 
-    Inside [lo, hi] for lo <= hi (softplus has slope below 1; a final clip removes rounding), so
-    the governor's guarantee holds with it too; within w log 2 of `jnp.clip` at the box's edges, and equal to it far from
-    them. Its slope, in (0, 1), is what a gradient through a governed rollout sees.
+    Below the middle of the box it is lo + w softplus((x - lo) / w) - w softplus((x - hi) / w),
+    above it the same function written from hi (hi + w softplus((lo - x) / w) - w softplus((hi -
+    x) / w)), so that neither side loses digits to cancellation. Inside [lo, hi] for lo <= hi
+    (softplus has slope below 1; a final clip removes rounding), so the governor's guarantee holds
+    with it too; within w log 2 of `jnp.clip` at the box's edges, and equal to it far from them.
+    Its slope, in (0, 1), is what a gradient through a governed rollout sees.
     """
     sp = jax.nn.softplus
     below = lo + width * (sp((x - lo) / width) - sp((x - hi) / width))  # no cancellation below the middle

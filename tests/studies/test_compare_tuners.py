@@ -54,3 +54,79 @@ def test_objective_counts_every_path(ct):
     J, worst = ct.objective(M, (1.0, 1.0), 10.0)
     np.testing.assert_allclose(J, [(7.0 / 3 + 1.0) + 10.0 * 0.2 / 3, (1.0 + 1.0 + 10.0 + 2.0) / 3 + 10.0 * (0.5 + 10.0) / 3])
     np.testing.assert_allclose(worst, [0.2, 10.0])
+
+
+def _run_dir(tmp_path, ends):
+    """A gradient run's history.csv and summary.json: 2 steps per epoch, epoch e evaluated at ends[e-1]."""
+    import json
+
+    import pandas as pd
+    start = [100.0, 10.0, 0.1]
+    rows = []
+    for e, th in enumerate([start] + ends[:-1]):
+        for step in range(2):
+            rows.append({"epoch": e, "step": 2 * e + step, "f_cut": th[0] * (1 + 0.01 * step), "b0": th[1], "a": th[2]})
+    pd.DataFrame(rows).to_csv(tmp_path / "history.csv", index=False)
+    (tmp_path / "summary.json").write_text(json.dumps({"tuned": dict(zip(("f_cut", "b0", "a"), ends[-1]))}))
+    return tmp_path
+
+
+def test_epoch_iterates_are_the_epoch_ends(ct, tmp_path):
+    """Epoch e ends at the iterate the first step of epoch e + 1 evaluated; the last is the final
+    iterate; k of them are spaced evenly back from the last."""
+    ends = [[200.0 + e, 20.0, 0.2] for e in range(5)]
+    run = _run_dir(tmp_path, ends)
+    th, idx = ct.epoch_iterates(run, 5)
+    assert idx == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose(np.exp(th), ends, rtol=1e-12)
+    th, idx = ct.epoch_iterates(run, 2)
+    assert idx == [2, 4]
+    np.testing.assert_allclose(np.exp(th), [ends[2], ends[4]], rtol=1e-12)
+    assert ct.epoch_iterates(run, 1)[1] == [4] and ct.epoch_iterates(run, 9)[1] == [0, 1, 2, 3, 4]
+
+
+class _FixedEvaluator:
+    """An evaluator whose metrics are those of a table keyed by f_cut (one path)."""
+
+    def __init__(self, err_of):
+        self.err_of, self.row_steps = err_of, 0
+
+    def __call__(self, thetas, trajs):
+        f = np.round(np.exp(np.asarray(thetas)[:, 0]))
+        self.row_steps += len(f) * 10
+
+        class M:
+            pos_err_rms_mm = np.array([[self.err_of[x]] for x in f])
+            rot_err_rms_deg = np.ones((len(f), 1))
+            qd_ratio_max = np.full((len(f), 1), 0.5)
+            qdd_ratio_max = np.full((len(f), 1), 0.5)
+            diverged = np.zeros((len(f), 1), bool)
+        return M
+
+
+def test_select_iterate_returns_the_best_judged_and_charges_it(ct, tmp_path):
+    ends = [[200.0, 20.0, 0.2], [300.0, 20.0, 0.2], [400.0, 20.0, 0.2]]
+    run = _run_dir(tmp_path, ends)
+    cfg = {"mu": 1.0, "tracking": "ratio", "select_iterates": 2}
+    start = (np.log([100.0, 10.0, 0.1]), 5.0, 0.0)
+    ev = _FixedEvaluator({200.0: 1.0, 300.0: 0.5, 400.0: 2.0})
+    sel = ct.select_iterate(ev, None, (1.0, 1.0), cfg, run, start)
+    assert sel["pick"] == "epoch 2" and sel["select_row_steps"] == 20  # epochs 2 and 3 judged, 2 rows
+    np.testing.assert_allclose(np.exp(sel["theta"]), ends[1])
+    assert sel["train_J"] == 1.5
+    sel = ct.select_iterate(ev, None, (1.0, 1.0), cfg, run, (start[0], 1.0, 0.0))  # a start no iterate beats
+    assert sel["pick"] == "start" and sel["train_J"] == 1.0
+    sel = ct.select_iterate(ev, None, (1.0, 1.0), {**cfg, "select_iterates": 0}, run, start)
+    assert sel["pick"] == "last" and sel["select_row_steps"] == 0  # the final iterate, judged uncharged
+    np.testing.assert_allclose(np.exp(sel["theta"]), ends[2])
+
+
+def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
+    from testlib import REPO
+    for path in sorted((REPO / "studies" / "configs").glob("compare_tuners*.toml")):
+        ct.load_config(path)
+    good = (REPO / "studies" / "configs" / "compare_tuners_nric_select.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.replace("select_iterates = 4", "select_iterates = -1"))
+    with pytest.raises(ValueError, match="select_iterates must be a whole number"):
+        ct.load_config(bad)
