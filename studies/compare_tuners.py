@@ -38,7 +38,8 @@ held-out paths in the training set's mix of crossings and figure-eights (the gen
 the very objective the tuners minimise). Beside them: the paper's gains (eq. 23, JD+CFS
 continuous, f_cut = 300 N) as the reference row, and the same gains under the study's controller
 ("paper (study controller)": with the governor, the point the tuners must beat). Writes
-DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv; `--judge-only` judges the picks
+DIR/results.csv, DIR/results.md, DIR/picks.json, DIR/trials.csv; `--resume` after a kill continues
+the gradient tuners from their checkpoints in DIR; `--judge-only` judges the picks
 of an earlier run in DIR again (new held-out keys of the config) and writes DIR/results.csv,
 DIR/results.md and DIR/judge.json.
 """
@@ -218,8 +219,11 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
         np.concatenate(w_all)[:cfg["n_trials"]]
 
 
-def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient"):
-    """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters theta0."""
+def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient", resume=False):
+    """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters theta0.
+
+    resume: continue from the checkpoint a killed study left in out/TAG_sSCALE (`run_tune`'s resume,
+    which refuses a checkpoint of another config); otherwise that folder starts afresh."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
     from fdc_jax.studies.gains_file import gains_from_json
     from fdc_jax.studies.tune_run import run_tune
@@ -251,9 +255,12 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     if theta0 is not None:
         tune_cfg["base"] = {k: float(np.exp(v)) for k, v in zip(PARAMS, theta0)}
     t0 = time.perf_counter()
-    shutil.rmtree(out / f"{tag}_s{scale}", ignore_errors=True)  # a re-run of the study starts afresh
-    path = run_tune(tune_cfg, out / f"{tag}_s{scale}", progress=False, train=train_trajs,
-                    holdout={"wrist": next(iter(train_trajs.values()))})
+    run_dir = out / f"{tag}_s{scale}"
+    resume = resume and (run_dir / "checkpoint.npz").is_file()
+    if not resume:
+        shutil.rmtree(run_dir, ignore_errors=True)  # a re-run of the study starts afresh
+    path = run_tune(tune_cfg, run_dir, progress=False, train=train_trajs,
+                    holdout={"wrist": next(iter(train_trajs.values()))}, resume=resume)
     g = gains_from_json(path)
     th = np.log([float(g.f_cut), float(g.b0), float(g.a)])
     return th, {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
@@ -266,6 +273,9 @@ def main(argv=None):
     ap.add_argument("--out", default="out/compare_tuners")
     ap.add_argument("--judge-only", action="store_true",
                     help="judge the picks of an earlier run in --out (its results.csv) again, without tuning")
+    ap.add_argument("--resume", action="store_true",
+                    help="after a kill: continue the gradient tuners from their checkpoints in --out (the sweeps,"
+                         " deterministic, are evaluated again)")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
     from fdc_jax.common.devices import set_cpu_devices
@@ -347,7 +357,7 @@ def main(argv=None):
                             "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
             if "gradient" in run:
                 t0 = time.perf_counter()
-                _, info = run_gradient(train, scale, cfg, out, refs, T)
+                _, info = run_gradient(train, scale, cfg, out, refs, T, resume=args.resume)
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (paper_th[0], J0[0], worst0[0]))
                 info.update(row_steps=info["row_steps"] + sel.pop("select_row_steps"), wall_s=time.perf_counter() - t0)
                 methods["gradient"] = {**sel, **info}
@@ -358,7 +368,8 @@ def main(argv=None):
                 th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
                 sobol_steps, i0 = ev.row_steps - s0, int(np.argmin(J_s))
                 _, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[i0],
-                                       fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient")
+                                       fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient",
+                                       resume=args.resume)
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (th_s[i0], J_s[i0], w_s[i0]))
                 info.update(row_steps=info["row_steps"] + sobol_steps + sel.pop("select_row_steps"),
                             wall_s=time.perf_counter() - t0)
