@@ -18,8 +18,8 @@ gets floor(budget / (3 m T)) steps of m paths: a checkpointed gradient step cost
 rollouts (forward, recomputed forward, backward). Each method's pick is its best trial by J
 (the gradient tuner's: its last iterate; with `select_iterates` k, the best by J of its start and
 k of its epoch ends, evenly spaced back from the last, each judged on every training path as a
-sweep's trial is and charged to its budget: k x n_train x T fewer steps for the gradient). With `warm_start_fraction` f, a fifth method spends f of
-the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
+sweep's trial is and charged to its budget: k x n_train x T fewer steps for the gradient). With
+`warm_start_fraction` f, a fifth method spends f of the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient"), its step-size schedule
 `warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small) and
 its peak step size `warm_start_learning_rate` (default: `learning_rate`).
@@ -220,12 +220,12 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
 
 
 def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient", resume=False):
-    """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters theta0.
+    """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters
+    theta0: its cost and run folder ("run_dir"; the pick is `select_iterate`'s).
 
     resume: continue from the checkpoint a killed study left in out/TAG_sSCALE (`run_tune`'s resume,
     which refuses a checkpoint of another config); otherwise that folder starts afresh."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
-    from fdc_jax.studies.gains_file import gains_from_json
     from fdc_jax.studies.tune_run import run_tune
     n_train, m = len(train_trajs), cfg["grad_batch"]
     budget = int(fraction * cfg["n_trials"] * n_train * T) - int(cfg.get("select_iterates", 0)) * n_train * T
@@ -261,9 +261,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
         shutil.rmtree(run_dir, ignore_errors=True)  # a re-run of the study starts afresh
     path = run_tune(tune_cfg, run_dir, progress=False, train=train_trajs,
                     holdout={"wrist": next(iter(train_trajs.values()))}, resume=resume)
-    g = gains_from_json(path)
-    th = np.log([float(g.f_cut), float(g.b0), float(g.a)])
-    return th, {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
+    return {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
                 "row_steps": int(3 * epochs * per_epoch * m * T), "run_dir": path.parent}
 
 
@@ -357,7 +355,7 @@ def main(argv=None):
                             "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
             if "gradient" in run:
                 t0 = time.perf_counter()
-                _, info = run_gradient(train, scale, cfg, out, refs, T, resume=args.resume)
+                info = run_gradient(train, scale, cfg, out, refs, T, resume=args.resume)
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (paper_th[0], J0[0], worst0[0]))
                 info.update(row_steps=info["row_steps"] + sel.pop("select_row_steps"), wall_s=time.perf_counter() - t0)
                 methods["gradient"] = {**sel, **info}
@@ -367,9 +365,9 @@ def main(argv=None):
                 k = max(1, int(round(warm * cfg["n_trials"])))
                 th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
                 sobol_steps, i0 = ev.row_steps - s0, int(np.argmin(J_s))
-                _, info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[i0],
-                                       fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient",
-                                       resume=args.resume)
+                info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[i0],
+                                    fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient",
+                                    resume=args.resume)
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (th_s[i0], J_s[i0], w_s[i0]))
                 info.update(row_steps=info["row_steps"] + sobol_steps + sel.pop("select_row_steps"),
                             wall_s=time.perf_counter() - t0)
