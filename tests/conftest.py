@@ -27,6 +27,25 @@ import pytest  # noqa: E402
 
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
 
+# Seconds each of the longest test files took in one process from a clean clone (`.ci/run` with
+# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU). `pytest -n auto --dist
+# loadfile` hands files to the workers in collection order, so the longest files go first: a long
+# file dealt last would run alone while the other worker sits idle. Files not listed keep their
+# order after these.
+LONGEST_FILES = {
+    "paper/test_reproduce.py": 660, "control/test_constraint.py": 463, "sim/test_precision.py": 329,
+    "studies/test_tune_checkpoint.py": 321, "test_notebooks.py": 312, "cli/test_cli.py": 214,
+    "control/test_governor.py": 192, "model/test_arms.py": 191,
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest files first (a stable sort, so every worker collects the same order)."""
+    def weight(item):
+        rel = Path(str(item.fspath)).resolve().relative_to(Path(__file__).resolve().parent).as_posix()
+        return -LONGEST_FILES.get(rel, 0)
+    items.sort(key=weight)
+
 
 @pytest.fixture(scope="session")
 def nominal() -> Robot:
