@@ -93,3 +93,42 @@ def test_vmap_sharded_splits_the_batch_and_pads():
               bool(np.allclose(got["y"], want["y"], rtol=1e-14) and np.allclose(got["n"], want["n"], rtol=1e-14)))
     """
     assert _child(code) == ["5", "3", "True"]  # 5 members on 3 devices: padded to 6, cut back to 5
+
+
+def test_several_devices_survive_a_long_wait_in_a_collective():
+    """A device stalled 70 s before an all-reduce: past XLA's default timeout (the process aborts
+    after about 60 s), within the one `set_cpu_devices` sets. The child's exit status is the check."""
+    out = _child("""
+        import os, time
+        from fdc_jax.common.devices import COLLECTIVE_TIMEOUT_S, set_cpu_devices
+        set_cpu_devices(2)
+        import jax, jax.numpy as jnp, numpy as np
+        from jax.sharding import Mesh, PartitionSpec as P
+
+        def stall(x, i):  # device 0 arrives late
+            if int(np.asarray(i)) == 0:
+                time.sleep(70)
+            return x
+
+        def body(x):
+            y = jax.pure_callback(stall, jax.ShapeDtypeStruct(x.shape, x.dtype), x, jax.lax.axis_index("b"))
+            return jax.lax.psum(y, "b")
+
+        f = jax.jit(jax.shard_map(body, mesh=Mesh(jax.devices(), ("b",)), in_specs=P("b"), out_specs=P(),
+                                  check_vma=False))
+        total = float(f(jnp.ones(2))[0])
+        print(total, f"terminate_timeout_seconds={COLLECTIVE_TIMEOUT_S}" in os.environ.get("XLA_FLAGS", ""))
+    """)
+    assert out == ["2.0", "True"]
+
+
+def test_a_collective_timeout_in_xla_flags_is_kept():
+    out = _child("""
+        import os
+        from fdc_jax.common.devices import set_cpu_devices
+        set_cpu_devices(2)
+        import jax
+        print(jax.device_count(), os.environ["XLA_FLAGS"].count("terminate_timeout_seconds"),
+              "terminate_timeout_seconds=77" in os.environ["XLA_FLAGS"])
+    """, XLA_FLAGS="--xla_cpu_collective_call_terminate_timeout_seconds=77")
+    assert out == ["2", "1", "True"]

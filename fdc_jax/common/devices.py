@@ -9,6 +9,12 @@ over all local devices, so splitting the CPU is what lets it use the cores.
 The split is fixed when JAX starts its backend (the first array or computation), so
 `set_cpu_devices` must run before that. An explicit `XLA_FLAGS=--xla_force_host_platform_device_count=N`
 is the older way to ask for the same thing, and it wins when given.
+
+Devices of one host meet in collectives (a sharded batch's sums, a sweep's gathers). XLA's CPU
+backend aborts the whole process when one device waits there more than its collective timeout
+(about a minute by default): a long study on a machine shared with other jobs died that way while
+its other device was starved. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
+it makes several devices (tests/test_devices.py stalls one device for 75 s to check it).
 """
 
 from __future__ import annotations
@@ -21,6 +27,9 @@ import jax
 AUTO = "auto"
 ENV = "FDC_JAX_CPU_DEVICES"
 _XLA_FLAG = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
+COLLECTIVE_TIMEOUT_S = 1800  # [s] how long a device may wait in a collective before XLA aborts
+_TIMEOUT_FLAGS = {"xla_cpu_collective_call_terminate_timeout_seconds": COLLECTIVE_TIMEOUT_S,
+                  "xla_cpu_collective_call_warn_stuck_timeout_seconds": 120}
 
 
 def usable_cores() -> int:
@@ -71,4 +80,37 @@ def set_cpu_devices(n=None) -> int:
         return have
     count = usable_cores() if want == AUTO else want
     jax.config.update("jax_num_cpu_devices", count)
+    if count > 1:
+        _raise_collective_timeout()
     return count
+
+
+def _raise_collective_timeout() -> None:
+    """Add the collective timeouts to XLA_FLAGS where it does not set them and this XLA knows them.
+
+    XLA aborts on a flag it does not know, and the jax versions this package allows differ in
+    these, so each flag is added only if its name is in the XLA library jaxlib loads.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    add = [f"--{k}={v}" for k, v in _TIMEOUT_FLAGS.items() if k not in flags and _xla_knows(k)]
+    if add:
+        os.environ["XLA_FLAGS"] = " ".join([flags] + add).strip()
+
+
+def _xla_knows(flag: str) -> bool:
+    """Whether the name `flag` is in one of jaxlib's shared libraries (where XLA's flags are defined)."""
+    import mmap
+    from pathlib import Path
+
+    import jaxlib
+
+    needle = flag.encode()
+    libs = sorted(Path(jaxlib.__file__).parent.glob("*.so"), key=lambda p: -p.stat().st_size)  # XLA: the largest
+    for lib in libs:
+        try:
+            with open(lib, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as m:
+                if m.find(needle) >= 0:
+                    return True
+        except (OSError, ValueError):
+            continue
+    return False
