@@ -14,7 +14,7 @@ Devices of one host meet in collectives (a sharded batch's sums, a sweep's gathe
 backend aborts the whole process when one device waits there more than its collective timeout
 (about a minute by default): a long study on a machine shared with other jobs died that way while
 its other device was starved. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
-it makes several devices (tests/test_devices.py stalls one device for 75 s to check it).
+it makes several devices (tests/test_devices.py stalls one device for 70 s to check it).
 """
 
 from __future__ import annotations
