@@ -223,7 +223,9 @@ def test_gain_batch_vmap_equals_loop(nominal):
     run = jax.jit(lambda g: simulate(fdc(nominal, None, g, config, limits), traj, limits)[0].pos_err_rms_mm)
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *gs)
     batched = np.asarray(jax.jit(jax.vmap(run))(stacked))
-    np.testing.assert_array_equal(batched, [float(run(g)) for g in gs])
+    # Equal to rounding, not bit for bit: XLA vectorises the batched program differently, and on
+    # some hosts (an AMD EPYC) one sum lands 1 ulp away.
+    np.testing.assert_allclose(batched, [float(run(g)) for g in gs], rtol=1e-13, atol=0)
 
 
 @pytest.mark.parametrize("fields, match", [
