@@ -1,12 +1,12 @@
 """A trial, measured and not kept: `minor_vmap`, `jax.vmap` with the batch as the last axis.
 
     python benchmarks/minor_vmap_trial.py [--variant nominal nric] [--dtype float64 float32]
-        [--batch 1024] [--steps 500]
+        [--batch 1024] [--steps 500] [--unroll 16 [--fold-reductions]] [--profile DIR]
 
 Issue 12's path to 1 M steps/s was "make the batch the innermost, vectorised axis". `jax.vmap` puts
 the batch first (`lax.scan` moves a batched carry's axis to the front, `concatenate` and
 `dot_general` theirs too), and a profile of the vmapped nominal step (batch 1024, float64) spends
-about 40 % of its time in copies and concatenations. `minor_vmap(fn)` below tests the layout
+about 40 % of its time in copies and concatenations (`--profile`). `minor_vmap(fn)` below tests the layout
 without rewriting the library: it evaluates the single-example jaxpr of `fn` with a trailing batch
 axis on every value that depends on the batch (entry (i, j) of a batched (6, 6, B) matrix is then
 a contiguous (B,) vector), unbatched values stay unbatched, `dot_general` becomes a broadcast
@@ -17,7 +17,8 @@ primitive without a rule falls back to `jax.vmap` of that one primitive. Its res
 This script times the same FDC rollout (`bench_rollout.py`'s circle, JD+CFS, gains batched over
 f_cut) both ways in one process and prints the ratio. On the 2-core development CPU it was
 slower in every case (benchmarks/RESULTS.md), so the library keeps `jax.vmap`. Summing short
-contractions and reductions as slices instead (`UNROLL_MAX`) was slower still (6x to 10x).
+contractions as slices instead (`--unroll 16`) was slower still, about 6x, and reductions too
+(`--fold-reductions`) about 10x.
 
 It is a forward transformation: `custom_jvp` / `custom_vjp` functions and checkpoints are
 evaluated through their primal programs.
@@ -40,8 +41,8 @@ _ELEMENTWISE = frozenset("""
     real reduce_precision rem round rsqrt select_n shift_left shift_right_arithmetic
     shift_right_logical sign sin sinh sqrt square sub tan tanh xor
 """.split())
-UNROLL_MAX = 0  # contractions of up to this many terms summed as slices (16 was measured 6x slower)
-FOLD_REDUCTIONS = False  # short reductions as slices too (with UNROLL_MAX = 16: 10x slower)
+UNROLL_MAX = 0  # contractions of up to this many terms summed as slices (--unroll; 0: none)
+FOLD_REDUCTIONS = False  # short reductions summed as slices too (--fold-reductions)
 _REDUCTIONS = frozenset("reduce_sum reduce_max reduce_min reduce_prod reduce_and reduce_or argmax argmin".split())
 _FOLDS = {"reduce_sum": lax.add, "reduce_max": lax.max, "reduce_min": lax.min, "reduce_prod": lax.mul,
           "reduce_and": lax.bitwise_and, "reduce_or": lax.bitwise_or}
@@ -339,7 +340,13 @@ def main(argv=None) -> None:
     ap.add_argument("--dtype", nargs="+", default=["float64", "float32"])
     ap.add_argument("--batch", type=int, nargs="+", default=[1024])
     ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--profile", help="also trace one run of each with jax.profiler into DIR and print the "
+                    "shares of op time: copies and concatenations, YNNPACK fusions, dots, the largest kinds")
+    ap.add_argument("--unroll", type=int, default=0, help="sum contractions of up to N terms as slices")
+    ap.add_argument("--fold-reductions", action="store_true", help="sum short reductions as slices too")
     a = ap.parse_args(argv)
+    global UNROLL_MAX, FOLD_REDUCTIONS
+    UNROLL_MAX, FOLD_REDUCTIONS = a.unroll, a.fold_reductions
     jax.config.update("jax_enable_x64", "float64" in a.dtype)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import bench_rollout as br
@@ -374,11 +381,40 @@ def main(argv=None) -> None:
                         jax.block_until_ready(f(gb))
                         ts.append(time.perf_counter() - t)
                     rates.append(B * a.steps / float(np.median(ts)))
+                    if a.profile:
+                        shares = _op_shares(f, gb, Path(a.profile) / f"{variant}_{dtype}_{B}_{mapper.__name__}")
+                        groups = {g: sum(v for k, v in shares if any(w in k for w in words)) for g, words in
+                                  (("copies", ("concatenate", "copy", "transpose")), ("ynnpack", ("ynn",)),
+                                   ("dots", ("dot",)))}
+                        print(f"  {mapper.__name__}: " + ", ".join(f"{g} {v:.0%}" for g, v in groups.items())
+                              + "; largest: " + ", ".join(f"{k} {v:.0%}" for k, v in shares[:4]), flush=True)
                 diff = max(float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float))
                                         / (1e-300 + np.abs(np.asarray(x, float)) + np.abs(np.asarray(y, float)))))
                            for x, y in zip(jax.tree_util.tree_leaves(outs[0]), jax.tree_util.tree_leaves(outs[1])))
                 print(f"{variant:8s} {dtype:8s} {B:6d} {rates[0]:13,.0f} {rates[1]:14,.0f} {rates[1] / rates[0]:6.2f} "
                       f"{diff:12.1e}", flush=True)
+
+
+def _op_shares(compiled, args, out_dir):
+    """[(op kind, share of the traced op time)], largest first: one traced call of `compiled`.
+
+    The kind is the XLA op name without its numeric suffix (e.g. "ynn_fusion", "dot_general");
+    the executor's and Python's own spans are left out.
+    """
+    import collections
+    import gzip
+    import json
+    import re
+
+    with jax.profiler.trace(str(out_dir)):
+        jax.block_until_ready(compiled(args))
+    trace = max(out_dir.rglob("*.trace.json.gz"), key=lambda q: q.stat().st_mtime)
+    total = collections.Counter()
+    for e in json.load(gzip.open(trace))["traceEvents"]:
+        if e.get("ph") == "X" and not e["name"].startswith(("ThunkExecutor", "$", "while", "call")):
+            total[re.sub(r"\.\d+$", "", e["name"])] += e["dur"]
+    n = sum(total.values())
+    return [(k, v / n) for k, v in total.most_common()]
 
 
 if __name__ == "__main__":
