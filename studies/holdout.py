@@ -13,7 +13,9 @@ A diverged rollout counts as outside and its error is left out of the means (and
 Writes DIR/rows.csv (one row per candidate, scale and path; appended candidate by candidate, so a
 killed run resumes with --resume without repeating or losing rows), DIR/results.csv and
 DIR/results.md (per candidate and scale: fraction inside and mean RMS position error per type and
-payload band, the non-singular error and its ratio to the paper's gains), DIR/meta.json. A
+payload band, the non-singular error and its ratio to the paper's gains, and how much the
+acceleration governor acted: the fraction of paths where it acted at all and its mean time per
+path, `fdc_jax.sim.metrics.Metrics.governed_time_s`), DIR/meta.json. A
 candidate's `scales` restricts it to those limit scales; `picks = "picks.json"` adds the picks of a
 `compare_tuners.py` run, each at the scale it was tuned for (a list of files adds the picks of
 several runs; a pick two runs share, same name, scale and gains, is judged once). A candidate's `start = "held"` starts
@@ -33,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 KINDS = ("wrist", "elbow", "shoulder")
-METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max")  # kept per row
+METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "governed_time_s")  # kept per row
 CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale",
                   "scales"}
 PICK_CONTROLLER = ("saturation", "governor", "margin")  # what a compare_tuners pick was tuned under
@@ -97,6 +99,9 @@ def summarize(df, paper_name: str):
         r["nonsingular_inside"] = bool(ns.inside)
         r["peak_qd_ratio"] = float(held.qd_ratio_max.max())
         r["peak_qdd_ratio"] = float(held.qdd_ratio_max.max())
+        if "governed_time_s" in held:  # rows of an earlier run may lack it
+            r["governed_paths"] = float((held.governed_time_s > 0).mean())  # the governor acted at all
+            r["governed_s_mean"] = float(held.governed_time_s.mean())  # [s] per path
         out.append(r)
     s = pd.DataFrame(out)
     for scale in s.scale.unique():

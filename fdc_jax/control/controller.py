@@ -36,6 +36,7 @@ class StepLog(NamedTuple):
     tau: jax.Array  # (nv,) torque applied to the judged robot [N m]
     b: jax.Array  # () selective joint damping [N m s/rad] (0 for controllers without it)
     sat: jax.Array  # () spring scale that was applied (1 = unsaturated or no saturation)
+    gov: jax.Array  # () share of the asked acceleration the governor took away (`governed_share`; 0 without one)
 
 
 class Controller(NamedTuple):

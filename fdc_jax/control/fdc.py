@@ -17,7 +17,7 @@ from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig, req
 from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
-from fdc_jax.control.governor import govern
+from fdc_jax.control.governor import govern, governed_share
 from fdc_jax.control.impedance import (explicit_pd_acceleration, pose_error, stable_pd_acceleration,
                                        stable_pd_affine)
 from fdc_jax.control.limits import Limits
@@ -138,16 +138,19 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     dt = config.dt
     tn = robot_terms(nominal, state.q, state.qd, config.backend)
     qdd, e, b, sat = impedance_acceleration(tn, gains, config, state.qd, target, state.q, state.q_rest, limits)
+    gov = jnp.zeros((), qdd.dtype)
     if config.governor != "none":
+        asked = qdd
         qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor,
                      config.sharpness)
+        gov = governed_share(asked, qdd)
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
     q_next, qd_next = nominal_plant_step(state.q, state.qd, qdd, dt)
 
     if not config.nric:
         new = ControllerState(q_next, qd_next, q_next, qd_next, state.integral, state.q_rest)
         log = StepLog(q=state.q, qd=state.qd, qdd=qdd, q_n=state.q, qd_n=state.qd, qdd_n=qdd,
-                      e_pos=e[:3], e_rot=e[3:], det_J=tn.det_J, tau=tau_c, b=b, sat=sat)
+                      e_pos=e[:3], e_rot=e[3:], det_J=tn.det_J, tau=tau_c, b=b, sat=sat, gov=gov)
         return new, log
 
     if real is None:
@@ -156,7 +159,7 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
                          state.integral, state.q, state.qd, tau_c, target)
     new = ControllerState(q_next, qd_next, r.qr, r.qdr, r.integral, state.q_rest)
     log = StepLog(q=state.qr, qd=state.qdr, qdd=r.qdd, q_n=state.q, qd_n=state.qd, qdd_n=qdd,
-                  e_pos=r.e[:3], e_rot=r.e[3:], det_J=r.det_J, tau=r.tau, b=b, sat=sat)
+                  e_pos=r.e[:3], e_rot=r.e[3:], det_J=r.det_J, tau=r.tau, b=b, sat=sat, gov=gov)
     return new, log
 
 

@@ -48,6 +48,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from fdc_jax.model import so3
+
 
 def acceleration_box(qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float,
                      margin: float) -> tuple[jax.Array, jax.Array]:
@@ -118,3 +120,22 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     elif kind != "clip":
         raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth")
     return jnp.clip(qdd, lo, hi)
+
+
+def governed_share(asked: jax.Array, governed: jax.Array) -> jax.Array:
+    """How much of the asked acceleration the governor took away: ||asked - governed|| / ||asked||.
+
+    0 where the governor did not act (bit for bit for "clip" and "scale"; "smooth" is never
+    exactly 0, so `fdc_jax.sim.metrics` counts a step as governed above `GOVERNED_SHARE`). For
+    "clip" and "scale" inside the velocity limits it lies in [0, 1] (the box holds 0, so each
+    governed component lies between 0 and the asked one); above 1 only when the state is outside
+    them and the governor brakes. A zero asked acceleration gives 0 (finite gradient too).
+
+    Args:
+      asked: (nv,) the acceleration eq. (12) asked for; governed: (nv,) what `govern` returned.
+
+    Returns:
+      () the share, dimensionless.
+    """
+    tiny = jnp.finfo(asked.dtype).tiny
+    return so3.safe_norm(asked - governed) / jnp.maximum(so3.safe_norm(asked), jnp.sqrt(tiny))

@@ -20,6 +20,8 @@ from fdc_jax.model import so3
 
 BLOWUP_QD = 100.0  # [rad/s] a joint faster than this (~40x the Indy7 limit) counts as diverged
 BLOWUP_Q = 100.0  # [rad]
+GOVERNED_SHARE = 1e-3  # a step counts as governed when the governor took more than this share of the
+# asked acceleration away (`fdc_jax.control.governor.governed_share`; "smooth" is never exactly 0)
 
 
 class MetricAcc(NamedTuple):
@@ -37,6 +39,8 @@ class MetricAcc(NamedTuple):
     n_outside: jax.Array  # () steps with any joint outside eq. (3)
     qd_excess: jax.Array  # () sum over steps and joints of relu(|qd|/qd_max - 1)^2
     qdd_excess: jax.Array  # ()
+    n_governed: jax.Array  # () steps where the governor acted (share > GOVERNED_SHARE)
+    gov_max: jax.Array  # () largest share of the asked acceleration the governor took away
     diverged: jax.Array  # () bool, sticky
     diverged_step: jax.Array  # () first diverged step (-1 if none)
 
@@ -57,13 +61,16 @@ class Metrics(NamedTuple):
     time_outside_s: jax.Array  # time with any joint outside the limits of eq. (3)
     qd_violation: jax.Array  # smooth: time integral of sum_i relu(|qd_i|/qd_max_i - 1)^2 [s]
     qdd_violation: jax.Array  # smooth, same for accelerations [s]
+    governed_time_s: jax.Array  # time the acceleration governor acted (0 without one) [s]
+    governed_share_max: jax.Array  # largest share of the asked acceleration it took away (0 without one)
     diverged: jax.Array  # bool
     diverged_at_s: jax.Array  # time of divergence, NaN if none
 
 
 SUMMARY_METRICS = ("pos_err_max_mm", "pos_err_mean_mm", "pos_err_rms_mm", "rot_err_max_deg", "rot_err_mean_deg",
                    "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "time_outside_s", "qd_violation",
-                   "qdd_violation")  # the per-rollout scalars that studies aggregate
+                   "qdd_violation", "governed_time_s",
+                   "governed_share_max")  # the per-rollout scalars that studies aggregate
 SCALAR_KEYS = ("pos_err_max_mm", "pos_err_mean_mm", "rot_err_max_deg", "rot_err_mean_deg",
                "qd_ratio_max", "qdd_ratio_max")  # the keys of the paper-style summaries
 
@@ -81,7 +88,7 @@ def init_acc(nv: int, dtype) -> MetricAcc:
     z = jnp.zeros((), dtype)
     return MetricAcc(n=z, pos_max=z, pos_sum=z, pos_sq_sum=z, rot_max=z, rot_sum=z, rot_sq_sum=z,
                      qd_peak=jnp.zeros(nv, dtype), qdd_peak=jnp.zeros(nv, dtype), n_outside=z,
-                     qd_excess=z, qdd_excess=z, diverged=jnp.array(False),
+                     qd_excess=z, qdd_excess=z, n_governed=z, gov_max=z, diverged=jnp.array(False),
                      diverged_step=jnp.array(-1, jnp.int32))
 
 
@@ -107,7 +114,7 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
 
     Args:
       acc: the running `MetricAcc`.
-      log: the step's `StepLog` (e_pos, e_rot (3,) [m, rad]; qd, qdd (nv,)).
+      log: the step's `StepLog` (e_pos, e_rot (3,) [m, rad]; qd, qdd (nv,); gov ()).
       limits: the `Limits` of eq. (3).
       valid: () bool, False once the rollout has diverged.
       step: () step index, recorded as diverged_step at the first invalid step.
@@ -125,6 +132,7 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
     ep, er = jnp.where(ok, ep, 0.0), jnp.where(ok, er, 0.0)
     rqd, rqdd = jnp.where(ok, rqd, 0.0), jnp.where(ok, rqdd, 0.0)
     outside = (jnp.any(rqd > 1.0) | jnp.any(rqdd > 1.0)).astype(ep.dtype)
+    gov = jnp.where(ok & jnp.isfinite(log.gov), log.gov, 0.0)
     newly = ~valid & ~acc.diverged
     return MetricAcc(
         n=acc.n + w, pos_max=jnp.maximum(acc.pos_max, ep), pos_sum=acc.pos_sum + ep,
@@ -134,6 +142,7 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
         n_outside=acc.n_outside + w * outside,
         qd_excess=acc.qd_excess + jnp.sum(jax.nn.relu(rqd - 1.0) ** 2),
         qdd_excess=acc.qdd_excess + jnp.sum(jax.nn.relu(rqdd - 1.0) ** 2),
+        n_governed=acc.n_governed + (gov > GOVERNED_SHARE).astype(ep.dtype), gov_max=jnp.maximum(acc.gov_max, gov),
         diverged=acc.diverged | ~valid,
         diverged_step=jnp.where(newly, step.astype(jnp.int32), acc.diverged_step))
 
@@ -158,6 +167,7 @@ def finalize(acc: MetricAcc, dt: float) -> Metrics:
         qd_ratio=acc.qd_peak, qdd_ratio=acc.qdd_peak, qd_ratio_max=jnp.max(acc.qd_peak),
         qdd_ratio_max=jnp.max(acc.qdd_peak), time_outside_s=acc.n_outside * dt,
         qd_violation=acc.qd_excess * dt, qdd_violation=acc.qdd_excess * dt,
+        governed_time_s=acc.n_governed * dt, governed_share_max=acc.gov_max,
         diverged=acc.diverged,
         diverged_at_s=jnp.where(acc.diverged, acc.diverged_step * dt, jnp.nan))
 

@@ -1,6 +1,7 @@
 """The acceleration governor: its box against the step of eq. (5) on random states, the guarantee of
 eq. (3) on the nominal plant where the paper's JD+CFS and the constraint saturation leave the
-limits, bit-identical results where it never acts, finite gradients, and clear errors."""
+limits, how much it acted (`governed_share`, the metrics' governed time), bit-identical results where
+it never acts, finite gradients, and clear errors."""
 
 import jax
 import jax.numpy as jnp
@@ -10,8 +11,9 @@ import pytest
 from fdc_jax.control.config import ControllerConfig, mode
 from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import paper
-from fdc_jax.control.governor import acceleration_box, govern, smooth_clip
+from fdc_jax.control.governor import acceleration_box, govern, governed_share, smooth_clip
 from fdc_jax.control.limits import Limits, paper_limits
+from fdc_jax.sim.metrics import GOVERNED_SHARE
 from fdc_jax.sim.rollout import simulate
 
 DT = 0.0005
@@ -59,6 +61,23 @@ def test_smooth_clip_is_a_smooth_increasing_clip_with_a_slope_where_the_clip_has
     x = np.linspace(-3, 3, 2001)  # increasing along a line through the box
     y = np.asarray(smooth_clip(jnp.asarray(x), -1.0, 1.0, 0.1))
     assert np.all(np.diff(y) > 0)
+
+
+@pytest.mark.parametrize("kind", ["clip", "scale", "smooth"])
+def test_governed_share_is_zero_untouched_and_between_0_and_1_inside(kind):
+    qd, qdd, qd_max, qdd_max = (jnp.asarray(x) for x in _draws(3))
+    out = jax.vmap(lambda a, b, c, d: govern(a, b, c, d, DT, MARGIN, kind))(qdd, qd, qd_max, qdd_max)
+    share = np.asarray(jax.vmap(governed_share)(qdd, out))
+    changed = np.any(np.asarray(out) != np.asarray(qdd), axis=1)
+    if kind == "smooth":  # never exactly the clip, so never exactly 0
+        assert np.all(share > 0)
+    else:  # 0 bit for bit where it left the acceleration alone; both cases are drawn
+        assert changed.any() and (~changed).any()
+        assert np.all(share[~changed] == 0.0) and np.all(share[changed] > 0)
+    assert np.all(share <= 1.0 + 1e-12)  # inside the velocity limits the box holds 0
+    z = jnp.zeros(6)
+    assert float(governed_share(z, z)) == 0.0
+    assert np.all(np.isfinite(np.asarray(jax.grad(lambda x: governed_share(x, 0.5 * x))(z))))
 
 
 def test_box_is_never_empty_and_holds_zero_inside():
@@ -118,6 +137,15 @@ def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
         qd = np.abs(np.asarray(log.qd)) / np.asarray(limits.qd_max)
         qdd = np.abs(np.asarray(log.qdd)) / np.asarray(limits.qdd_max)
         peaks.append((qd.max(axis=(1, 2)), qdd.max(axis=(1, 2))))
+        gov = np.asarray(log.gov)  # (path, step): one log per step
+        np.testing.assert_allclose(np.asarray(m.governed_time_s), DT * np.sum(gov > GOVERNED_SHARE, axis=1))
+        np.testing.assert_allclose(np.asarray(m.governed_share_max), gov.max(axis=1))
+        if config.governor == "none":
+            assert np.all(gov == 0.0)
+        else:  # it acted on both paths, for part of the time, and never took more than was asked
+            assert np.all(np.asarray(m.governed_time_s) > 0)
+            assert np.all(np.asarray(m.governed_time_s) < 0.5 * DT * gov.shape[1])
+            assert np.all(gov <= 1.0 + 1e-12) and np.all(np.asarray(m.governed_share_max) > 0.1)
     (qd0, qdd0), (qd1, qdd1), (qd2, qdd2) = peaks
     assert np.all(np.maximum(qd0, qdd0) > 1.0)  # the paper's JD+CFS leaves the limits on both paths
     assert max(qd1[1], qdd1[1]) > MARGIN  # the constraint saturation cannot keep the elbow line

@@ -16,7 +16,8 @@ def _log(scale, dtype):
     z = jnp.zeros(6, dtype)
     e = scale * jnp.asarray([0.0, 0.0, 0.0], dtype)  # on the path: a zero error
     return StepLog(q=z, qd=z + scale * 0.1, qdd=z + scale, q_n=z, qd_n=z, qdd_n=z, e_pos=e, e_rot=e,
-                   det_J=jnp.ones((), dtype), tau=z, b=jnp.zeros((), dtype), sat=jnp.ones((), dtype))
+                   det_J=jnp.ones((), dtype), tau=z, b=jnp.zeros((), dtype), sat=jnp.ones((), dtype),
+                   gov=jnp.zeros((), dtype))
 
 
 @pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])

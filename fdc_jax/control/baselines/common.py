@@ -150,10 +150,10 @@ def track_reference(nominal: Robot, real: Robot | None, gains, config: BaselineC
     if real is None:
         e, _ = pose_error(target, tn, qd_ref)
         log = StepLog(q=q_ref, qd=qd_ref, qdd=qdd_ref, q_n=q_ref, qd_n=qd_ref, qdd_n=qdd_ref, e_pos=e[:3],
-                      e_rot=e[3:], det_J=tn.det_J, tau=tau_ff, b=b, sat=sat)
+                      e_rot=e[3:], det_J=tn.det_J, tau=tau_ff, b=b, sat=sat, gov=jnp.zeros_like(sat))
         return (q_ref, qd_ref, state.integral), log
     r = follow_reference(real, gains.Ka, gains.Kp, gains.Ki, config.dt, config.backend, state.qr, state.qdr,
                          state.integral, q_ref, qd_ref, tau_ff, target)
     log = StepLog(q=state.qr, qd=state.qdr, qdd=r.qdd, q_n=q_ref, qd_n=qd_ref, qdd_n=qdd_ref, e_pos=r.e[:3],
-                  e_rot=r.e[3:], det_J=r.det_J, tau=r.tau, b=b, sat=sat)
+                  e_rot=r.e[3:], det_J=r.det_J, tau=r.tau, b=b, sat=sat, gov=jnp.zeros_like(sat))
     return (r.qr, r.qdr, r.integral), log

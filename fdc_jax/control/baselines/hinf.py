@@ -226,7 +226,7 @@ def hinf_step(nominal: Robot, real: Robot | None, gains: HinfGains, config: Base
     e_p, _ = pose_error(target, tp, state.qd)
     b, sat = no_reshaping(tp)
     log = StepLog(q=state.q, qd=state.qd, qdd=qdd, q_n=state.q, qd_n=qd_ref, qdd_n=qdd_ref, e_pos=e_p[:3],
-                  e_rot=e_p[3:], det_J=tp.det_J, tau=tau, b=b, sat=sat)
+                  e_rot=e_p[3:], det_J=tp.det_J, tau=tau, b=b, sat=sat, gov=jnp.zeros_like(sat))
     return HinfState(q_next, qd_next, state.integral + dt * e), log
 
 
