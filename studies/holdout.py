@@ -3,7 +3,7 @@
     python studies/holdout.py [--config studies/configs/holdout.toml] [--out DIR] [--resume]
 
 For each limit scale s (qd_max and qddot_max of eq. (24) times s) and each entry of the config's
-[[candidate]] list (gains, saturation, governor, margin), every held-out crossing of the random
+[[candidate]] list (gains, saturation, governor, margin, jerk_time), every held-out crossing of the random
 singular family (`fdc_jax.sim.trajectories.random_singular`, `per_kind` per singularity type, seeds
 the tuners never saw) is rolled out on the real plant (models/indy7_real.xml) driven through NRIC
 (eq. 6), with a payload drawn uniformly from `payload_kg` per path, and judged against s x eq. (24)
@@ -36,8 +36,8 @@ import numpy as np
 
 KINDS = ("wrist", "elbow", "shoulder")
 METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "governed_time_s")  # kept per row
-CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "start", "f_cut", "b0", "a", "k_scale",
-                  "scales"}
+CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "jerk_time", "start", "f_cut", "b0", "a",
+                  "k_scale", "scales"}
 PICK_CONTROLLER = ("saturation", "governor", "margin")  # what a compare_tuners pick was tuned under
 
 
@@ -169,6 +169,7 @@ def main(argv=None):
             limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
             config = mode(cand.get("mode", "JD+CFS"), nric=cfg["nric"], governor=cand.get("governor", "none"),
                           margin=cand.get("margin", 0.95), start=cand.get("start", "rest"),
+                          **({"jerk_time": cand["jerk_time"]} if "jerk_time" in cand else {}),
                           **({"saturation": cand["saturation"]} if "saturation" in cand else {}))
             base = paper()
             ks = cand.get("k_scale", 1.0)

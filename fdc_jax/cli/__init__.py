@@ -153,8 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: the --gains file's controller, else JD+CFS)")
     s.add_argument("--saturation", default=None,
                    help="override: none, paper, continuous, smooth, constraint, constraint_smooth")
-    s.add_argument("--governor", default=None, choices=["none", "clip", "scale"],
+    s.add_argument("--governor", default=None, choices=["none", "clip", "scale", "jerk"],
                    help="impose the --limits on the nominal acceleration (control.governor)")
+    s.add_argument("--jerk-time", type=float, default=None,
+                   help="governor jerk: seconds to ramp an acceleration from 0 to its limit (default 0.05)")
     s.add_argument("--margin", type=float, default=None,
                    help="fraction of the limits the governor and constraint saturations keep (default 0.95)")
     s.add_argument("--nric", action="store_true", help="drive the real plant (models/indy7_real.xml) through NRIC")

@@ -52,7 +52,8 @@ def run_simulate(args) -> int:
             saved = controller_from_json(args.gains)  # the controller the gains were chosen for
         name = args.mode or saved.get("mode", "JD+CFS")
         saved.pop("mode", None)  # the rest are ControllerConfig fields
-        given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin}
+        given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin,
+                 "jerk_time": args.jerk_time}
         overrides = {**saved, **{k: v for k, v in given.items() if v is not None}, "nric": bool(args.nric)}
         config = mode(name, **overrides)
         if args.gains:
@@ -69,7 +70,7 @@ def run_simulate(args) -> int:
         if args.gains:
             raise ValueError("--gains applies to --controller fdc only; baselines use their documented defaults")
         for flag, v in (("--governor", args.governor), ("--margin", args.margin), ("--mode", args.mode),
-                        ("--saturation", args.saturation)):
+                        ("--saturation", args.saturation), ("--jerk-time", args.jerk_time)):
             if v is not None:
                 raise ValueError(f"{flag} applies to --controller fdc only")
         plant = "real" if args.nric else "nominal"

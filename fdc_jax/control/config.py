@@ -18,13 +18,14 @@ NULL_STIFFNESS = 10.0  # [N m/rad] k of the pull to the rest posture
 NULL_DAMPING = 5.0  # [N m s/rad] d (explicit: stable while dt d / M_ii < 2)
 
 DT = 0.0005  # [s] control period, 2 kHz (paper section IV)
+JERK_TIME = 0.05  # [s] governor "jerk": an acceleration ramps from 0 to its limit in this time (control.governor)
 
 Impedance = Literal["spd", "explicit"]
 Saturation = Literal["none", "paper", "continuous", "smooth", "constraint", "constraint_smooth"]
 ModeName = Literal["Simple", "JD", "JD+CFS", "FDC"]
 DampingForm = Literal["implicit", "explicit"]
 Start = Literal["rest", "held"]
-Governor = Literal["none", "clip", "scale", "smooth"]
+Governor = Literal["none", "clip", "scale", "smooth", "jerk"]
 IMPEDANCES: tuple[str, ...] = get_args(Impedance)
 SATURATIONS: tuple[str, ...] = get_args(Saturation)
 MODES: tuple[str, ...] = get_args(ModeName)
@@ -92,7 +93,8 @@ class ControllerConfig:
     start: Start = "rest"  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
     margin: float = 0.95  # the constraint saturations and the governor keep |qdot|, |qddot| <= margin x eq. (3)
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
-    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth"
+    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth", "jerk"
+    jerk_time: float = JERK_TIME  # [s] governor "jerk": time to ramp an acceleration from 0 to margin x qddot_max
 
     def __post_init__(self):
         check_choice("impedance", self.impedance, IMPEDANCES)
@@ -107,6 +109,8 @@ class ControllerConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v}")
+        if not (isinstance(self.jerk_time, (int, float)) and math.isfinite(self.jerk_time) and self.jerk_time > 0):
+            raise ValueError(f"jerk_time must be a finite number of seconds > 0, got {self.jerk_time}")
         if not (isinstance(self.margin, (int, float)) and 0 < self.margin <= 1):
             raise ValueError(f"margin must be in (0, 1], got {self.margin}")
         if self.saturation in CONSTRAINT_SATURATIONS and self.impedance != "spd":

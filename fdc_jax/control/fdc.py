@@ -41,6 +41,7 @@ class ControllerState(NamedTuple):
     qdr: jax.Array  # (nv,) real-plant joint velocities
     integral: jax.Array  # (nv,) NRIC integral of e_nr [rad s]
     q_rest: jax.Array | None = None  # (nv,) rest posture of the null-space term (nv > 6), else None
+    qdd_prev: jax.Array | None = None  # (nv,) last governed acceleration (governor "jerk"), else None
 
 
 def init_state(q0: jax.Array) -> ControllerState:
@@ -141,14 +142,17 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     gov = jnp.zeros((), qdd.dtype)
     if config.governor != "none":
         asked = qdd
+        if config.governor == "jerk" and state.qdd_prev is None:
+            raise ValueError("governor 'jerk' carries the last acceleration in the state: start from fdc(...).init(q0)")
         qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor,
-                     config.sharpness)
+                     config.sharpness, state.qdd_prev, config.jerk_time)
         gov = governed_share(asked, qdd)
+    qdd_prev = qdd if state.qdd_prev is not None else None
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
     q_next, qd_next = nominal_plant_step(state.q, state.qd, qdd, dt)
 
     if not config.nric:
-        new = ControllerState(q_next, qd_next, q_next, qd_next, state.integral, state.q_rest)
+        new = ControllerState(q_next, qd_next, q_next, qd_next, state.integral, state.q_rest, qdd_prev)
         log = StepLog(q=state.q, qd=state.qd, qdd=qdd, q_n=state.q, qd_n=state.qd, qdd_n=qdd,
                       e_pos=e[:3], e_rot=e[3:], det_J=tn.det_J, tau=tau_c, b=b, sat=sat, gov=gov)
         return new, log
@@ -157,7 +161,7 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
         raise ValueError("config.nric is set but no real plant was given")
     r = follow_reference(real, gains.Ka, gains.Kp, gains.Ki, dt, config.backend, state.qr, state.qdr,
                          state.integral, state.q, state.qd, tau_c, target)
-    new = ControllerState(q_next, qd_next, r.qr, r.qdr, r.integral, state.q_rest)
+    new = ControllerState(q_next, qd_next, r.qr, r.qdr, r.integral, state.q_rest, qdd_prev)
     log = StepLog(q=state.qr, qd=state.qdr, qdd=r.qdd, q_n=state.q, qd_n=state.qd, qdd_n=qdd,
                   e_pos=r.e[:3], e_rot=r.e[3:], det_J=r.det_J, tau=r.tau, b=b, sat=sat, gov=gov)
     return new, log
@@ -184,6 +188,8 @@ def fdc(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConf
 
     def init(q0):
         state = init_state(q0)
+        if config.governor == "jerk":  # at rest: the acceleration before the first step is 0
+            state = state._replace(qdd_prev=jnp.zeros_like(state.qd))
         if config.nric and config.start == "held":
             state = state._replace(integral=held_integral(nominal, real, q0, gains.Ka, gains.Ki, config.backend))
         return state

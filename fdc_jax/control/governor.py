@@ -23,6 +23,15 @@ l <= u. Two ways into it (`govern`):
 - "smooth": the clip's smooth counterpart for gradients (`smooth_clip`), as "smooth" is the
   spring-force saturation's: where the clip bites, its output no longer depends on the
   acceleration asked for, so a derivative through it cannot see that asking less would help.
+- "jerk": the clip into a smaller box that also bounds the change of the acceleration from one
+  step to the next, |qddot_t - qddot_{t-1}| <= j dt with j_i = m qddot_max,i / T_j
+  (`ControllerConfig.jerk_time` T_j), and slows down early enough that the velocity limit is met
+  with the acceleration ramped to 0 (`jerk_box`). The clip's acceleration jumps from the asked
+  value to (m qdot_max - qdot) / dt in one step when a joint reaches its velocity limit; NRIC's
+  loop answers such a jump with a transient of the real robot's acceleration, which is where
+  the real plant left the limits in the held-out studies. Bounding the jerk did not cure that:
+  on those crossings it kept fewer paths inside than the clip, the fewer the longer the ramp
+  (studies/results/holdout_jerk/). It is there for arms with a jerk limit of their own.
 
 What it guarantees (nominal plant, eq. 5): if |qdot_0| <= m qdot_max (a start at rest), then at
 every step |qddot_t| <= m qddot_max and |qdot_{t+1}| <= m qdot_max, exactly up to rounding in
@@ -37,6 +46,11 @@ grows until the path slows down or leaves the singular neighbourhood; where eq. 
 the box (far from singularities, at moderate speed) it changes nothing, bit for bit. The
 torque tau_c of eq. (9) is computed from the governed acceleration, so NRIC drives the real robot
 along the governed nominal motion.
+
+"jerk" guarantees the same, and in addition |qddot_t - qddot_{t-1}| <= j dt at every step of a
+rollout that starts at rest (`jerk_box`): its box is never empty there. From a state outside its
+viable set (a start at speed, or an acceleration jump asked by a changed margin) it falls back to
+the clip's box, so eq. (3) is kept first and the jerk bound where it can be.
 
 Where it cannot guarantee eq. (3): on the real plant under NRIC (eq. 6), whose qdot and qddot follow
 the nominal ones through a PID loop with its own inertia, friction and payload; a margin m < 1
@@ -93,8 +107,53 @@ def smooth_clip(x: jax.Array, lo: jax.Array, hi: jax.Array, width: jax.Array) ->
     return jnp.clip(jnp.where(x <= 0.5 * (lo + hi), below, above), lo, hi)  # the clip only removes rounding
 
 
+def jerk_box(qd: jax.Array, qdd_prev: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float,
+             margin: float, jerk_time: float) -> tuple[jax.Array, jax.Array]:
+    """The accelerations [L, U] of governor "jerk": `acceleration_box`, a jerk bound, and viability.
+
+    Per joint, with v = m qdot_max, a = m qddot_max, j = a / jerk_time and the acceleration p of
+    the step before:
+
+    - [p - j dt, p + j dt]: the jerk bound;
+    - qdot + dt x + max(x, 0)^2 / (2 j) <= v for the upper end (and its mirror for the lower):
+      after this step, ramping the acceleration x back to 0 at the jerk bound adds at most
+      x^2 / (2 j) to the velocity (the continuous ramp; the discrete one adds less), so the velocity
+      limit can still be met without a jump. For room c = v - qdot >= 0 the largest such x is
+      sqrt(j^2 dt^2 + 2 j c) - j dt (written as 2 j c / (sqrt(.) + j dt), free of cancellation).
+
+    Never empty along a rollout from rest: if the state is viable (qdot + max(p, 0)^2 / (2 j) <= v,
+    which the step before ensured), the viable upper end is >= sqrt(j^2 dt^2 + max(p, 0)^2) - j dt
+    >= p - j dt, so
+    it meets the jerk interval, and it is >= 0 >= the viable lower end. Where the intersection is
+    empty anyway (a state outside the viable set) it returns `acceleration_box`.
+
+    Args:
+      qd: (nv,) joint velocities now [rad/s]; qdd_prev: (nv,) the governed acceleration of the step
+        before [rad/s^2] (0 at rest).
+      qd_max, qdd_max: (nv,) limits of eq. (3); dt: control period [s]; margin: m in (0, 1].
+      jerk_time: T_j [s], so j = m qddot_max / T_j.
+
+    Returns:
+      (L, U), each (nv,), inside `acceleration_box`.
+    """
+    lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
+    j = margin * qdd_max / jerk_time
+    jdt = j * dt
+
+    def viable(room):  # the largest x with dt x + max(x, 0)^2 / (2 j) <= room
+        c = jnp.maximum(room, 0.0)
+        return jnp.where(room >= 0, 2.0 * j * c / (jnp.sqrt(jdt * jdt + 2.0 * j * c) + jdt), room / dt)
+
+    v = margin * qd_max
+    up = jnp.minimum(jnp.minimum(hi, qdd_prev + jdt), viable(v - qd))
+    dn = jnp.maximum(jnp.maximum(lo, qdd_prev - jdt), -viable(v + qd))
+    empty = dn > up
+    return jnp.where(empty, lo, dn), jnp.where(empty, hi, up)
+
+
 def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float, margin: float,
-           kind: str, sharpness: float = 8.0) -> jax.Array:
+           kind: str, sharpness: float = 8.0, qdd_prev: jax.Array | None = None,
+           jerk_time: float | None = None) -> jax.Array:
     """The governed acceleration (module docstring): eq. (3) holds after the step of eq. (5).
 
     Args:
@@ -103,22 +162,27 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
       qd_max, qdd_max: (nv,) limits of eq. (3).
       dt: control period [s]; margin: m in (0, 1].
       kind: "clip" (per joint), "scale" (shortened along its direction, then clipped at a
-        velocity limit) or "smooth" (`smooth_clip` with w = margin qdd_max / (2 sharpness));
-        "none" returns `qdd` unchanged.
+        velocity limit), "smooth" (`smooth_clip` with w = margin qdd_max / (2 sharpness)) or
+        "jerk" (the clip into `jerk_box`); "none" returns `qdd` unchanged.
       sharpness: n of "smooth" (`ControllerConfig.sharpness`, as for the smooth saturations).
+      qdd_prev, jerk_time: for "jerk", the governed acceleration of the step before and T_j [s].
 
     Returns:
       (nv,) the acceleration the nominal plant integrates.
     """
     if kind == "none":
         return qdd
+    if kind == "jerk":
+        if qdd_prev is None or jerk_time is None:
+            raise ValueError("governor 'jerk' needs the acceleration of the step before and jerk_time")
+        return jnp.clip(qdd, *jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time))
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
     if kind == "smooth":
         return smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
     if kind == "scale":
         qdd = acceleration_scale(qdd, qdd_max, margin) * qdd
     elif kind != "clip":
-        raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth")
+        raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth, jerk")
     return jnp.clip(qdd, lo, hi)
 
 
@@ -129,7 +193,8 @@ def governed_share(asked: jax.Array, governed: jax.Array) -> jax.Array:
     exactly 0, so `fdc_jax.sim.metrics` counts a step as governed above `GOVERNED_SHARE`). For
     "clip" and "scale" inside the velocity limits it lies in [0, 1] (the box holds 0, so each
     governed component lies between 0 and the asked one); above 1 only when the state is outside
-    them and the governor brakes. A zero asked acceleration gives 0 (finite gradient too).
+    them and the governor brakes, or for "jerk" where the asked acceleration turns faster than the
+    jerk bound lets it follow. A zero asked acceleration gives 0 (finite gradient too).
 
     Args:
       asked: (nv,) the acceleration eq. (12) asked for; governed: (nv,) what `govern` returned.

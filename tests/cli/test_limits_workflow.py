@@ -53,3 +53,17 @@ def test_governor_flag_and_bad_controller_object(files, main):
     rc, err = main("simulate", "--trajectory", files / "line.npz", "--gains", files / "bad.json")
     assert rc == 2 and "'controller' must be an object with keys among" in err and "govenor" in err
     assert len(err.splitlines()) == 1
+
+
+def test_jerk_governor_from_the_command_line(files, main):
+    out = files / "jerk.json"
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tight.json",
+                   "--governor", "jerk", "--jerk-time", "0.02", "--out", out)
+    assert rc == 0, err
+    r = json.loads(out.read_text())
+    assert "governor jerk" in r["controller"]
+    assert max(r["qd_ratio_max"], r["qdd_ratio_max"]) <= 0.95 * (1 + 1e-12)  # the default margin
+    assert r["governed_time_s"] > 0 and r["governed_share_max"] > 0  # it acted on this fast line
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tight.json",
+                   "--governor", "jerk", "--jerk-time", "-1")
+    assert rc == 2 and "jerk_time must be a finite number of seconds > 0" in err and len(err.splitlines()) == 1

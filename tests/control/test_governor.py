@@ -11,7 +11,7 @@ import pytest
 from fdc_jax.control.config import ControllerConfig, mode
 from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import paper
-from fdc_jax.control.governor import acceleration_box, govern, governed_share, smooth_clip
+from fdc_jax.control.governor import acceleration_box, govern, governed_share, jerk_box, smooth_clip
 from fdc_jax.control.limits import Limits, paper_limits
 from fdc_jax.sim.metrics import GOVERNED_SHARE
 from fdc_jax.sim.rollout import simulate
@@ -80,6 +80,34 @@ def test_governed_share_is_zero_untouched_and_between_0_and_1_inside(kind):
     assert np.all(np.isfinite(np.asarray(jax.grad(lambda x: governed_share(x, 0.5 * x))(z))))
 
 
+def test_jerk_governor_keeps_the_limits_and_the_jerk_bound_from_rest():
+    """Random limits and wildly varying asked accelerations, 3,000 steps of eq. (5) from rest: eq. (3)
+    and |qddot_t - qddot_t-1| <= j dt at every step, and the jerk box is never empty."""
+    n, T, tj = 2000, 3000, 0.02
+    rng = np.random.default_rng(7)
+    qd_max = jnp.asarray(rng.uniform(0.5, 4.0, (n, 6)))
+    qdd_max = jnp.asarray(rng.uniform(1.0, 50.0, (n, 6)))
+    held = 100  # steps each asked value is held, so that ramps reach the limits
+    asked = rng.normal(0, 1, (T // held, n, 6)) * rng.choice([0.3, 3.0, 300.0], (T // held, n, 1))
+    asked = jnp.asarray(np.repeat(asked, held, axis=0) * np.asarray(qdd_max))
+
+    def step(carry, x):
+        qd, p = carry
+        lo, hi = jax.vmap(lambda *a: jerk_box(*a, DT, MARGIN, tj))(qd, p, qd_max, qdd_max)
+        g = jax.vmap(lambda a, v, vm, am, pa: govern(a, v, vm, am, DT, MARGIN, "jerk", qdd_prev=pa, jerk_time=tj))(
+            x, qd, qd_max, qdd_max, p)
+        qd_next = qd + DT * g
+        return (qd_next, g), (jnp.max(lo - hi), jnp.max(jnp.abs(qd_next) / qd_max), jnp.max(jnp.abs(g) / qdd_max),
+                              jnp.max(jnp.abs(g - p) / (MARGIN * qdd_max / tj * DT)))
+
+    z = jnp.zeros((n, 6))
+    _, (gap, rqd, rqdd, rjerk) = jax.jit(lambda a: jax.lax.scan(step, (z, z), a))(asked)
+    assert float(jnp.max(gap)) <= 0.0  # never fell back to the clip's box
+    assert float(jnp.max(rqd)) <= MARGIN * (1 + _ROUNDING) and float(jnp.max(rqdd)) <= MARGIN * (1 + _ROUNDING)
+    assert float(jnp.max(rjerk)) <= 1 + 1e-9
+    assert float(jnp.max(rqd)) > 0.99 * MARGIN and float(jnp.max(rqdd)) > 0.99 * MARGIN  # the limits were reached
+
+
 def test_box_is_never_empty_and_holds_zero_inside():
     qd, _, qd_max, qdd_max = _draws(1, outside=True)
     lo, hi = map(np.asarray, jax.vmap(lambda *x: acceleration_box(*x, DT, MARGIN))(qd, qd_max, qdd_max))
@@ -124,7 +152,7 @@ def _half_limits():
     return Limits(lim.qd_max * 0.5, lim.qdd_max * 0.5)
 
 
-@pytest.mark.parametrize("governor", ["clip", "scale", "smooth"])
+@pytest.mark.parametrize("governor", ["clip", "scale", "smooth", "jerk"])
 def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
     limits, gains = _half_limits(), paper()
     configs = [mode("JD+CFS"), mode("JD+CFS", saturation="constraint", margin=MARGIN),
@@ -144,8 +172,15 @@ def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
             assert np.all(gov == 0.0)
         else:  # it acted on both paths, for part of the time, and never took more than was asked
             assert np.all(np.asarray(m.governed_time_s) > 0)
-            assert np.all(np.asarray(m.governed_time_s) < 0.5 * DT * gov.shape[1])
-            assert np.all(gov <= 1.0 + 1e-12) and np.all(np.asarray(m.governed_share_max) > 0.1)
+            if config.governor != "jerk":  # which also smooths the asked acceleration's fast changes
+                assert np.all(np.asarray(m.governed_time_s) < 0.5 * DT * gov.shape[1])
+            assert np.all(np.asarray(m.governed_share_max) > 0.1)
+            if config.governor != "jerk":  # whose box need not hold 0: it ramps a large acceleration down
+                assert np.all(gov <= 1.0 + 1e-12)
+        if config.governor == "jerk":  # and the nominal acceleration changed by at most j dt per step
+            jdt = MARGIN * np.asarray(limits.qdd_max) / config.jerk_time * DT
+            steps = np.abs(np.diff(np.asarray(log.qdd_n), axis=1, prepend=0.0))
+            assert np.all(steps <= jdt * (1 + 1e-9))
     (qd0, qdd0), (qd1, qdd1), (qd2, qdd2) = peaks
     assert np.all(np.maximum(qd0, qdd0) > 1.0)  # the paper's JD+CFS leaves the limits on both paths
     assert max(qd1[1], qdd1[1]) > MARGIN  # the constraint saturation cannot keep the elbow line
