@@ -130,3 +130,33 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     bad.write_text(good.replace("select_iterates = 4", "select_iterates = -1"))
     with pytest.raises(ValueError, match="select_iterates must be a whole number"):
         ct.load_config(bad)
+
+
+def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monkeypatch):
+    """`--resume` hands a gradient run's checkpoint to `run_tune` untouched; a fresh run, or a resume
+    that finds no checkpoint (killed before the first save), starts from an empty folder. The
+    gradient's budget never exceeds the sweep's (run_tune itself is tested with kill -9 in
+    test_tune_checkpoint.py)."""
+    seen = []
+
+    def fake_run_tune(tune_cfg, run_dir, *, progress, train, holdout, resume):
+        seen.append((resume, sorted(p.name for p in run_dir.iterdir()) if run_dir.exists() else None,
+                     tune_cfg["tune"]["epochs"]))
+        run_dir.mkdir(parents=True, exist_ok=True)
+        return run_dir / "gains.json"
+
+    monkeypatch.setattr("fdc_jax.studies.tune_run.run_tune", fake_run_tune)
+    cfg = {"n_trials": 4, "grad_batch": 1, "seed": 0, "duration": 0.005, "learning_rate": 0.1, "mu": 10.0}
+    train, T = {"a": None, "b": None}, 10
+    run_dir = tmp_path / "gradient_s0.5"
+    run_dir.mkdir()
+    (run_dir / "checkpoint.npz").write_bytes(b"saved")
+    (run_dir / "history.csv").write_text("step\n0\n")
+    info = ct.run_gradient(train, 0.5, cfg, tmp_path, (1.0, 1.0), T, resume=True)
+    assert seen[-1][:2] == (True, ["checkpoint.npz", "history.csv"])
+    assert info["run_dir"] == run_dir and info["row_steps"] <= cfg["n_trials"] * len(train) * T
+    assert info["steps"] == cfg["n_trials"] * len(train) * T // (3 * cfg["grad_batch"] * T)
+    ct.run_gradient(train, 0.5, cfg, tmp_path, (1.0, 1.0), T, resume=False)
+    assert seen[-1][:2] == (False, None)  # a new study clears an old run's folder
+    ct.run_gradient(train, 0.5, cfg, tmp_path, (1.0, 1.0), T, resume=True)
+    assert seen[-1][:2] == (False, None)  # no checkpoint to continue from: afresh
