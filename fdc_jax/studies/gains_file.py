@@ -14,7 +14,7 @@ from fdc_jax.control.gains import GAIN_FIELDS, NV
 
 _VECTOR_FIELDS = ("K", "D", "Ka", "Kp", "Ki")  # K, D (6,), Ka, Kp, Ki (nv,); the others are scalars
 CONTROLLER = "controller"  # optional object: the controller the gains were chosen for
-CONTROLLER_KEYS = ("mode", "saturation", "governor", "margin")  # `fdc_jax.control.config.mode` name and fields
+CONTROLLER_KEYS = ("mode", "saturation", "governor", "margin", "jerk_time")  # `control.config.mode` name, fields
 
 
 def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict | None = None) -> str:
@@ -24,8 +24,8 @@ def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict
       gains: one `Gains` (unbatched).
       path: file to write the text to, or None.
       controller: the controller the gains are meant for ({"mode": ..., "saturation": ...,
-        "governor": ..., "margin": ...}, any subset), written as the "controller" object; `fdc-jax
-        simulate --gains` applies it.
+        "governor": ..., "margin": ..., "jerk_time": ...}, any subset), written as the "controller"
+        object; `fdc-jax simulate --gains` applies it.
 
     Returns:
       The JSON text.

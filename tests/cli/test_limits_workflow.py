@@ -64,6 +64,13 @@ def test_jerk_governor_from_the_command_line(files, main):
     assert "governor jerk" in r["controller"]
     assert max(r["qd_ratio_max"], r["qdd_ratio_max"]) <= 0.95 * (1 + 1e-12)  # the default margin
     assert r["governed_time_s"] > 0 and r["governed_share_max"] > 0  # it acted on this fast line
+    saved = {**json.loads(gains_to_json(recommended_gains())), "controller": {"governor": "jerk", "jerk_time": 0.02}}
+    (files / "jerk_gains.json").write_text(json.dumps(saved))  # a gains file carries the jerk governor too
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tight.json",
+                   "--gains", files / "jerk_gains.json", "--out", files / "jerk2.json")
+    assert rc == 0, err
+    r2 = json.loads((files / "jerk2.json").read_text())
+    assert r2["governed_time_s"] == r["governed_time_s"] and r2["pos_err_rms_mm"] == r["pos_err_rms_mm"]
     rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tight.json",
                    "--governor", "jerk", "--jerk-time", "-1")
     assert rc == 2 and "jerk_time must be a finite number of seconds > 0" in err and len(err.splitlines()) == 1
