@@ -13,7 +13,7 @@ after the step of eq. (5):
               m\\ddot q_{max,i}\\Big),
 
 with the margin m in (0, 1] (`ControllerConfig.margin`). `acceleration_box` returns [l, u]; always
-l <= u. Two ways into it (`govern`):
+l <= u. The ways into it (`govern`):
 
 - "clip": each joint on its own, qddot_i <- clip(qddot_i, l_i, u_i), the nearest point of the box;
 - "scale": qddot <- clip(s qddot, l, u) with s = min(1, min_i m qddot_max_i / |qddot_i|): the
@@ -49,8 +49,8 @@ along the governed nominal motion.
 
 "jerk" guarantees the same, and in addition |qddot_t - qddot_{t-1}| <= j dt at every step of a
 rollout that starts at rest (`jerk_box`): its box is never empty there. From a state outside its
-viable set (a start at speed, or an acceleration jump asked by a changed margin) it falls back to
-the clip's box, so eq. (3) is kept first and the jerk bound where it can be.
+viable set (a start at speed) it falls back to the clip's box, so eq. (3) is kept first and the
+jerk bound where it can be.
 
 Where it cannot guarantee eq. (3): on the real plant under NRIC (eq. 6), whose qdot and qddot follow
 the nominal ones through a PID loop with its own inertia, friction and payload; a margin m < 1
@@ -123,9 +123,8 @@ def jerk_box(qd: jax.Array, qdd_prev: jax.Array, qd_max: jax.Array, qdd_max: jax
 
     Never empty along a rollout from rest: if the state is viable (qdot + max(p, 0)^2 / (2 j) <= v,
     which the step before ensured), the viable upper end is >= sqrt(j^2 dt^2 + max(p, 0)^2) - j dt
-    >= p - j dt, so
-    it meets the jerk interval, and it is >= 0 >= the viable lower end. Where the intersection is
-    empty anyway (a state outside the viable set) it returns `acceleration_box`.
+    >= p - j dt, so it meets the jerk interval, and it is >= 0 >= the viable lower end. Where the
+    intersection is empty anyway (a state outside the viable set) it returns `acceleration_box`.
 
     Args:
       qd: (nv,) joint velocities now [rad/s]; qdd_prev: (nv,) the governed acceleration of the step
