@@ -99,9 +99,10 @@ def summarize(df, paper_name: str):
         r["nonsingular_inside"] = bool(ns.inside)
         r["peak_qd_ratio"] = float(held.qd_ratio_max.max())
         r["peak_qdd_ratio"] = float(held.qdd_ratio_max.max())
-        if "governed_time_s" in held:  # rows of an earlier run may lack it
-            r["governed_paths"] = float((held.governed_time_s > 0).mean())  # the governor acted at all
-            r["governed_s_mean"] = float(held.governed_time_s.mean())  # [s] per path
+        gov = held["governed_time_s"] if "governed_time_s" in held else None
+        known = gov is not None and bool(gov.notna().all())  # rows of an earlier run lack it: NaN, not 0
+        r["governed_paths"] = float((gov > 0).mean()) if known else float("nan")  # the governor acted at all
+        r["governed_s_mean"] = float(gov.mean()) if known else float("nan")  # [s] per path
         out.append(r)
     s = pd.DataFrame(out)
     for scale in s.scale.unique():

@@ -49,6 +49,15 @@ def test_rows_summary_and_resume(holdout, tmp_path):
         assert r.inside_all == pytest.approx(held.inside.mean())
         assert r.err_mm_all == pytest.approx(held.pos_err_rms_mm[~held.diverged].mean())
     assert summary.nonsingular_err_vs_paper[summary.candidate == "paper"].iloc[0] == pytest.approx(1.0)
+    gov = summary.set_index("candidate")
+    assert gov.governed_paths["paper"] == 0.0 and gov.governed_s_mean["paper"] == 0.0  # no governor
+    g = rows[(rows.candidate == "paper+governor") & (rows.kind != "nonsingular")].governed_time_s
+    assert gov.governed_s_mean["paper+governor"] == pytest.approx(g.mean())
+    old = rows.copy()  # rows of a run from before the column: unknown, not "never governed"
+    old.loc[old.candidate == "paper", "governed_time_s"] = float("nan")
+    mixed = holdout.summarize(old, "paper").set_index("candidate")
+    assert pd.isna(mixed.governed_paths["paper"]) and pd.isna(mixed.governed_s_mean["paper"])
+    assert mixed.governed_s_mean["paper+governor"] == pytest.approx(g.mean())
     # lose the second candidate's rows (a kill before it was written), then resume
     rows[rows.candidate == "paper"].to_csv(out / "rows.csv", index=False)
     holdout.main(["--config", str(cfg), "--out", str(out), "--resume"])
