@@ -373,7 +373,8 @@ def test_rows_record_version_config_seed_device_dtype(seeded):
     project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
     fields = dataclasses.asdict(cfg)
     fields.pop("source", None)
-    assert fields["study"].pop("governor") == "none"  # added later: left out at its default (config_hash)
+    for key, default in (("governor", "none"), ("margin", 0.95), ("jerk_time", 0.05)):
+        assert fields["study"].pop(key) == default  # added later: left out at its default (config_hash)
     expected_hash = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
     d = jax.devices()[0]
     expected = {"fdc_jax_version": project["version"], "config_hash": expected_hash, "seed": 11,

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fdc_jax.control.config import ControllerConfig, DT, mode
+from fdc_jax.control.config import ControllerConfig, DT, JERK_TIME, mode
 from fdc_jax.control.gains import F_CUT_DEFAULT, Gains, make_gains, PAPER_K
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, Limits, make_limits
 
@@ -45,6 +45,8 @@ class Study:
     mode: str = "JD+CFS"  # fdc_jax.control.config.mode name
     saturation: str | None = None  # overrides the mode's spring-force saturation
     governor: str = "none"  # eq. (3) imposed on the nominal acceleration (fdc_jax.control.governor)
+    margin: float = ControllerConfig.margin  # governor, constraint saturations: margin x eq. (3) (not tune.margin)
+    jerk_time: float = JERK_TIME  # [s] governor "jerk": ramp time of an acceleration to its limit
     nric: bool = False  # judge the real plant driven through NRIC (eq. 6)
     dt: float = DT  # [s] control period
     duration: float = 10.0  # [s] trajectory length
@@ -62,6 +64,7 @@ class Study:
             fields["saturation"] = self.saturation
         if self.governor != "none":
             fields["governor"] = self.governor
+        fields.update(margin=self.margin, jerk_time=self.jerk_time)
         return mode(self.mode, **{**fields, **overrides})
 
 
@@ -229,7 +232,7 @@ class TuneConfig:
 
 # Fields added after studies were first saved: left out of the hash at their default, so that a
 # sweep or tuning run started before they existed still resumes.
-_LATER_DEFAULTS = {"study": {"governor": "none"},
+_LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_time": JERK_TIME},
                    "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth"}}
 
 
@@ -245,7 +248,8 @@ def _to_dict(cfg) -> dict:
 
 def config_hash(cfg, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
-    fields added later left out while at their defaults: study.governor "none", tune.tracking "ratio",
+    fields added later left out while at their defaults: study.governor "none", study.margin 0.95,
+    study.jerk_time 0.05 s, tune.tracking "ratio",
     tune.schedule "constant", tune.gradient_saturation "smooth").
 
     Args:

@@ -3,108 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from pathlib import Path
 from typing import Any
 
-from fdc_jax.control.config import DT, GOVERNORS, MODES, SATURATIONS
+from fdc_jax.control.config import DT, GOVERNORS, JERK_TIME, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
 from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.table_reader import TableReader
 
 
-class _Reader:
-    """Typed access to a TOML table that remembers the key path and rejects unknown keys."""
-
-    def __init__(self, source: str, base_dir: Path):
-        self.source, self.base_dir = source, base_dir
-
-    def fail(self, key: str, msg: str):
-        key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)  # one line, whatever the key holds
-        raise ValueError(f"study config {self.source}: key '{key}' {msg}")
-
-    def table(self, value, key: str, allowed) -> dict:
-        """`value` (None: empty) checked to be a table with keys in `allowed`."""
-        value = {} if value is None else value
-        if not isinstance(value, dict):
-            self.fail(key, f"must be a table, got {type(value).__name__}")
-        for k in value:
-            if k not in allowed:
-                self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})")
-        return value
-
-    def number(self, t: dict, prefix: str, key: str, default, *, integer=False, positive=False,
-               nonnegative=False, allow_none=False):
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if allow_none and v == "auto":
-            return None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            self.fail(path, f"must be {'an integer' if integer else 'a number'}, got {v!r}")
-        if not math.isfinite(v):
-            self.fail(path, f"must be finite, got {v!r}")
-        if positive and v <= 0:
-            self.fail(path, f"must be > 0, got {v!r}")
-        if nonnegative and v < 0:
-            self.fail(path, f"must be >= 0, got {v!r}")
-        return int(v) if integer else float(v)
-
-    def string(self, t: dict, prefix: str, key: str, default, choices=None):
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if not isinstance(v, str):
-            self.fail(path, f"must be a string, got {v!r}")
-        if choices is not None and v not in choices:
-            self.fail(path, f"must be one of {', '.join(choices)}, got '{v}'")
-        return v
-
-    def boolean(self, t: dict, prefix: str, key: str, default):
-        if key not in t:
-            return default
-        if not isinstance(t[key], bool):
-            self.fail(f"{prefix}.{key}", f"must be true or false, got {t[key]!r}")
-        return t[key]
-
-    def vector(self, t: dict, prefix: str, key: str, default, n=6, nonempty=False, positive=False,
-               nonnegative=False):
-        """A list of numbers (length n, or a scalar broadcast to n when n is not None)."""
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if n is not None and isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = [v] * n
-        if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            self.fail(path, f"must be a list of numbers, got {v!r}")
-        if n is not None and len(v) != n:
-            self.fail(path, f"must have {n} entries, got {len(v)}")
-        if nonempty and not v:
-            self.fail(path, "must not be empty")
-        if not all(math.isfinite(x) for x in v):
-            self.fail(path, f"must be finite, got {v!r}")
-        if positive and any(x <= 0 for x in v):
-            self.fail(path, f"must be > 0, got {v!r}")
-        if nonnegative and any(x < 0 for x in v):
-            self.fail(path, f"must be >= 0, got {v!r}")
-        return tuple(float(x) for x in v)
-
-    def path(self, key: str, p) -> str:
-        if not isinstance(p, str) or "\x00" in p or not p:
-            self.fail(key, f"must be a file path (a non-empty string), got {p!r}")
-        try:
-            q = Path(p).expanduser()
-            return str(q if q.is_absolute() else (self.base_dir / q).resolve())
-        except (RuntimeError, OSError) as exc:
-            self.fail(key, f"is not a usable path: {p!r} ({exc})")
-
-
-def _study(r: _Reader, data: dict) -> Study:
+def _study(r: TableReader, data: dict) -> Study:
     keys = [f.name for f in dataclasses.fields(Study)]
     t = r.table(data.get("study"), "study", keys)
     s = Study(
@@ -113,6 +24,8 @@ def _study(r: _Reader, data: dict) -> Study:
         mode=r.string(t, "study", "mode", Study.mode, MODES),
         saturation=r.string(t, "study", "saturation", None, SATURATIONS),
         governor=r.string(t, "study", "governor", "none", GOVERNORS),
+        margin=r.number(t, "study", "margin", Study.margin, positive=True),
+        jerk_time=r.number(t, "study", "jerk_time", JERK_TIME, positive=True),
         nric=r.boolean(t, "study", "nric", False),
         dt=r.number(t, "study", "dt", DT, positive=True),
         duration=r.number(t, "study", "duration", Study.duration, positive=True),
@@ -140,7 +53,7 @@ def _study(r: _Reader, data: dict) -> Study:
     return s
 
 
-def _limits(r: _Reader, data: dict, study: Study) -> LimitSpec:
+def _limits(r: TableReader, data: dict, study: Study) -> LimitSpec:
     """[limits]: qd_max_deg, qdd_max_deg (nv values or one), or `file` (a limits JSON, relative to the
     config). Default: eq. (24) for the Indy7; for another arm its <model>_limits.json if there is one."""
     t = r.table(data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg", "file"))
@@ -163,7 +76,7 @@ def _limits(r: _Reader, data: dict, study: Study) -> LimitSpec:
                                           positive=True))
 
 
-def _base(r: _Reader, data: dict, study: Study) -> BaseGains:
+def _base(r: TableReader, data: dict, study: Study) -> BaseGains:
     keys = [f.name for f in dataclasses.fields(BaseGains)]
     t = r.table(data.get("base"), "base", keys)
     if "D" in t and "damping_ratio" in t:
@@ -189,7 +102,7 @@ def _base(r: _Reader, data: dict, study: Study) -> BaseGains:
     return b
 
 
-def _trajectories(r: _Reader, data: dict, key: str, seed: int, study: Study | None = None) -> TrajectorySpec:
+def _trajectories(r: TableReader, data: dict, key: str, seed: int, study: Study | None = None) -> TrajectorySpec:
     t = r.table(data.get(key), key, ("builtin", "files", "random"))
     builtin = t.get("builtin", [])
     if not isinstance(builtin, list) or any(b not in BUILTIN_PATHS for b in builtin):
@@ -223,7 +136,7 @@ def _trajectories(r: _Reader, data: dict, key: str, seed: int, study: Study | No
     return spec
 
 
-def _axis(r: _Reader, name: str, t, design_kind: str, impedance: str) -> Axis:
+def _axis(r: TableReader, name: str, t, design_kind: str, impedance: str) -> Axis:
     key = f"vary.{name}"
     if name not in VARIABLES:
         r.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})")
@@ -251,7 +164,7 @@ def _axis(r: _Reader, name: str, t, design_kind: str, impedance: str) -> Axis:
     return Axis(name, lo, hi, scale, points)
 
 
-def _design(r: _Reader, data: dict, study: Study) -> Design:
+def _design(r: TableReader, data: dict, study: Study) -> Design:
     t = r.table(data.get("design"), "design", ("kind", "n", "points", "seed"))
     if "kind" not in t:
         r.fail("design.kind", f"is required: one of {', '.join(DESIGNS)}")
@@ -279,7 +192,7 @@ def _design(r: _Reader, data: dict, study: Study) -> Design:
     return Design(kind, axes, n, points, seed)
 
 
-def _models(r: _Reader, data: dict, study: Study) -> ModelVariants:
+def _models(r: TableReader, data: dict, study: Study) -> ModelVariants:
     t = r.table(data.get("models"), "models", ("apply_to", "payload_kg", "inertia_scale"))
     default_target = "real" if study.nric else "nominal"
     m = ModelVariants(
@@ -291,7 +204,7 @@ def _models(r: _Reader, data: dict, study: Study) -> ModelVariants:
     return m
 
 
-def _tune(r: _Reader, data: dict, study: Study) -> TuneSettings:
+def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
     keys = [f.name for f in dataclasses.fields(TuneSettings)]
     t = r.table(data.get("tune"), "tune", keys)
     d = TuneSettings()
@@ -346,7 +259,7 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     Raises:
       ValueError: (one line, naming the source and field) for an invalid document.
     """
-    r = _Reader(source, Path(base_dir) if base_dir is not None else Path.cwd())
+    r = TableReader(source, Path(base_dir) if base_dir is not None else Path.cwd())
     if not isinstance(data, dict):
         raise ValueError(f"study config {source}: expected a table at top level")
     is_tune = "tune" in data

@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 
 import fdc_jax.studies.sweep as sweep
+from fdc_jax.control.config import mode
 from fdc_jax.sim.metrics import Metrics
 from fdc_jax.studies.config_reader import load_study_config, parse_study_config
 from fdc_jax.studies.sweep import design_points, run_sweep, summarize
@@ -68,6 +69,8 @@ def _with(base: dict, path: str, value) -> dict:
     ("study.mode", "PD", "study.mode"),
     ("study.dtype", "float16", "study.dtype"),
     ("study.governor", "clamp", "study.governor"),
+    ("study.margin", 1.5, "study"),  # the controller refuses it: (0, 1]
+    ("study.jerk_time", 0.0, "study.jerk_time"),
     ("vary.fcut", {"range": [1.0, 2.0]}, "vary.fcut"),
     ("vary.f_cut.range", [200.0, 20.0], "vary.f_cut.range"),
     ("vary.f_cut.range", [20.0, 20.0], "vary.f_cut.range"),
@@ -114,6 +117,16 @@ def test_governor_reaches_the_controller_and_old_hashes_stay():
     frontier = load_study_config(REPO / "studies" / "configs" / "frontier_cpu.toml")
     saved = pd.read_parquet(REPO / "studies" / "results" / "frontier_cpu" / "results.parquet", columns=["config_hash"])
     assert frontier.hash() == saved.config_hash.iloc[0] == "194b9d1bf4b2922a"
+
+
+def test_margin_and_jerk_time_reach_the_controller():
+    cfg = parse_study_config(_with(_with(_with(SWEEP, "study.governor", "jerk"), "study.margin", 0.8),
+                                   "study.jerk_time", 0.02))
+    c = cfg.study.controller()
+    assert (c.governor, c.margin, c.jerk_time) == ("jerk", 0.8, 0.02)
+    assert cfg.hash() != parse_study_config(_with(SWEEP, "study.governor", "jerk")).hash()
+    default = parse_study_config(SWEEP).study.controller()
+    assert (default.margin, default.jerk_time) == (mode("JD+CFS").margin, mode("JD+CFS").jerk_time)
 
 
 def test_toml_files_parse(tmp_path):
