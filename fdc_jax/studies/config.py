@@ -140,7 +140,8 @@ class TrajectorySpec:
     builtin: tuple[str, ...] = ()  # of BUILTIN_PATHS
     files: tuple[str, ...] = ()  # absolute paths
     random_n: int = 0
-    random_seed: int = 0
+    random_seed: int = 0  # of the random paths, and of the payload draw
+    payload_kg: tuple[float, float] | None = None  # [lo, hi]: the real plant's payload, uniform per path
 
     @property
     def count(self) -> int:
@@ -233,7 +234,8 @@ class TuneConfig:
 # Fields added after studies were first saved: left out of the hash at their default, so that a
 # sweep or tuning run started before they existed still resumes.
 _LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_time": JERK_TIME},
-                   "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth"}}
+                   "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth"},
+                   **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
 
 
 def _to_dict(cfg) -> dict:
@@ -250,7 +252,7 @@ def config_hash(cfg, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
     fields added later left out while at their defaults: study.governor "none", study.margin 0.95,
     study.jerk_time 0.05 s, tune.tracking "ratio",
-    tune.schedule "constant", tune.gradient_saturation "smooth").
+    tune.schedule "constant", tune.gradient_saturation "smooth", no payload_kg of train or holdout).
 
     Args:
       cfg: a study config dataclass.

@@ -102,8 +102,9 @@ def _base(r: TableReader, data: dict, study: Study) -> BaseGains:
     return b
 
 
-def _trajectories(r: TableReader, data: dict, key: str, seed: int, study: Study | None = None) -> TrajectorySpec:
-    t = r.table(data.get(key), key, ("builtin", "files", "random"))
+def _trajectories(r: TableReader, data: dict, key: str, seed: int, study: Study | None = None,
+                  payload: bool = False) -> TrajectorySpec:
+    t = r.table(data.get(key), key, ("builtin", "files", "random") + (("payload_kg",) if payload else ()))
     builtin = t.get("builtin", [])
     if not isinstance(builtin, list) or any(b not in BUILTIN_PATHS for b in builtin):
         r.fail(f"{key}.builtin", f"must be a list of {', '.join(BUILTIN_PATHS)}, got {builtin!r}")
@@ -130,7 +131,14 @@ def _trajectories(r: TableReader, data: dict, key: str, seed: int, study: Study 
     if study is not None and study.nv != TASK_DIM and (builtin or n):
         r.fail(key, f"builtin and random paths are built on the Indy7's 6-joint singular postures; give "
                f"files for the {study.nv}-joint arm")
-    spec = TrajectorySpec(tuple(builtin), files, n, rseed)
+    kg = r.vector(t, key, "payload_kg", None, n=None, nonnegative=True)
+    if kg is not None:
+        if len(kg) != 2 or not kg[0] <= kg[1]:
+            r.fail(f"{key}.payload_kg", f"must be [lo, hi] with 0 <= lo <= hi [kg], got {list(kg)}")
+        if study is not None and not study.nric:
+            r.fail(f"{key}.payload_kg", "needs study.nric = true (the payload is the real plant's)")
+        kg = (float(kg[0]), float(kg[1]))
+    spec = TrajectorySpec(tuple(builtin), files, n, rseed, kg)
     if spec.count == 0:
         r.fail(key, "selects no trajectory: give builtin, files or random")
     return spec
@@ -279,8 +287,8 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
             if k not in data:
                 r.fail(k, "is required: the trajectories to train on / to judge on")
         return TuneConfig(study, base, limits, _tune(r, data, study),
-                          _trajectories(r, data, "train", study.seed, study),
-                          _trajectories(r, data, "holdout", study.seed + 1, study), source)
+                          _trajectories(r, data, "train", study.seed, study, payload=True),
+                          _trajectories(r, data, "holdout", study.seed + 1, study, payload=True), source)
     if "trajectories" not in data:
         r.fail("trajectories", "is required")
     sw = r.table(data.get("sweep"), "sweep", ("batch_size", "vector_width"))

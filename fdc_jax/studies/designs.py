@@ -117,6 +117,29 @@ def model_variant(robot: Robot, payload, inertia_scale, set_payload: bool, scale
     return robot
 
 
+PAYLOAD_STREAM = 0x9A710AD  # keeps the payload draw apart from the paths drawn with the same seed
+
+
+def path_payloads(payload_kg: tuple[float, float] | None, n: int, seed: int) -> np.ndarray | None:
+    """A payload mass per path, uniform in [lo, hi] kg, deterministic in (seed, n).
+
+    The one draw of the tuning runs and of the tuner comparison (`TrajectorySpec.payload_kg`), so a
+    tuner and the sweeps it is compared with see the same payload on each training path.
+
+    Args:
+      payload_kg: [lo, hi] [kg], or None for no payload change.
+      n: number of paths.
+      seed: the spec's seed (`TrajectorySpec.random_seed`).
+
+    Returns:
+      (n,) float64 masses [kg], or None where payload_kg is None.
+    """
+    if payload_kg is None:
+        return None
+    lo, hi = payload_kg
+    return np.random.default_rng([int(seed), PAYLOAD_STREAM]).uniform(lo, hi, int(n))
+
+
 def study_robot(study, dtype=None) -> Robot:
     """The nominal arm of a study.
 
