@@ -22,6 +22,10 @@ weakly near the limit, so tuned gains left the limits on held-out paths.
   epoch lambda_i <- lambda_i + rho mean_epoch(g_i), and rho <- min(growth rho, rho_max) when the
   epoch's total violation fell by less than 4x. lambda starts at 0, rho at `penalty`.
 
+With study.nric and `train.payload_kg` = [lo, hi], every training path drives the real plant
+with its own payload mass, drawn once (`fdc_jax.studies.designs.path_payloads`) and carried with
+the path through the minibatches; `holdout.payload_kg` does the same for the judgement.
+
 Gradients flow through checkpointed rollouts (one rematerialised segment of `chunk` steps at a
 time) and, by default (``gradient_saturation = "smooth"``), through a smooth surrogate of the
 spring-force saturation. ``gradient_saturation = "exact"`` trains through the study's own
@@ -57,11 +61,11 @@ from fdc_jax.control.gains import Gains
 from fdc_jax.control.limits import Limits
 from fdc_jax.sim.metrics import Metrics
 from fdc_jax.model.real_plant import real_plant_for
-from fdc_jax.model.robot import Robot
+from fdc_jax.model.robot import Robot, with_payload
 from fdc_jax.sim.rollout import simulate
 from fdc_jax.studies.config import TuneConfig
 from fdc_jax.studies.config_reader import as_config
-from fdc_jax.studies.designs import load_trajectories, stack_trajectories, study_robot
+from fdc_jax.studies.designs import load_trajectories, path_payloads, stack_trajectories, study_robot
 from fdc_jax.studies.results import device_label
 from fdc_jax.control.targets import Trajectory
 
@@ -125,20 +129,27 @@ class TuneProblem:
         return b.replace(K=K, D=D, **fields)
 
     def member_metrics(self, theta, traj: Trajectory, control: ControllerConfig | None = None,
-                       limits: Limits | None = None, checkpoint: bool | None = None) -> Metrics:
-        """Metrics of one trajectory at theta (checkpointed in segments of `chunk` steps)."""
+                       limits: Limits | None = None, checkpoint: bool | None = None,
+                       payload: jax.Array | None = None) -> Metrics:
+        """Metrics of one trajectory at theta (checkpointed in segments of `chunk` steps); `payload`
+        () [kg] sets the real plant's payload mass for this path (`with_payload`)."""
         ck = self.checkpoint if checkpoint is None else checkpoint
+        real = self.real
+        if payload is not None:
+            if real is None:
+                raise ValueError("a payload per path needs the real plant (study.nric = true)")
+            real = with_payload(real, payload)
         return simulate(self.nominal, self.gains(theta), traj, control or self.control,
-                        limits if limits is not None else self.limits, real=self.real,
+                        limits if limits is not None else self.limits, real=real,
                         decimation=self.chunk if ck else 1, checkpoint=ck)[0]
 
-    def metrics(self, theta, trajs: Trajectory, **kw) -> Metrics:
-        """Metrics of each stacked trajectory (leading axis) at theta."""
-        return jax.vmap(lambda tr: self.member_metrics(theta, tr, **kw))(trajs)
+    def metrics(self, theta, trajs: Trajectory, payload: jax.Array | None = None, **kw) -> Metrics:
+        """Metrics of each stacked trajectory (leading axis) at theta; payload (n,) [kg] or None."""
+        return _per_path(lambda tr, kg: self.member_metrics(theta, tr, payload=kg, **kw), trajs, payload)
 
-    def member_terms(self, theta, traj: Trajectory, refs: jax.Array):
+    def member_terms(self, theta, traj: Trajectory, refs: jax.Array, payload: jax.Array | None = None):
         """(f_k, g_k1, g_k2) of one trajectory, (3,), and whether it counts (did not diverge)."""
-        m = self.member_metrics(theta, traj)
+        m = self.member_metrics(theta, traj, payload=payload)
         pos, rot = m.pos_err_rms_mm / refs[0], m.rot_err_rms_deg / refs[1]
         if self.tracking == "log":  # scale-free: a path's error doubling costs log 2, however small it is
             pos, rot = jnp.log(jnp.maximum(pos, 1e-9)), jnp.log(jnp.maximum(rot, 1e-9))
@@ -146,12 +157,14 @@ class TuneProblem:
                            jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0)])
         return terms, ~m.diverged & jnp.all(jnp.isfinite(terms))
 
-    def objective(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array):
-        """(L, StepAux) of the module docstring; refs = (pos_ref_mm, rot_ref_deg)."""
-        terms, ok = jax.vmap(lambda tr: self.member_terms(theta, tr, refs))(trajs)
+    def objective(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
+                  payload: jax.Array | None = None):
+        """(L, StepAux) of the module docstring; refs = (pos_ref_mm, rot_ref_deg); payload (n,) [kg]."""
+        terms, ok = _per_path(lambda tr, kg: self.member_terms(theta, tr, refs, kg), trajs, payload)
         return _combine(terms, ok, mult, self.aggregate, self.temperature)[:2]
 
-    def value_and_grad(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array):
+    def value_and_grad(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
+                       payload: jax.Array | None = None):
         """((L, StepAux), dL/dtheta) with the diverged members masked out of the gradient too.
 
         One forward pass per member, then one backward pass with the cotangent
@@ -162,12 +175,20 @@ class TuneProblem:
         n = trajs.t.shape[0]
         theta_b = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), theta)
         (terms, vjp, ok) = jax.vjp(
-            lambda th: jax.vmap(lambda t, tr: self.member_terms(t, tr, refs))(th, trajs), theta_b, has_aux=True)
+            lambda th: _per_path(lambda tr, kg, t: self.member_terms(t, tr, refs, kg), trajs, payload, th),
+            theta_b, has_aux=True)
         loss, aux, cot = _combine(terms, ok, mult, self.aggregate, self.temperature)
         (g_b,) = vjp(cot)
         grads = jax.tree_util.tree_map(
             lambda g: jnp.sum(jnp.where(ok.reshape((n,) + (1,) * (g.ndim - 1)), g, 0.0), axis=0), g_b)
         return (loss, aux), grads
+
+
+def _per_path(f, trajs: Trajectory, payload: jax.Array | None, *more):
+    """vmap of f(traj, payload, *more) over the paths (leading axes), payload None passed as None."""
+    if payload is None:
+        return jax.vmap(lambda tr, *x: f(tr, None, *x))(trajs, *more)
+    return jax.vmap(f)(trajs, payload, *more)
 
 
 def _combine(terms: jax.Array, ok: jax.Array, mult: Multipliers, aggregate: str = "mean",
@@ -209,13 +230,14 @@ def initial_multipliers(cfg: TuneConfig, n_train: int | None = None) -> Multipli
 
 
 def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
-    """The jitted update (theta, opt_state, mult, trajs, refs) -> (theta, opt_state, loss, aux, grads, ok).
+    """The jitted update (theta, opt_state, mult, trajs, refs, payload=None) -> (theta, opt_state,
+    loss, aux, grads, ok); payload (n,) [kg] is the real plant's on each path of the batch.
 
     loss, aux and grads are those at the incoming theta. A step whose loss or gradient is not
     finite leaves theta and the optimiser state unchanged (ok = False).
     """
-    def step(theta, opt_state, mult, trajs, refs):
-        (loss, aux), grads = problem.value_and_grad(theta, trajs, mult, refs)
+    def step(theta, opt_state, mult, trajs, refs, payload=None):
+        (loss, aux), grads = problem.value_and_grad(theta, trajs, mult, refs, payload)
         leaves = jax.tree_util.tree_leaves(grads)
         ok = jnp.isfinite(loss) & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
         updates, new_state = optimizer.update(grads, opt_state, theta)
@@ -255,8 +277,12 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
 
 
 def _trajectories(spec, given, st, dtype):
+    """Names, stacked trajectories and the real plant's payload per path ((n,) [kg] or None) of a spec
+    (`given` {name: Trajectory} replaces its paths; the payloads are drawn for them all the same)."""
     trajs = given if given is not None else load_trajectories(spec, st.dt, st.duration, study_robot(st))
-    return list(trajs), jax.tree_util.tree_map(jnp.asarray, stack_trajectories(trajs, st.dt, dtype))
+    kg = path_payloads(spec.payload_kg, len(trajs), spec.random_seed)
+    return (list(trajs), jax.tree_util.tree_map(jnp.asarray, stack_trajectories(trajs, st.dt, dtype)),
+            None if kg is None else jnp.asarray(kg, dtype))
 
 
 def _batches(n: int, m: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -303,9 +329,10 @@ def gradient_step_cost(config, *, checkpoint: bool = True, repeats: int = 3,
     cfg = as_config(config, "tune")
     with jax.enable_x64(cfg.study.dtype == "float64"):
         problem = make_problem(cfg, checkpoint=checkpoint)
-        _, trajs = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype))
+        _, trajs, kg = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype))
         m = min(cfg.tune.batch_size, trajs.t.shape[0])
         batch = jax.tree_util.tree_map(lambda x: x[:m], trajs)
+        kg = None if kg is None else kg[:m]
         opt = _optimizer(cfg)
         theta = problem.theta0()
         state = opt.init(theta)
@@ -313,12 +340,12 @@ def gradient_step_cost(config, *, checkpoint: bool = True, repeats: int = 3,
         refs = jnp.ones(2, trajs.t.dtype)
         step = make_step(problem, opt)
         t0 = time.perf_counter()
-        compiled = step.lower(theta, state, mult, batch, refs).compile()
+        compiled = step.lower(theta, state, mult, batch, refs, kg).compile()
         compile_s = time.perf_counter() - t0
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            jax.block_until_ready(compiled(theta, state, mult, batch, refs))
+            jax.block_until_ready(compiled(theta, state, mult, batch, refs, kg))
             times.append(time.perf_counter() - t0)
     return {"compile_s": compile_s, "step_s": float(np.median(times)), "batch": int(m),
             "steps_per_trajectory": int(trajs.t.shape[1]), "checkpoint": checkpoint,

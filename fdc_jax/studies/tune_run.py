@@ -25,7 +25,8 @@ from fdc_jax.studies.results import device_label, library_version
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.designs import trajectory_digest
-from fdc_jax.studies.tune import _trajectories, Multipliers, TuneProblem, _batches, _memory, _optimizer, initial_multipliers, make_problem, make_step
+from fdc_jax.model.robot import with_payload
+from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _batches, _memory, _optimizer, initial_multipliers, make_problem, make_step
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, RunState, load_checkpoint, save_checkpoint
 
 
@@ -55,8 +56,8 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     st, ts = cfg.study, cfg.tune
     dtype = np.dtype(st.dtype)
     problem = make_problem(cfg)
-    train_names, train_trajs = _trajectories(cfg.train, train, st, dtype)
-    hold_names, hold_trajs = _trajectories(cfg.holdout, holdout, st, dtype)
+    train_names, train_trajs, train_kg = _trajectories(cfg.train, train, st, dtype)
+    hold_names, hold_trajs, hold_kg = _trajectories(cfg.holdout, holdout, st, dtype)
     n_train = len(train_names)
     m = min(ts.batch_size, n_train)
     theta = problem.theta0()
@@ -67,7 +68,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     # Normalisation of the tracking terms: given, or the base gains' mean on the training set.
     refs = [ts.pos_ref_mm, ts.rot_ref_deg]
     if None in refs:
-        base_m = jax.jit(problem.metrics)(theta, train_trajs)
+        base_m = jax.jit(problem.metrics)(theta, train_trajs, train_kg)
         ok = ~np.asarray(base_m.diverged)
         measured = [float(np.mean(np.asarray(x)[ok])) if ok.any() else 1.0
                     for x in (base_m.pos_err_rms_mm, base_m.rot_err_rms_deg)]
@@ -95,7 +96,8 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
 
     t0 = time.perf_counter()
     first = jax.tree_util.tree_map(lambda x: x[:m], train_trajs)
-    compiled = step.lower(theta, opt_state, mult_of(flat[0][2]), first, refs_a).compile()
+    kg_of = lambda idx: None if train_kg is None else train_kg[idx]  # the batch's payloads travel with it
+    compiled = step.lower(theta, opt_state, mult_of(flat[0][2]), first, refs_a, kg_of(flat[0][2])).compile()
     cost = {"compile_s": time.perf_counter() - t0, **_memory(compiled)}
 
     step_times = []
@@ -106,7 +108,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
             batch = jax.tree_util.tree_map(lambda x: x[idx], train_trajs)
             t1 = time.perf_counter()
             new_theta, opt_state, loss, aux, grads, ok = jax.block_until_ready(
-                compiled(theta, opt_state, mult_of(idx), batch, refs_a))
+                compiled(theta, opt_state, mult_of(idx), batch, refs_a, kg_of(idx)))
             step_times.append(time.perf_counter() - t1)
             g = np.asarray(aux.violation)
             run.epoch_g.append(g.tolist())
@@ -139,7 +141,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
 
     tuned = problem.gains(theta)
     base = problem.gains(problem.theta0())
-    hold = _judge(problem, {"base": base, "tuned": tuned}, hold_trajs, hold_names, cfg)
+    hold = _judge(problem, {"base": base, "tuned": tuned}, hold_trajs, hold_names, cfg, hold_kg)
     hist = pd.DataFrame(history)
     hist.to_csv(out / "history.csv", index=False)
     hold.to_csv(out / "holdout.csv", index=False)
@@ -154,6 +156,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
                 steps_per_trajectory=int(train_trajs.t.shape[1]), chunk=ts.chunk)
     summary = {"fdc_jax_version": library_version(), "config_hash": config_hash(cfg), "device": device_label(),
                "dtype": st.dtype, "config": cfg.to_dict(), "train": train_names, "holdout": hold_names,
+               **({"train_payload_kg": np.asarray(train_kg).tolist()} if train_kg is not None else {}),
                "refs": {"pos_ref_mm": refs[0], "rot_ref_deg": refs[1]},
                "initial": {k: float(np.exp(problem.theta0()[k])) for k in problem.params},
                "tuned": {k: float(np.exp(theta[k])) for k in problem.params},
@@ -166,8 +169,9 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     return gains_path
 
 
-def _judge(problem: TuneProblem, gains: dict[str, Gains], trajs, names, cfg: TuneConfig):
-    """Hard metrics (continuous saturation, eq. (3) limits) of each gain set on each trajectory."""
+def _judge(problem: TuneProblem, gains: dict[str, Gains], trajs, names, cfg: TuneConfig, payload=None):
+    """Hard metrics (continuous saturation, eq. (3) limits) of each gain set on each trajectory
+    (payload (n,) [kg]: the real plant's on each, or None)."""
     import pandas as pd
     control = cfg.study.controller()
     if control.saturation == "smooth":
@@ -177,17 +181,19 @@ def _judge(problem: TuneProblem, gains: dict[str, Gains], trajs, names, cfg: Tun
     limits = Limits(jnp.asarray(lim.qd_max, dtype), jnp.asarray(lim.qdd_max, dtype))
 
     @jax.jit
-    def evaluate(g, trajs):
-        def one(tr):
-            return simulate(problem.nominal, g, tr, control, limits, real=problem.real,
-                            decimation=tr.t.shape[0])[0]
-        return jax.vmap(one)(trajs)
+    def evaluate(g, trajs, payload):
+        def one(tr, kg):
+            real = problem.real if kg is None else with_payload(problem.real, kg)
+            return simulate(problem.nominal, g, tr, control, limits, real=real, decimation=tr.t.shape[0])[0]
+        return _per_path(one, trajs, payload)
 
     rows = []
     for label, g in gains.items():
-        met = jax.device_get(evaluate(g, trajs))
+        met = jax.device_get(evaluate(g, trajs, payload))
         for i, name in enumerate(names):
             row = {"gains": label, "trajectory": name}
+            if payload is not None:
+                row["payload_kg"] = float(payload[i])
             for k, x in met._asdict().items():
                 x = np.asarray(x)[i]
                 if x.ndim:
