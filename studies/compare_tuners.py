@@ -26,8 +26,11 @@ its peak step size `warm_start_learning_rate` (default: `learning_rate`).
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
-(models/indy7_real.xml, no payload) through NRIC (eq. 6), and the limits bind the real plant's joint
-rates; the gradient tuner gets the same plant through study.nric.
+(models/indy7_real.xml, its own 1 kg payload) through NRIC (eq. 6), and the limits bind the real
+plant's joint rates; the gradient tuner gets the same plant through study.nric. With `payload_kg` =
+[lo, hi] as well, each path, training and held-out, gets its own payload mass, uniform in that range
+(`fdc_jax.studies.designs.path_payloads`; the gradient tuner draws the same through train.payload_kg),
+and results.csv gains the fraction inside per third of the range (`inside_LO-HIkg`).
 
 Judged on held-out crossings per singularity type (never seen by any tuner) and the Fig. 7
 non-singular path: the fraction inside s x eq. (24) (`within_limits`), the mean RMS position
@@ -71,6 +74,12 @@ def load_config(path: Path) -> dict:
     unknown = set(cfg.get("methods", ())) - set(METHODS)
     if unknown:
         raise ValueError(f"compare config {path}: unknown methods {sorted(unknown)}, expected some of {list(METHODS)}")
+    kg = cfg.get("payload_kg")
+    if kg is not None and not (isinstance(kg, list) and len(kg) == 2 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in kg) and 0 <= kg[0] <= kg[1]):
+        raise ValueError(f"compare config {path}: payload_kg must be [lo, hi] with 0 <= lo <= hi, got {kg!r}")
+    if kg is not None and not cfg.get("nric"):
+        raise ValueError(f"compare config {path}: payload_kg needs nric = true (the payload is the real plant's)")
     k = cfg.get("select_iterates", 0)
     if not isinstance(k, int) or isinstance(k, bool) or k < 0:
         raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
@@ -82,31 +91,45 @@ def _stack(batch, idx):
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], batch)
 
 
+def split_paths(p):
+    """(trajectories, payloads [kg] or None) of a path set: a bare trajectory batch, or a
+    (trajectories, payloads) pair. A Trajectory is itself a NamedTuple, so it is told by its .t."""
+    return (p, None) if hasattr(p, "t") else p
+
+
 class Evaluator:
-    """Metrics of many gain sets on many paths, one jitted vmap(vmap(simulate)) per shape."""
+    """Metrics of many gain sets on many paths, one jitted vmap(vmap(simulate)) per shape.
+
+    A path set given as (trajectories, payloads) drives the real plant with payloads[k] [kg] on
+    path k (`with_payload`); a bare trajectory batch keeps the real plant's own payload."""
 
     def __init__(self, nominal, config, limits, real=None):
         import jax
         import jax.numpy as jnp
         from fdc_jax.control.fdc import fdc
         from fdc_jax.control.gains import paper
+        from fdc_jax.model.robot import with_payload
         from fdc_jax.sim.rollout import simulate
         from fdc_jax.studies.sweep import vmap_sharded
         base = paper()
 
-        def one(theta, traj):
+        def one(theta, traj, kg):
             g = base.replace(f_cut=jnp.exp(theta[0]), b0=jnp.exp(theta[1]), a=jnp.exp(theta[2]))
-            return simulate(fdc(nominal, real, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
+            plant = real if kg is None else with_payload(real, kg)
+            return simulate(fdc(nominal, plant, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
 
         # the paths split over the devices (one per core on a CPU), every gain set on each path
-        per_path = vmap_sharded(lambda tr, thetas: jax.vmap(lambda th: one(th, tr))(thetas), (True, False))
-        self._f = lambda thetas, trajs: jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1),
-                                                               per_path(trajs, thetas))
+        swap = lambda m: jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), m)
+        bare = vmap_sharded(lambda tr, thetas: jax.vmap(lambda th: one(th, tr, None))(thetas), (True, False))
+        loaded = vmap_sharded(lambda tr, kg, thetas: jax.vmap(lambda th: one(th, tr, kg))(thetas),
+                              (True, True, False))
+        self._f = lambda thetas, trajs, kg: swap(bare(trajs, thetas) if kg is None else loaded(trajs, kg, thetas))
         self.row_steps = 0
 
-    def __call__(self, thetas, trajs):
+    def __call__(self, thetas, paths):
         import jax
-        m = jax.device_get(self._f(np.asarray(thetas), trajs))
+        trajs, kg = split_paths(paths)
+        m = jax.device_get(self._f(np.asarray(thetas), trajs, kg))
         self.row_steps += int(np.asarray(thetas).shape[0] * trajs.t.shape[0] * trajs.t.shape[1])
         return m
 
@@ -161,6 +184,16 @@ def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
     best = int(np.argmin(J))
     return {"theta": cand[best], "train_J": float(J[best]), "train_worst_excess": float(worst[best]),
             "pick": names[best], "select_row_steps": ev.row_steps - s0 if k else 0}
+
+
+def payload_bands(kg, inside, kg_range, n: int = 3) -> dict:
+    """Fraction inside per payload band: [lo, hi] split in n equal parts (the last one closed)."""
+    edges = np.linspace(kg_range[0], kg_range[1], n + 1)
+    out = {}
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        sel = (kg >= a) & ((kg < b) if i < n - 1 else (kg <= b))
+        out[f"inside_{a:g}-{b:g}kg"] = float(np.asarray(inside)[sel].mean()) if sel.any() else float("nan")
+    return out
 
 
 def to_theta(u):
@@ -249,7 +282,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
                                      cfg.get("schedule", "constant")),
                  "gradient_saturation": cfg.get("gradient_saturation", "smooth")},
-        "train": {"builtin": ["wrist"]},
+        "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }
     if theta0 is not None:
@@ -274,8 +307,15 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true",
                     help="after a kill: continue the gradient tuners from their checkpoints in --out (the sweeps,"
                          " deterministic, are evaluated again)")
+    ap.add_argument("--methods", help="comma-separated methods to run, replacing the config's `methods` (a study"
+                                      " split over processes: each its own --out)")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
+    if args.methods:
+        cfg["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
+        unknown = set(cfg["methods"]) - set(METHODS)
+        if unknown:
+            ap.error(f"--methods: unknown {sorted(unknown)}, expected some of {list(METHODS)}")
     from fdc_jax.common.devices import set_cpu_devices
     set_cpu_devices()  # one XLA device per core; the paths are split over them
     import jax
@@ -286,7 +326,8 @@ def main(argv=None):
     from fdc_jax.control.gains import paper
     from fdc_jax.control.limits import Limits, paper_limits
     from fdc_jax.model.real_plant import real_plant_for
-    from fdc_jax.model.robot import load_robot
+    from fdc_jax.model.robot import load_robot, with_payload
+    from fdc_jax.studies.designs import path_payloads
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import nonsingular, random_singular
@@ -304,15 +345,21 @@ def main(argv=None):
         ns_b = random_nonsingular(seed + 13, cfg["nonsingular_train"], duration=dur)
         train_b = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), train_b, ns_b)
     train = {f"train-{i}": _stack(train_b, i) for i in range(int(train_b.t.shape[0]))}
-    train_j = jax.tree_util.tree_map(jnp.asarray, train_b)
-    T = int(train_j.t.shape[1])
-    hold = {kind: jax.tree_util.tree_map(jnp.asarray, random_singular(seed + 101 + k, cfg["holdout_per_kind"],
-                                                                      duration=dur, kinds=(kind,)))
+    T = int(train_b.t.shape[1])
+    kg_range = tuple(cfg["payload_kg"]) if "payload_kg" in cfg else None
+
+    def loaded(batch, kg_seed):  # the paths with a payload each (the gradient tuner's draw), or bare
+        b = jax.tree_util.tree_map(jnp.asarray, batch)
+        kg = path_payloads(kg_range, int(b.t.shape[0]), kg_seed)
+        return b if kg is None else (b, jnp.asarray(kg))
+
+    train_j = loaded(train_b, seed)  # seed: the gradient tuner's study.seed, which draws its payloads
+    hold = {kind: loaded(random_singular(seed + 101 + k, cfg["holdout_per_kind"], duration=dur, kinds=(kind,)),
+                         seed + 101 + k)
             for k, kind in enumerate(("wrist", "elbow", "shoulder"))}
     if cfg.get("holdout_nonsingular"):  # held-out figure-eights, as the training set mixes them in
         from fdc_jax.sim.trajectories import random_nonsingular
-        hold_ns = jax.tree_util.tree_map(jnp.asarray, random_nonsingular(seed + 201, cfg["holdout_nonsingular"],
-                                                                         duration=dur))
+        hold_ns = loaded(random_nonsingular(seed + 201, cfg["holdout_nonsingular"], duration=dur), seed + 201)
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
@@ -374,9 +421,12 @@ def main(argv=None):
                 methods["sobol+gradient"] = {**sel, **info}
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
-        ref_f = jax.jit(jax.vmap(lambda tr: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits, real=real,
-                                                     decimation=tr.t.shape[0])[0]))
-        judged = {"paper (JD+CFS)": lambda trajs: jax.device_get(ref_f(trajs))}
+        ref_one = lambda tr, kg: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits,
+                                          real=real if kg is None else with_payload(real, kg),
+                                          decimation=tr.t.shape[0])[0]
+        ref_bare, ref_loaded = jax.jit(jax.vmap(lambda tr: ref_one(tr, None))), jax.jit(jax.vmap(ref_one))
+        judged = {"paper (JD+CFS)": lambda p: jax.device_get(
+            ref_bare(p) if split_paths(p)[1] is None else ref_loaded(*p))}
         for name, mth in methods.items():
             judged[name] = (lambda th: lambda trajs: jax.tree_util.tree_map(lambda x: np.asarray(x)[0],
                                                                             ev(th[None], trajs)))(mth["theta"])
@@ -392,9 +442,11 @@ def main(argv=None):
                 picks.setdefault(str(scale), {})[name] = {k: float(v) for k, v in zip(PARAMS, np.exp(mth["theta"]))}
             else:
                 row.update(f_cut=300.0, b0=50.0, a=0.04)
-            inside, errs, rots, Js = [], [], [], []
+            inside, errs, rots, Js, kgs = [], [], [], [], []
             for kind, trajs in hold.items():
                 m = judge(trajs)
+                if kg_range is not None:
+                    kgs.append(np.asarray(split_paths(trajs)[1]))
                 ok = np.asarray(within_limits(np.asarray(m.diverged), np.asarray(m.qd_ratio_max),
                                               np.asarray(m.qdd_ratio_max)))
                 live = ~np.asarray(m.diverged)
@@ -410,6 +462,8 @@ def main(argv=None):
             n_hold = sum(len(x) for x in inside)
             row["inside_all"] = float(np.concatenate(inside).mean())
             row["err_mm_all"] = float(np.concatenate(errs).mean())
+            if kg_range is not None:  # per payload band: the range in three equal parts
+                row.update(payload_bands(np.concatenate(kgs), np.concatenate(inside), kg_range))
             row["err_deg_all"] = float(np.concatenate(rots).mean())
             row["holdout_J"] = float(sum(Js) / n_hold)
             if cfg.get("holdout_nonsingular"):
@@ -435,7 +489,7 @@ def main(argv=None):
         df.loc[df.scale == scale, "nonsingular_err_vs_paper"] = df.loc[df.scale == scale, "nonsingular_err_mm"] / ref
     df.to_csv(out / "results.csv", index=False)
     meta = {"config": cfg, "plant": "real (NRIC)" if real is not None else "nominal", "device": device_label(), "wall_s": round(time.perf_counter() - t_start, 1),
-            "samples_per_path": T, "n_holdout": {k: int(v.t.shape[0]) for k, v in hold.items()},
+            "samples_per_path": T, "n_holdout": {k: int(split_paths(v)[0].t.shape[0]) for k, v in hold.items()},
             "n_holdout_nonsingular": int(cfg.get("holdout_nonsingular", 0))}
     if prior is None:  # a --judge-only run keeps the tuning run's picks and trials
         pd.DataFrame(trials).to_csv(out / "trials.csv", index=False)
@@ -443,7 +497,7 @@ def main(argv=None):
     else:
         (out / "judge.json").write_text(json.dumps(meta, indent=2) + "\n")
     cols = ["scale", "method", "f_cut", "b0", "a", "budget_row_steps", "inside_all", "inside_wrist", "inside_elbow",
-            "inside_shoulder", "holdout_J", "err_deg_all", "err_mm_all", "err_mm_wrist", "err_mm_elbow",
+            "inside_shoulder"] + [c for c in df.columns if c.startswith("inside_") and c.endswith("kg")] + ["holdout_J", "err_deg_all", "err_mm_all", "err_mm_wrist", "err_mm_elbow",
             "err_mm_shoulder"] + (["heldout_ns_inside", "heldout_ns_err_mm", "holdout_J_mix"]
                                   if cfg.get("holdout_nonsingular") else []) + [
             "nonsingular_err_mm", "nonsingular_err_vs_paper", "nonsingular_inside"]
