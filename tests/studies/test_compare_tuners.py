@@ -11,8 +11,8 @@ import pytest
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
 from fdc_jax.control.limits import Limits, paper_limits
-from fdc_jax.model.real_plant import real_plant_for
-from fdc_jax.model.robot import load_robot
+from fdc_jax.model.real_plant import PAYLOAD_KG, real_plant_for
+from fdc_jax.model.robot import load_robot, with_payload
 from fdc_jax.sim.rollout import simulate
 from fdc_jax.sim.trajectories import random_singular
 from testlib import load_study
@@ -42,6 +42,25 @@ def test_evaluator_drives_the_real_plant_through_nric(ct):
             np.testing.assert_allclose(m.pos_err_rms_mm[i, k], ref.pos_err_rms_mm, rtol=1e-10)
             np.testing.assert_allclose(m.qdd_ratio_max[i, k], ref.qdd_ratio_max, rtol=1e-10)
     assert not np.allclose(m.qdd_ratio_max, m_nominal.qdd_ratio_max, rtol=1e-3)  # the plant matters
+    # (trajectories, payloads): path k drives the real plant with payloads[k]; its own mass gives the bare rows
+    loaded = ct.Evaluator(nominal, config, limits, real)(thetas, (trajs, jnp.asarray([PAYLOAD_KG, 3.0])))
+    np.testing.assert_allclose(loaded.qdd_ratio_max[:, 0], m.qdd_ratio_max[:, 0], rtol=1e-12)
+    tr = jax.tree_util.tree_map(lambda x: x[1], trajs)
+    for i, th in enumerate(np.exp(thetas)):
+        g = paper().replace(f_cut=th[0], b0=th[1], a=th[2])
+        ref = simulate(nominal, g, tr, config, limits, real=with_payload(real, 3.0), decimation=tr.t.shape[0])[0]
+        np.testing.assert_allclose(loaded.qdd_ratio_max[i, 1], ref.qdd_ratio_max, rtol=1e-10)
+        np.testing.assert_allclose(loaded.pos_err_rms_mm[i, 1], ref.pos_err_rms_mm, rtol=1e-10)
+    assert not np.allclose(loaded.qdd_ratio_max[:, 1], m.qdd_ratio_max[:, 1], rtol=1e-6)  # 3 kg is felt
+
+
+def test_payload_bands_split_the_range_in_thirds(ct):
+    kg = np.array([0.0, 0.5, 1.0, 1.5, 2.9, 3.0])
+    inside = np.array([True, False, True, True, False, True])
+    bands = ct.payload_bands(kg, inside, (0.0, 3.0))
+    assert list(bands) == ["inside_0-1kg", "inside_1-2kg", "inside_2-3kg"]
+    np.testing.assert_allclose(list(bands.values()), [0.5, 1.0, 0.5])  # 1 kg opens the middle band, 3 kg closes the last
+    assert np.isnan(ct.payload_bands(np.array([0.2]), np.array([True]), (0.0, 3.0))["inside_2-3kg"])
 
 
 def test_objective_counts_every_path(ct):
@@ -130,6 +149,18 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     bad.write_text(good.replace("select_iterates = 4", "select_iterates = -1"))
     with pytest.raises(ValueError, match="select_iterates must be a whole number"):
         ct.load_config(bad)
+    loaded = (REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml").read_text()
+    assert ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml")["payload_kg"] == [0.0, 3.0]
+    for text, msg in [(loaded.replace("nric = true", "nric = false"), "payload_kg needs nric = true"),
+                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = [3.0, 1.0]"), "payload_kg must be"),
+                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be")]:
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=msg):
+            ct.load_config(bad)
+    with pytest.raises(SystemExit) as e:  # --methods names only known methods, before any compute
+        ct.main(["--config", str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml"),
+                 "--out", str(tmp_path / "o"), "--methods", "sobol,grid"])
+    assert e.value.code == 2 and not (tmp_path / "o").exists()
 
 
 def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monkeypatch):

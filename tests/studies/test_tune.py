@@ -240,3 +240,40 @@ def test_tune_config_errors(path, value, key):
         (cfg[head] if head else cfg)[last] = value
     with pytest.raises(ValueError, match=f"key '{key}'"):
         parse_study_config(cfg)
+
+
+def test_payload_per_path_travels_with_its_path(tmp_path):
+    """train.payload_kg: each training path drives the real plant with its own payload, the draw of
+    `path_payloads`, in the objective and in the judgement. (`with_payload` against simulate is
+    checked in test_compare_tuners.py; here: the pairing of payload and path.)"""
+    from fdc_jax.studies.designs import path_payloads
+    cfg = json.loads(json.dumps(TUNE))
+    cfg["study"].update(nric=True, duration=0.02)
+    cfg["tune"].update(epochs=1, chunk=10)
+    cfg["train"]["payload_kg"] = [0.0, 3.0]
+    cfg["holdout"]["payload_kg"] = [2.0, 2.5]
+    parsed = parse_study_config(cfg)
+    kg = path_payloads((0.0, 3.0), 2, parsed.train.random_seed)
+    assert kg.shape == (2,) and np.all((kg >= 0) & (kg <= 3)) and abs(kg[0] - kg[1]) > 0.1
+    np.testing.assert_array_equal(kg, path_payloads((0.0, 3.0), 2, parsed.train.random_seed))  # deterministic
+    assert path_payloads(None, 2, 0) is None
+    problem = make_problem(parsed)
+    trajs = jax.tree_util.tree_map(jnp.asarray, stack_trajectories(train_set(), parsed.study.dt, np.float64))
+    flip = jax.tree_util.tree_map(lambda x: x[::-1], trajs)
+    theta = problem.theta0()
+    f = jax.jit(problem.metrics)
+    m = f(theta, trajs, jnp.asarray(kg))
+    np.testing.assert_allclose(f(theta, flip, jnp.asarray(kg[::-1])).qdd_ratio_max[::-1], m.qdd_ratio_max,
+                               rtol=1e-12)  # the payload goes with its path, wherever the path sits
+    swapped = f(theta, trajs, jnp.asarray(kg[::-1]))
+    assert not np.allclose(swapped.qdd_ratio_max, m.qdd_ratio_max, rtol=1e-6)  # and reaches the plant
+    run_tune(cfg, tmp_path, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    np.testing.assert_array_equal(summary["train_payload_kg"], kg)
+    hold = pd.read_csv(tmp_path / "holdout.csv")
+    assert hold["payload_kg"].between(2.0, 2.5).all()
+    assert np.isfinite(pd.read_csv(tmp_path / "history.csv")["grad_log_f_cut"]).all()
+    with pytest.raises(ValueError, match="key 'train.payload_kg' needs study.nric"):
+        parse_study_config({**cfg, "study": {**cfg["study"], "nric": False}})
+    with pytest.raises(ValueError, match="key 'holdout.payload_kg' must be \\[lo, hi\\]"):
+        parse_study_config({**cfg, "holdout": {**cfg["holdout"], "payload_kg": [3.0, 1.0]}})
