@@ -186,16 +186,6 @@ def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
             "pick": names[best], "select_row_steps": ev.row_steps - s0 if k else 0}
 
 
-def payload_bands(kg, inside, kg_range, n: int = 3) -> dict:
-    """Fraction inside per payload band: [lo, hi] split in n equal parts (the last one closed)."""
-    edges = np.linspace(kg_range[0], kg_range[1], n + 1)
-    out = {}
-    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-        sel = (kg >= a) & ((kg < b) if i < n - 1 else (kg <= b))
-        out[f"inside_{a:g}-{b:g}kg"] = float(np.asarray(inside)[sel].mean()) if sel.any() else float("nan")
-    return out
-
-
 def to_theta(u):
     lo = np.log([LOG_BOX[k][0] for k in PARAMS])
     hi = np.log([LOG_BOX[k][1] for k in PARAMS])
@@ -327,7 +317,7 @@ def main(argv=None):
     from fdc_jax.control.limits import Limits, paper_limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot, with_payload
-    from fdc_jax.studies.designs import path_payloads
+    from fdc_jax.studies.designs import path_payloads, payload_bands
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import nonsingular, random_singular

@@ -81,6 +81,7 @@ def load_config(path: Path) -> dict:
 def summarize(df, paper_name: str):
     """Per candidate and scale: inside fraction and mean RMS error per type and payload band."""
     import pandas as pd
+    from fdc_jax.studies.designs import payload_bands
     out = []
     for (scale, name), g in df.groupby(["scale", "candidate"], sort=False):
         held = g[g.kind != "nonsingular"]
@@ -91,9 +92,7 @@ def summarize(df, paper_name: str):
             h = held[held.kind == k]
             r[f"inside_{k}"] = float(h.inside.mean())
             r[f"err_mm_{k}"] = float(h.pos_err_rms_mm[~h.diverged].mean())
-        for lo, hi in ((0.0, 1.0), (1.0, 2.0), (2.0, 3.01)):
-            h = held[(held.payload_kg >= lo) & (held.payload_kg < hi)]
-            r[f"inside_{lo:g}-{min(hi, 3):g}kg"] = float(h.inside.mean())
+        r.update(payload_bands(held.payload_kg.to_numpy(), held.inside.to_numpy(), (0.0, 3.0)))
         ns = g[g.kind == "nonsingular"].iloc[0]
         r["nonsingular_err_mm"] = float(ns.pos_err_rms_mm)
         r["nonsingular_inside"] = bool(ns.inside)

@@ -140,6 +140,17 @@ def path_payloads(payload_kg: tuple[float, float] | None, n: int, seed: int) -> 
     return np.random.default_rng([int(seed), PAYLOAD_STREAM]).uniform(lo, hi, int(n))
 
 
+def payload_bands(kg, inside, kg_range, n: int = 3) -> dict:
+    """Fraction of paths inside per payload band: [lo, hi] [kg] split in n equal parts (the last one
+    closed), keyed inside_A-Bkg; NaN for a band without paths. kg and inside are (paths,)."""
+    edges = np.linspace(kg_range[0], kg_range[1], n + 1)
+    out = {}
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        sel = (kg >= a) & ((kg < b) if i < n - 1 else (kg <= b))
+        out[f"inside_{a:g}-{b:g}kg"] = float(np.asarray(inside)[sel].mean()) if sel.any() else float("nan")
+    return out
+
+
 def study_robot(study, dtype=None) -> Robot:
     """The nominal arm of a study.
 

@@ -15,6 +15,7 @@ from fdc_jax.model.real_plant import PAYLOAD_KG, real_plant_for
 from fdc_jax.model.robot import load_robot, with_payload
 from fdc_jax.sim.rollout import simulate
 from fdc_jax.sim.trajectories import random_singular
+from fdc_jax.studies.designs import payload_bands
 from testlib import load_study
 
 
@@ -54,13 +55,13 @@ def test_evaluator_drives_the_real_plant_through_nric(ct):
     assert not np.allclose(loaded.qdd_ratio_max[:, 1], m.qdd_ratio_max[:, 1], rtol=1e-6)  # 3 kg is felt
 
 
-def test_payload_bands_split_the_range_in_thirds(ct):
+def test_payload_bands_split_the_range_in_thirds():
     kg = np.array([0.0, 0.5, 1.0, 1.5, 2.9, 3.0])
     inside = np.array([True, False, True, True, False, True])
-    bands = ct.payload_bands(kg, inside, (0.0, 3.0))
+    bands = payload_bands(kg, inside, (0.0, 3.0))
     assert list(bands) == ["inside_0-1kg", "inside_1-2kg", "inside_2-3kg"]
     np.testing.assert_allclose(list(bands.values()), [0.5, 1.0, 0.5])  # 1 kg opens the middle band, 3 kg closes the last
-    assert np.isnan(ct.payload_bands(np.array([0.2]), np.array([True]), (0.0, 3.0))["inside_2-3kg"])
+    assert np.isnan(payload_bands(np.array([0.2]), np.array([True]), (0.0, 3.0))["inside_2-3kg"])
 
 
 def test_objective_counts_every_path(ct):
