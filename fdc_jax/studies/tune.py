@@ -39,7 +39,14 @@ governor or a 10x wider Coulomb friction in the differentiated rollout did not h
 (studies/results/gradient_check*/).
 The step size is adam's `learning_rate`, constant, or with ``schedule = "cosine"`` decayed to 0
 over the run's steps, so that minibatch noise does not leave the last iterate wherever its
-last few steps threw it. The result is judged on held-out trajectories
+last few steps threw it. With ``line_search = k > 0`` each step is a backtracking line search
+along adam's update u: the step's minibatch is rolled out (forward only, one vmapped call) at
+theta + 2^-j u, j = 0..k-1, and the step takes the fraction with the lowest L if that is below L at
+theta with no more members diverged, else it leaves theta where it is (the optimiser's moments
+still take in the gradient). A step then never raises the objective on the paths it was computed
+on, whatever the gradient's sign or size; on the real plant, where the peak excess is rough in the
+gains and minibatch gradients often point uphill, that is what an accepted step needs. It costs k
+forward rollouts of the minibatch per step. The result is judged on held-out trajectories
 the optimiser never sees, with the study's own saturation ("continuous" for JD+CFS; "smooth" is
 replaced by "continuous"), the limits of eq. (3) without margin, and the hard metrics (peak
 ratios <= 1, time outside the limits). The tuned gains are the last iterate.
@@ -87,6 +94,7 @@ class StepAux(NamedTuple):
     violation: jax.Array  # (2,) g, the aggregated peak excesses (per_path: the worst member's)
     n_diverged: jax.Array  # () members masked out
     member_violation: jax.Array  # (n, 2) each member's peak excesses (0 where masked)
+    step_taken: jax.Array | None = None  # () make_step: the fraction of adam's update taken (0: none)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +113,7 @@ class TuneProblem:
     aggregate: str = "mean"  # how members' constraints combine: "mean", "max", "per_path" (`_combine`)
     temperature: float = 20.0  # of the smooth maximum
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref) (`member_terms`)
+    line_search: int = 0  # k trial fractions 1, 1/2, ... of adam's update per step (`make_step`); 0: none
 
     def theta0(self) -> dict[str, jax.Array]:
         """log of the base values (k_scale starts at 1)."""
@@ -233,17 +242,30 @@ def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
     """The jitted update (theta, opt_state, mult, trajs, refs, payload=None) -> (theta, opt_state,
     loss, aux, grads, ok); payload (n,) [kg] is the real plant's on each path of the batch.
 
-    loss, aux and grads are those at the incoming theta. A step whose loss or gradient is not
-    finite leaves theta and the optimiser state unchanged (ok = False).
+    loss, aux and grads are those at the incoming theta; aux.step_taken is the fraction of adam's
+    update u that the step applied. Without a line search it is 1; with `problem.line_search` k it
+    is the best of 1, 1/2, ..., 2^-(k-1) by the objective L on the same batch (same multipliers),
+    or 0 where none lowers L without a new diverged member (module docstring). A step whose loss or
+    gradient is not finite leaves theta and the optimiser state unchanged (ok = False, taken 0).
     """
     def step(theta, opt_state, mult, trajs, refs, payload=None):
         (loss, aux), grads = problem.value_and_grad(theta, trajs, mult, refs, payload)
         leaves = jax.tree_util.tree_leaves(grads)
         ok = jnp.isfinite(loss) & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
         updates, new_state = optimizer.update(grads, opt_state, theta)
-        new_theta = optax.apply_updates(theta, updates)
+        taken = jnp.ones((), loss.dtype)
+        if problem.line_search:
+            fracs = 0.5 ** jnp.arange(problem.line_search, dtype=loss.dtype)
+            cands = jax.vmap(lambda c: jax.tree_util.tree_map(lambda x, u: x + c * u, theta, updates))(fracs)
+            trial, trial_aux = jax.vmap(lambda th: problem.objective(th, trajs, mult, refs, payload))(cands)
+            fair = jnp.isfinite(trial) & (trial_aux.n_diverged <= aux.n_diverged)
+            trial = jnp.where(fair, trial, jnp.inf)
+            best = jnp.argmin(trial)
+            taken = jnp.where(trial[best] < loss, fracs[best], 0.0)
+        taken = jnp.where(ok, taken, 0.0)
+        new_theta = jax.tree_util.tree_map(lambda x, u: (x + taken * u).astype(x.dtype), theta, updates)
         keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(ok, x, y), a, b)
-        return keep(new_theta, theta), keep(new_state, opt_state), loss, aux, grads, ok
+        return (new_theta, keep(new_state, opt_state), loss, aux._replace(step_taken=taken), grads, ok)
 
     return jax.jit(step)
 
@@ -273,7 +295,7 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        real=real_plant_for(nominal, st.real_model, dtype=dtype)[0] if st.nric else None,
                        base=base, control=control, limits=lim, params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
-                       temperature=ts.temperature, tracking=ts.tracking)
+                       temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search)
 
 
 def _trajectories(spec, given, st, dtype):

@@ -120,6 +120,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
                                 "lambda_qdd": float(lam[1]), "rho": float(mult.rho),
                                 "n_diverged": int(aux.n_diverged), "batch": m,
                                 "grad_norm": float(optax.tree.norm(grads)), "skipped": not bool(ok),
+                                "step_taken": float(aux.step_taken),
                                 **{k: float(np.exp(theta[k])) for k in problem.params},
                                 **{f"grad_log_{k}": float(grads[k]) for k in problem.params}})
             theta = new_theta

@@ -129,6 +129,56 @@ def test_log_tracking_counts_relative_change(setup):
         parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tracking": "square"}})
 
 
+class _BowlProblem(TuneProblem):
+    """Metrics in closed form, x = f_cut: pos = x + 1/x (least at x = 1), rot = 0, no excess; the
+    member with t = 1 diverges where x < 1.5."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        x = jnp.exp(theta["f_cut"])
+        zero, six = jnp.zeros(()), jnp.zeros(6)
+        fields = {f: zero for f in Metrics._fields}
+        return Metrics(**{**fields, "pos_err_rms_mm": x + 1 / x, "qd_ratio": six, "qdd_ratio": six,
+                          "diverged": (traj.t > 0.5) & (x < 1.5)})
+
+
+@pytest.mark.parametrize("lr, flags, taken", [
+    (0.05, (0.0, 0.0), 1.0),   # a small descent step: taken whole
+    (-0.05, (0.0, 0.0), 0.0),  # uphill (gradient ascent): refused, theta stays
+    (1.0, (0.0, 0.0), 0.5),    # the whole step overshoots the bowl's floor (L 2.69 > 2.5), half lands at 2.003
+    (0.3, (0.0, 1.0), 0.5),    # the whole step would lower the loss of the member left, but diverges the other
+])
+def test_line_search_takes_the_best_fraction_or_none(setup, lr, flags, taken):
+    """tune.line_search: from x = 2 (L = 2.5, dL/dlog x = 1.5) plain SGD steps of size lr, tried at 1
+    and 1/2; the step taken is the best fraction that lowers L with no new diverged member."""
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    bowl = _BowlProblem(**{**fields, "line_search": 2})
+    opt = optax.sgd(lr)
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    mult = Multipliers(jnp.zeros(2), jnp.asarray(0.0))
+    trajs = Trajectory(*(jnp.array(flags),) * 8)
+    new, _, loss, aux, grads, ok = make_step(bowl, opt)(theta, opt.init(theta), mult, trajs, jnp.ones(2))
+    assert bool(ok) and float(loss) == pytest.approx(2.5) and float(grads["f_cut"]) == pytest.approx(1.5)
+    assert float(aux.step_taken) == taken
+    np.testing.assert_allclose(float(new["f_cut"]), float(theta["f_cut"]) - taken * lr * 1.5, rtol=1e-12)
+    if taken:
+        assert float(bowl.objective(new, trajs, mult, jnp.ones(2))[0]) < 2.5
+    # without the line search the same step is taken whole, whatever it does to L
+    plain, *_ = make_step(_BowlProblem(**{**fields, "line_search": 0}), opt)(theta, opt.init(theta), mult, trajs,
+                                                                             jnp.ones(2))
+    np.testing.assert_allclose(float(plain["f_cut"]), float(theta["f_cut"]) - lr * 1.5, rtol=1e-12)
+
+
+def test_line_search_is_read_and_hashed_only_when_set():
+    default = parse_study_config(TUNE)
+    cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 3}})
+    assert default.tune.line_search == 0 and make_problem(cfg).line_search == 3
+    assert config_hash(default) != config_hash(cfg)
+    assert "line_search" not in default.to_dict()["tune"]  # a run saved before the option resumes
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="tune.line_search"):
+            parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": bad}})
+
+
 def test_cosine_schedule_settles_and_exact_saturation_is_the_judged_one():
     """schedule = "cosine": adam's steps shrink to 0 by the run's end (the last iterate settles);
     gradient_saturation = "exact": the gradient flows through the study's own saturation. Both
