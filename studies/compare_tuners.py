@@ -14,15 +14,19 @@ so every training path counts (not their mean excess alone). Budget: the Sobol s
 n_trials x n_train x T rollout steps. Optuna's samplers get the same number of trials through
 ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call. The gradient tuner
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
-gets floor(budget / (3 m T)) steps of m paths: a checkpointed gradient step costs about three
-rollouts (forward, recomputed forward, backward). Each method's pick is its best trial by J
+gets floor(budget / ((3 + k) m T)) steps of m paths: a checkpointed gradient step costs about three
+rollouts (forward, recomputed forward, backward), and `line_search` k (`tune.line_search`: the
+best of k fractions of adam's update, or none, by the objective on the step's paths) k more. Each method's pick is its best trial by J
 (the gradient tuner's: its last iterate; with `select_iterates` k, the best by J of its start and
 k of its epoch ends, evenly spaced back from the last, each judged on every training path as a
 sweep's trial is and charged to its budget: k x n_train x T fewer steps for the gradient). With
 `warm_start_fraction` f, a fifth method spends f of the budget on the first f x n_trials points of the same Sobol sequence and the rest on the gradient
 tuner started from the best of them ("sobol+gradient"), its step-size schedule
 `warm_start_schedule` (default: `schedule`; "warmup_cosine" keeps its first steps small) and
-its peak step size `warm_start_learning_rate` (default: `learning_rate`).
+its peak step size `warm_start_learning_rate` (default: `learning_rate`). `constraint` is the
+gradient tuner's (`tune.constraint`): "augmented_lagrangian" (default) starts every path's
+multiplier at 0 and raises it per epoch, so its early epochs weigh an excess less than J does;
+"penalty" fixes the multiplier at mu, and the tuner's objective on its minibatch is then J itself.
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
@@ -50,6 +54,8 @@ DIR/results.md and DIR/judge.json.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import faulthandler
 import json
 import shutil
 import sys
@@ -80,6 +86,9 @@ def load_config(path: Path) -> dict:
         raise ValueError(f"compare config {path}: payload_kg must be [lo, hi] with 0 <= lo <= hi, got {kg!r}")
     if kg is not None and not cfg.get("nric"):
         raise ValueError(f"compare config {path}: payload_kg needs nric = true (the payload is the real plant's)")
+    if cfg.get("constraint", "augmented_lagrangian") not in ("augmented_lagrangian", "penalty"):
+        raise ValueError(f"compare config {path}: constraint must be \"augmented_lagrangian\" or \"penalty\", "
+                         f"got {cfg['constraint']!r}")
     k = cfg.get("select_iterates", 0)
     if not isinstance(k, int) or isinstance(k, bool) or k < 0:
         raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
@@ -95,6 +104,86 @@ def split_paths(p):
     """(trajectories, payloads [kg] or None) of a path set: a bare trajectory batch, or a
     (trajectories, payloads) pair. A Trajectory is itself a NamedTuple, so it is told by its .t."""
     return (p, None) if hasattr(p, "t") else p
+
+
+class Stages:
+    """What a study has finished, one file per stage in DIR/stages/: each method's pick with its
+    trials, and each judged row. Written the moment a stage ends (atomically), so that `--resume`
+    after a kill or a hang skips every finished stage instead of tuning and judging it again.
+
+    Every file records the key of the config it came from (the config without `methods`, which only
+    picks what runs); reading a stage of another config is an error. A run without `--resume` starts
+    with no stages (the folder is emptied)."""
+
+    def __init__(self, out: Path, cfg: dict, resume: bool, enabled: bool = True):
+        import hashlib
+        self.dir, self.enabled = out / "stages", enabled
+        text = json.dumps({k: v for k, v in cfg.items() if k != "methods"}, sort_keys=True, default=str)
+        self.key = hashlib.sha256(text.encode()).hexdigest()[:16]
+        if enabled and not resume:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+    def _path(self, name: str) -> Path:
+        return self.dir / ("".join(c if c.isalnum() or c in "._-+" else "_" for c in name) + ".json")
+
+    def get(self, name: str):
+        """The saved content of stage `name`, or None where it has not finished."""
+        path = self._path(name)
+        if not (self.enabled and path.is_file()):
+            return None
+        saved = json.loads(path.read_text())
+        if saved.get("config_key") != self.key:
+            raise ValueError(f"{path} was written by another config (key {saved.get('config_key')}, this one "
+                             f"{self.key}): run without --resume, or use a new --out")
+        return saved["content"]
+
+    def put(self, name: str, content) -> None:
+        if self.enabled:
+            from fdc_jax.common.files import write_json
+            self.dir.mkdir(parents=True, exist_ok=True)
+            write_json(self._path(name), {"config_key": self.key, "content": _finite_or_none(content)})
+
+
+def _finite_or_none(x):
+    """x with every NaN or infinite float as None (strict JSON; pandas reads None back as NaN)."""
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
+        return None
+    return x.item() if isinstance(x, np.generic) else x
+
+
+WATCHDOG_S: float | None = None  # --watchdog: the longest one vmapped evaluation may run
+
+
+@contextlib.contextmanager
+def watched():
+    """Run the body under the watchdog: past WATCHDOG_S seconds the process prints every thread's
+    traceback to stderr ("Timeout") and exits with status 1, so that a stalled XLA execution ends
+    instead of holding the study for hours; `--resume` then continues from the finished stages."""
+    if not WATCHDOG_S:
+        yield
+        return
+    faulthandler.dump_traceback_later(WATCHDOG_S, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def _log(msg: str) -> None:
+    """Progress of a long study, on stderr (stdout carries the result rows)."""
+    print(f"[compare_tuners {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def _method_json(mth: dict) -> dict:
+    return {k: (np.asarray(v).tolist() if k == "theta" else v) for k, v in mth.items()}
+
+
+def _method_of(saved: dict) -> dict:
+    return {**saved, "theta": np.asarray(saved["theta"], float)}
 
 
 class Evaluator:
@@ -129,7 +218,8 @@ class Evaluator:
     def __call__(self, thetas, paths):
         import jax
         trajs, kg = split_paths(paths)
-        m = jax.device_get(self._f(np.asarray(thetas), trajs, kg))
+        with watched():
+            m = jax.device_get(self._f(np.asarray(thetas), trajs, kg))
         self.row_steps += int(np.asarray(thetas).shape[0] * trajs.t.shape[0] * trajs.t.shape[1])
         return m
 
@@ -201,6 +291,7 @@ def run_sobol(ev, trajs, refs, cfg, seed):
         j, w = objective(ev(th[i:i + cfg["batch"]], trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
         J.append(j)
         worst.append(w)
+        _log(f"sobol: {min(i + cfg['batch'], len(th))}/{len(th)} trials, best J {np.min(np.concatenate(J)):.4f}")
     return th, np.concatenate(J), np.concatenate(worst)
 
 
@@ -238,6 +329,7 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
         th_all.append(th)
         J_all.append(J)
         w_all.append(w)
+        _log(f"optuna {kind}: {sum(map(len, J_all))}/{cfg['n_trials']} trials, best J {np.min(np.concatenate(J_all)):.4f}")
     return np.concatenate(th_all)[:cfg["n_trials"]], np.concatenate(J_all)[:cfg["n_trials"]], \
         np.concatenate(w_all)[:cfg["n_trials"]]
 
@@ -250,11 +342,12 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     which refuses a checkpoint of another config); otherwise that folder starts afresh."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
     from fdc_jax.studies.tune_run import run_tune
-    n_train, m = len(train_trajs), cfg["grad_batch"]
+    n_train, m, k = len(train_trajs), cfg["grad_batch"], int(cfg.get("line_search", 0))
+    cost = 3 + k  # rollouts per step and path: forward, recomputed forward, backward; k line-search trials
     budget = int(fraction * cfg["n_trials"] * n_train * T) - int(cfg.get("select_iterates", 0)) * n_train * T
-    if budget < 3 * m * T:
-        raise ValueError(f"select_iterates = {cfg['select_iterates']} leaves the gradient tuner no step of its budget")
-    steps = max(1, budget // (3 * m * T))
+    if budget < cost * m * T:
+        raise ValueError(f"select_iterates = {cfg.get('select_iterates', 0)} leaves the gradient tuner no step of its budget")
+    steps = max(1, budget // (cost * m * T))
     per_epoch = -(-n_train // m)
     epochs = max(1, steps // per_epoch)
     tune_cfg = {
@@ -265,13 +358,13 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                    "qdd_max_deg": [scale * x for x in PAPER_QDD_MAX_DEG]},
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
                  "learning_rate": cfg.get("warm_start_learning_rate", cfg["learning_rate"]) if theta0 is not None
-                 else cfg["learning_rate"], "constraint": "augmented_lagrangian",
+                 else cfg["learning_rate"], "constraint": cfg.get("constraint", "augmented_lagrangian"),
                  "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
                  "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
                  "tracking": cfg.get("tracking", "ratio"),
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
                                      cfg.get("schedule", "constant")),
-                 "gradient_saturation": cfg.get("gradient_saturation", "smooth")},
+                 "gradient_saturation": cfg.get("gradient_saturation", "smooth"), "line_search": k},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }
@@ -285,7 +378,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     path = run_tune(tune_cfg, run_dir, progress=False, train=train_trajs,
                     holdout={"wrist": next(iter(train_trajs.values()))}, resume=resume)
     return {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
-                "row_steps": int(3 * epochs * per_epoch * m * T), "run_dir": path.parent}
+                "row_steps": int(cost * epochs * per_epoch * m * T), "run_dir": path.parent}
 
 
 def main(argv=None):
@@ -295,11 +388,18 @@ def main(argv=None):
     ap.add_argument("--judge-only", action="store_true",
                     help="judge the picks of an earlier run in --out (its results.csv) again, without tuning")
     ap.add_argument("--resume", action="store_true",
-                    help="after a kill: continue the gradient tuners from their checkpoints in --out (the sweeps,"
-                         " deterministic, are evaluated again)")
+                    help="after a kill: skip the stages finished in --out (each method's pick, each judged row:"
+                         " --out/stages) and continue the gradient tuners from their checkpoints")
     ap.add_argument("--methods", help="comma-separated methods to run, replacing the config's `methods` (a study"
                                       " split over processes: each its own --out)")
+    ap.add_argument("--watchdog", type=float, metavar="S",
+                    help="end the process (status 1, every thread's traceback on stderr) when one vmapped"
+                         " evaluation runs longer than S seconds; continue with --resume")
     args = ap.parse_args(argv)
+    if args.watchdog is not None and not args.watchdog > 0:
+        ap.error(f"--watchdog must be > 0 seconds, got {args.watchdog}")
+    global WATCHDOG_S
+    WATCHDOG_S = args.watchdog
     cfg = load_config(Path(args.config))
     if args.methods:
         cfg["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -353,6 +453,7 @@ def main(argv=None):
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
+    stages = Stages(out, cfg, resume=args.resume, enabled=prior is None)
     lim = paper_limits()
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
@@ -382,22 +483,42 @@ def main(argv=None):
                              ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):
                 if name not in run:
                     continue
+                saved = stages.get(f"pick_s{scale}_{name}")
+                if saved is not None:  # --resume: tuned before the kill
+                    methods[name], trials = _method_of(saved["method"]), trials + saved["trials"]
+                    _log(f"scale {scale} {name}: pick from {stages.dir} (resumed)")
+                    continue
                 t0, s0 = time.perf_counter(), ev.row_steps
                 th, J, worst = fn()
                 best = int(np.argmin(J))
                 methods[name] = {"theta": th[best], "train_J": float(J[best]),
                                  "train_worst_excess": float(worst[best]), "row_steps": ev.row_steps - s0,
                                  "wall_s": time.perf_counter() - t0, "trials": len(J)}
-                trials += [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t))), "J": float(j),
-                            "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
-            if "gradient" in run:
+                new = [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t).tolist())),
+                        "J": float(j), "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
+                trials += new
+                stages.put(f"pick_s{scale}_{name}", {"method": _method_json(methods[name]), "trials": new})
+                _log(f"scale {scale} {name}: {len(J)} trials in {methods[name]['wall_s']:.0f} s, "
+                     f"training J {J[best]:.4f}")
+            if "gradient" in run and (saved := stages.get(f"pick_s{scale}_gradient")) is not None:
+                methods["gradient"] = _method_of(saved["method"])
+                _log(f"scale {scale} gradient: pick from {stages.dir} (resumed)")
+            elif "gradient" in run:
                 t0 = time.perf_counter()
+                _log(f"scale {scale} gradient: tuning")
                 info = run_gradient(train, scale, cfg, out, refs, T, resume=args.resume)
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (paper_th[0], J0[0], worst0[0]))
                 info.update(row_steps=info["row_steps"] + sel.pop("select_row_steps"), wall_s=time.perf_counter() - t0)
                 methods["gradient"] = {**sel, **info}
+                stages.put(f"pick_s{scale}_gradient", {"method": _method_json(methods["gradient"])})
+                _log(f"scale {scale} gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
+                     f"training J {sel['train_J']:.4f}")
             warm = cfg.get("warm_start_fraction")
-            if warm and "sobol+gradient" in run:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+            if warm and "sobol+gradient" in run and (saved := stages.get(f"pick_s{scale}_sobol+gradient")) is not None:
+                methods["sobol+gradient"] = _method_of(saved["method"])
+                _log(f"scale {scale} sobol+gradient: pick from {stages.dir} (resumed)")
+            elif warm and "sobol+gradient" in run:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+                _log(f"scale {scale} sobol+gradient: tuning")
                 t0, s0 = time.perf_counter(), ev.row_steps
                 k = max(1, int(round(warm * cfg["n_trials"])))
                 th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
@@ -409,18 +530,33 @@ def main(argv=None):
                 info.update(row_steps=info["row_steps"] + sobol_steps + sel.pop("select_row_steps"),
                             wall_s=time.perf_counter() - t0)
                 methods["sobol+gradient"] = {**sel, **info}
+                stages.put(f"pick_s{scale}_sobol+gradient", {"method": _method_json(methods["sobol+gradient"])})
+                _log(f"scale {scale} sobol+gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
+                     f"training J {sel['train_J']:.4f}")
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_one = lambda tr, kg: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits,
                                           real=real if kg is None else with_payload(real, kg),
                                           decimation=tr.t.shape[0])[0]
         ref_bare, ref_loaded = jax.jit(jax.vmap(lambda tr: ref_one(tr, None))), jax.jit(jax.vmap(ref_one))
-        judged = {"paper (JD+CFS)": lambda p: jax.device_get(
-            ref_bare(p) if split_paths(p)[1] is None else ref_loaded(*p))}
+        def judge_ref(p):
+            with watched():
+                return jax.device_get(ref_bare(p) if split_paths(p)[1] is None else ref_loaded(*p))
+
+        judged = {"paper (JD+CFS)": judge_ref}
         for name, mth in methods.items():
             judged[name] = (lambda th: lambda trajs: jax.tree_util.tree_map(lambda x: np.asarray(x)[0],
                                                                             ev(th[None], trajs)))(mth["theta"])
         for name, judge in judged.items():
+            theta = np.asarray(methods[name]["theta"]).tolist() if name in methods else None
+            saved = stages.get(f"row_s{scale}_{name}")
+            if saved is not None and saved["theta"] == theta:  # --resume: judged before the kill
+                rows.append(saved["row"])
+                if name in methods:
+                    picks.setdefault(str(scale), {})[name] = {k: float(v) for k, v in zip(PARAMS, np.exp(theta))}
+                _log(f"scale {scale} {name}: judged row from {stages.dir} (resumed)")
+                continue
+            t_row = time.perf_counter()
             row = {"scale": scale, "method": name}
             if name in methods:
                 mth = methods[name]
@@ -472,7 +608,9 @@ def main(argv=None):
                                                            float(np.asarray(m.qd_ratio_max)[0]),
                                                            float(np.asarray(m.qdd_ratio_max)[0])))
             rows.append(row)
+            stages.put(f"row_s{scale}_{name}", {"theta": theta, "row": row})
             print(json.dumps(row), flush=True)
+            _log(f"scale {scale} {name}: judged in {time.perf_counter() - t_row:.0f} s")
     df = pd.DataFrame(rows)
     for scale in cfg["scales"]:
         ref = df[(df.scale == scale) & (df.method == "paper (JD+CFS)")]["nonsingular_err_mm"].iloc[0]

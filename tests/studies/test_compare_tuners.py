@@ -154,7 +154,8 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     assert ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml")["payload_kg"] == [0.0, 3.0]
     for text, msg in [(loaded.replace("nric = true", "nric = false"), "payload_kg needs nric = true"),
                       (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = [3.0, 1.0]"), "payload_kg must be"),
-                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be")]:
+                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be"),
+                      (loaded + 'constraint = "barrier"\n', "constraint must be")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
@@ -192,3 +193,74 @@ def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monke
     assert seen[-1][:2] == (False, None)  # a new study clears an old run's folder
     ct.run_gradient(train, 0.5, cfg, tmp_path, (1.0, 1.0), T, resume=True)
     assert seen[-1][:2] == (False, None)  # no checkpoint to continue from: afresh
+    # line_search = k: each step is charged k more rollouts, so the budget buys fewer steps
+    info = ct.run_gradient(train, 0.5, {**cfg, "n_trials": 8}, tmp_path, (1.0, 1.0), T)
+    assert info["steps"] == 4 and info["row_steps"] == 3 * 4 * T  # 160 budget rows: 5 steps of 30, whole epochs
+    info = ct.run_gradient(train, 0.5, {**cfg, "n_trials": 8, "line_search": 2}, tmp_path, (1.0, 1.0), T)
+    assert info["steps"] == 2 and info["row_steps"] == 5 * 2 * T  # 3 steps of 50: one epoch of 2
+    assert seen[-1][2] == 1
+
+
+TINY = """seed = 0
+duration = 0.1
+n_train = 2
+holdout_per_kind = 1
+n_trials = 2
+batch = 2
+scales = [0.5]
+margin = 0.95
+mu = 10.0
+grad_batch = 1
+learning_rate = 0.1
+nonsingular_duration = 0.1
+saturation = "continuous"
+methods = ["sobol"]
+"""
+
+
+def test_resume_skips_finished_stages_and_refuses_another_configs(ct, tmp_path, monkeypatch):
+    """Each method's pick and each judged row is saved as it ends (--out/stages): a study killed
+    after the sweep and one judged row resumes without tuning again, judges only what was left,
+    and writes the results of an uninterrupted run. Stages of another config are refused."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    ct.main(["--config", str(cfg), "--out", str(out)])
+    full = (out / "results.csv").read_text()
+    names = sorted(p.name for p in (out / "stages").iterdir())
+    assert names == ["pick_s0.5_sobol.json", "row_s0.5_paper__JD+CFS_.json",
+                     "row_s0.5_paper__study_controller_.json", "row_s0.5_sobol.json"]
+    (out / "stages" / "row_s0.5_sobol.json").unlink()  # killed while judging the sweep's pick
+    (out / "results.csv").unlink()
+
+    def no_sweep(*a, **k):
+        raise AssertionError("a finished stage ran again")
+
+    monkeypatch.setattr(ct, "run_sobol", no_sweep)
+    judged = []
+    real_judge = ct.objective
+    monkeypatch.setattr(ct, "objective", lambda *a, **k: judged.append(1) or real_judge(*a, **k))
+    ct.main(["--config", str(cfg), "--out", str(out), "--resume"])
+    assert (out / "results.csv").read_text() == full
+    assert (out / "stages" / "row_s0.5_sobol.json").is_file()
+    assert len(judged) == 1 + 3  # the refs on the training paths, then one row on its 3 held-out kinds
+    cfg.write_text(TINY.replace("mu = 10.0", "mu = 20.0"))
+    with pytest.raises(ValueError, match="written by another config"):
+        ct.main(["--config", str(cfg), "--out", str(out), "--resume"])
+
+
+def test_watchdog_ends_a_stalled_evaluation(tmp_path):
+    """--watchdog S: an evaluation running past S seconds ends the process (status 1) with every
+    thread's traceback, instead of stalling the study; a bad value exits 2."""
+    import subprocess
+    import sys
+    from testlib import REPO
+    code = ("import sys, time; sys.path.insert(0, 'studies'); import compare_tuners as ct\n"
+            "ct.WATCHDOG_S = 0.5\nwith ct.watched():\n    time.sleep(0.1)\nprint('fast one passed', flush=True)\n"
+            "with ct.watched():\n    time.sleep(30)\nprint('not reached')\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "fast one passed" in r.stdout and "not reached" not in r.stdout
+    assert "Timeout" in r.stderr and '<string>", line 7' in r.stderr  # the traceback names the stalled line
+    r = subprocess.run([sys.executable, "studies/compare_tuners.py", "--watchdog", "0", "--out", str(tmp_path / "o")],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--watchdog must be > 0" in r.stderr and not (tmp_path / "o").exists()
