@@ -208,7 +208,7 @@ class Evaluator:
             return simulate(fdc(nominal, plant, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
 
         # the paths split over the devices (one per core on a CPU), every gain set on each path
-        swap = lambda m: jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), m)
+        swap = lambda m: jax.tree_util.tree_map(lambda x: np.swapaxes(x, 0, 1), m)  # on the host
         bare = vmap_sharded(lambda tr, thetas: jax.vmap(lambda th: one(th, tr, None))(thetas), (True, False))
         loaded = vmap_sharded(lambda tr, kg, thetas: jax.vmap(lambda th: one(th, tr, kg))(thetas),
                               (True, True, False))

@@ -88,11 +88,18 @@ def test_vmap_sharded_splits_the_batch_and_pads():
         from fdc_jax.studies.sweep import vmap_sharded
         fn = lambda x, w: {"y": np.float64(2.0) * jax.numpy.sin(x) @ w, "n": x.sum()}
         x, w = np.random.default_rng(0).random((5, 4)), np.random.default_rng(1).random((4, 2))
-        got, want = vmap_sharded(fn, (True, False))(x, w), jax.jit(jax.vmap(fn, in_axes=(0, None)))(x, w)
-        print(got["y"].shape[0], len(got["y"].sharding.device_set) if hasattr(got["y"], "sharding") else 0,
+        f = vmap_sharded(fn, (True, False))
+        got, want = f(x, w), jax.jit(jax.vmap(fn, in_axes=(0, None)))(x, w)
+        padded = np.concatenate([x, x[-1:]])
+        program = f.inner.lower(padded, w).compile()
+        cut = jax.jit(lambda y: y[:5]).lower(f.inner(padded, w)["y"]).compile()  # cutting on the devices
+        meets = lambda c: any(op in c.as_text() for op in ("all-reduce", "all-gather", "collective-permute", "all-to-all"))
+        print(got["y"].shape[0], len(program.input_shardings[0][0].device_set), type(got["y"]).__name__,
+              meets(program), meets(cut),
               bool(np.allclose(got["y"], want["y"], rtol=1e-14) and np.allclose(got["n"], want["n"], rtol=1e-14)))
     """
-    assert _child(code) == ["5", "3", "True"]  # 5 members on 3 devices: padded to 6, cut back to 5
+    # 5 members on 3 devices: padded to 6, cut back to 5 on the host; no collective anywhere
+    assert _child(code) == ["5", "3", "ndarray", "False", "True", "True"]
 
 
 def test_several_devices_survive_a_long_wait_in_a_collective():

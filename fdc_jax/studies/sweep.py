@@ -103,9 +103,13 @@ def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None =
     """`jit(vmap(fn))` over the arguments marked in `batched`, the batch split over the devices.
 
     The other arguments are broadcast to every device. Each device vmaps its share. A batch that is
-    not a multiple of the device count is padded with its last member, and the padding is dropped
-    from the result. Used by the study scripts for their held-out judging
-    (`fdc_jax.common.devices.set_cpu_devices` gives a CPU one device per core).
+    not a multiple of the device count is padded with its last member. The result comes back to the
+    host (NumPy arrays) and the padding is dropped there: cut on the devices, a sharded array's
+    slice compiles to a program of all-reduces across them, and two long studies stalled in such a
+    program, one device waiting at the rendezvous for the other, which never came, every thread
+    idle. Gathered whole, the devices never meet. Used by the study scripts for their held-out
+    judging (`fdc_jax.common.devices.set_cpu_devices` gives a CPU one device per core); the sharded
+    program itself is `call.inner`.
 
     Args:
       fn: a function of one member (batched arguments without their leading axis).
@@ -126,8 +130,9 @@ def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None =
         if pad:
             grow = lambda x: jax.numpy.concatenate([x, jax.numpy.repeat(x[-1:], pad, axis=0)])
             args = tuple(jax.tree_util.tree_map(grow, a) if b else a for a, b in zip(args, batched))
-        out = inner(*args)
+        out = jax.device_get(inner(*args))
         return jax.tree_util.tree_map(lambda x: x[:size], out) if pad else out
+    call.inner = inner
     return call
 
 
