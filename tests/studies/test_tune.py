@@ -168,6 +168,32 @@ def test_line_search_takes_the_best_fraction_or_none(setup, lr, flags, taken):
     np.testing.assert_allclose(float(plain["f_cut"]), float(theta["f_cut"]) - lr * 1.5, rtol=1e-12)
 
 
+def test_line_search_never_raises_the_batch_loss_of_real_rollouts(setup):
+    """On the tiny problem's rollouts with adam steps of 1 in log-gains (a factor e): every step
+    either lowers L on its batch or leaves theta where it was. (The batch and the multipliers stay
+    the same, so each step's incoming loss is the last step's outcome.)"""
+    import dataclasses
+    problem, _, _, trajs, mult, refs = setup
+    ls = dataclasses.replace(problem, line_search=2)
+    opt = optax.adam(1.0)
+    step = make_step(ls, opt)
+    theta = ls.theta0()
+    state = opt.init(theta)
+    losses, taken, thetas = [], [], []
+    for _ in range(4):
+        thetas.append(theta)
+        theta, state, loss, aux, _, ok = step(theta, state, mult, trajs, refs)
+        assert bool(ok) and float(aux.step_taken) in (0.0, 0.5, 1.0)
+        losses.append(float(loss))
+        taken.append(float(aux.step_taken))
+    for i in range(3):
+        if taken[i]:
+            assert losses[i + 1] < losses[i], (losses, taken)
+        else:
+            assert losses[i + 1] == losses[i] and all(float(thetas[i + 1][k]) == float(thetas[i][k]) for k in theta)
+    assert any(taken[:3]), taken  # it does move
+
+
 def test_line_search_is_read_and_hashed_only_when_set():
     default = parse_study_config(TUNE)
     cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 3}})
