@@ -258,8 +258,8 @@ def epoch_iterates(run_dir: Path, k: int) -> tuple[np.ndarray, list[int]]:
 def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
     """The gradient tuner's pick: its final iterate, or (`select_iterates` k > 0) the best by J of
     its start (theta, J, worst excess: already judged, free) and k epoch ends (`epoch_iterates`),
-    judged on `trajs`. Returns theta, train_J, train_worst_excess, the pick's name and the judging's
-    rollout steps."""
+    judged on `trajs`. Returns theta, train_J, train_worst_excess, the pick's name, the judging's
+    rollout steps and every candidate's J (`candidates_J`, name -> J)."""
     k, s0 = int(cfg.get("select_iterates", 0)), ev.row_steps
     if k:
         cand, epochs = epoch_iterates(run_dir, k)
@@ -273,7 +273,8 @@ def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
         names = ["start"] + names
     best = int(np.argmin(J))
     return {"theta": cand[best], "train_J": float(J[best]), "train_worst_excess": float(worst[best]),
-            "pick": names[best], "select_row_steps": ev.row_steps - s0 if k else 0}
+            "pick": names[best], "select_row_steps": ev.row_steps - s0 if k else 0,
+            "candidates_J": {n: float(j) for n, j in zip(names, J)}}
 
 
 def to_theta(u):
@@ -512,7 +513,7 @@ def main(argv=None):
                 methods["gradient"] = {**sel, **info}
                 stages.put(f"pick_s{scale}_gradient", {"method": _method_json(methods["gradient"])})
                 _log(f"scale {scale} gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
-                     f"training J {sel['train_J']:.4f}")
+                     f"training J {sel['train_J']:.4f} (candidates {sel['candidates_J']})")
             warm = cfg.get("warm_start_fraction")
             if warm and "sobol+gradient" in run and (saved := stages.get(f"pick_s{scale}_sobol+gradient")) is not None:
                 methods["sobol+gradient"] = _method_of(saved["method"])
@@ -532,7 +533,7 @@ def main(argv=None):
                 methods["sobol+gradient"] = {**sel, **info}
                 stages.put(f"pick_s{scale}_sobol+gradient", {"method": _method_json(methods["sobol+gradient"])})
                 _log(f"scale {scale} sobol+gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
-                     f"training J {sel['train_J']:.4f}")
+                     f"training J {sel['train_J']:.4f} (candidates {sel['candidates_J']})")
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_one = lambda tr, kg: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits,

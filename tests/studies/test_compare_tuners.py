@@ -133,7 +133,7 @@ def test_select_iterate_returns_the_best_judged_and_charges_it(ct, tmp_path):
     sel = ct.select_iterate(ev, None, (1.0, 1.0), cfg, run, start)
     assert sel["pick"] == "epoch 2" and sel["select_row_steps"] == 20  # epochs 2 and 3 judged, 2 rows
     np.testing.assert_allclose(np.exp(sel["theta"]), ends[1])
-    assert sel["train_J"] == 1.5
+    assert sel["train_J"] == 1.5 and sel["candidates_J"] == {"start": 5.0, "epoch 2": 1.5, "last": 3.0}
     sel = ct.select_iterate(ev, None, (1.0, 1.0), cfg, run, (start[0], 1.0, 0.0))  # a start no iterate beats
     assert sel["pick"] == "start" and sel["train_J"] == 1.0
     sel = ct.select_iterate(ev, None, (1.0, 1.0), {**cfg, "select_iterates": 0}, run, start)
