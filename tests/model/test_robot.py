@@ -116,7 +116,7 @@ def mujoco_terms(m: mujoco.MjModel, q, qd, site: str = "tcp") -> RobotTerms:
         J = np.vstack([jacp, jacr])
         rows.append(RobotTerms(p=p, R=R, J=J, Jdot_qdot=np.concatenate([djacp @ qdi, djacr @ qdi]),
                                M=M, coriolis=bias - d.qfrc_bias, gravity=d.qfrc_bias.copy(),
-                               det_J=np.linalg.det(J) if nv == 6 else np.sqrt(np.linalg.det(J @ J.T))))
+                               det_J=np.linalg.det(J) if nv == 6 else np.sqrt(max(np.linalg.det(J @ J.T), 0.0))))  # round-off < 0 at a singularity
     return RobotTerms(*(np.stack(f) for f in zip(*rows)))
 
 
