@@ -264,8 +264,8 @@ def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
             taken = jnp.where(trial[best] < loss, fracs[best], 0.0)
         taken = jnp.where(ok, taken, 0.0)
         new_theta = jax.tree_util.tree_map(lambda x, u: (x + taken * u).astype(x.dtype), theta, updates)
-        keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(ok, x, y), a, b)
-        return (new_theta, keep(new_state, opt_state), loss, aux._replace(step_taken=taken), grads, ok)
+        keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(ok, x, y), a, b)  # 0 x NaN is NaN
+        return keep(new_theta, theta), keep(new_state, opt_state), loss, aux._replace(step_taken=taken), grads, ok
 
     return jax.jit(step)
 

@@ -194,6 +194,27 @@ def test_line_search_never_raises_the_batch_loss_of_real_rollouts(setup):
     assert any(taken[:3]), taken  # it does move
 
 
+class _CliffProblem(_BowlProblem):
+    """pos = sqrt(x - 2): at x = 2 its value is 0 and its derivative infinite."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        m = super().member_metrics(theta, traj)
+        return m._replace(pos_err_rms_mm=jnp.sqrt(jnp.exp(theta["f_cut"]) - 2.0), diverged=jnp.zeros((), bool))
+
+
+@pytest.mark.parametrize("k", [0, 2])
+def test_a_step_with_a_non_finite_gradient_leaves_theta(setup, k):
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    cliff = _CliffProblem(**{**fields, "line_search": k})
+    opt = optax.sgd(0.1)
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    trajs = Trajectory(*(jnp.array([0.0, 0.0]),) * 8)
+    new, _, _, aux, grads, ok = make_step(cliff, opt)(theta, opt.init(theta), Multipliers(jnp.zeros(2), jnp.asarray(0.0)),
+                                                      trajs, jnp.ones(2))
+    assert not bool(ok) and not np.isfinite(float(grads["f_cut"])) and float(aux.step_taken) == 0.0
+    assert float(new["f_cut"]) == float(theta["f_cut"])
+
+
 def test_line_search_is_read_and_hashed_only_when_set():
     default = parse_study_config(TUNE)
     cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 3}})
