@@ -11,7 +11,9 @@ gain stays positive. The objective over a batch of training trajectories is
 
 means over the batch members that did not diverge (diverged members are masked out and counted).
 r_qd, r_qdd are the peak ratios max_{t,i} |qdot_i| / qdot_max,i (and for qddot) against the training
-limits (1 - margin) x eq. (3): the very measure the held-out judgement uses. A peak is
+limits (1 - margin) x eq. (3): the very measure the held-out judgement uses, tightened by the
+margin (the controller itself, its governor and constraint saturations, keeps eq. (3): it is the
+controller the gains are judged and deployed with). A peak is
 differentiable almost everywhere (its gradient flows through the step and joint where it occurs);
 the time integrals of the exceedance (`Metrics.qd_violation`) were tried first and pushed too
 weakly near the limit, so tuned gains left the limits on held-out paths.
@@ -64,6 +66,7 @@ import numpy as np
 import optax
 
 from fdc_jax.control.config import ControllerConfig
+from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import Gains
 from fdc_jax.control.limits import Limits
 from fdc_jax.sim.metrics import Metrics
@@ -105,7 +108,7 @@ class TuneProblem:
     real: Robot | None
     base: Gains
     control: ControllerConfig  # with the smooth saturation, for gradients
-    limits: Limits  # training limits ((1 - margin) x eq. (3))
+    limits: Limits  # training limits ((1 - margin) x eq. (3)): the measure of the peak ratios
     params: tuple[str, ...]
     chunk: int = 100  # [steps] checkpointed segment
     checkpoint: bool = True
@@ -114,6 +117,7 @@ class TuneProblem:
     temperature: float = 20.0  # of the smooth maximum
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref) (`member_terms`)
     line_search: int = 0  # k trial fractions 1, 1/2, ... of adam's update per step (`make_step`); 0: none
+    control_limits: Limits | None = None  # what the governor and constraint saturations keep (None: `limits`)
 
     def theta0(self) -> dict[str, jax.Array]:
         """log of the base values (k_scale starts at 1)."""
@@ -148,8 +152,10 @@ class TuneProblem:
             if real is None:
                 raise ValueError("a payload per path needs the real plant (study.nric = true)")
             real = with_payload(real, payload)
-        return simulate(self.nominal, self.gains(theta), traj, control or self.control,
-                        limits if limits is not None else self.limits, real=real,
+        # The controller keeps the limits it is deployed with; tune.margin tightens only the measure.
+        ctrl = fdc(self.nominal, real, self.gains(theta), control or self.control,
+                   self.control_limits if self.control_limits is not None else self.limits)
+        return simulate(ctrl, traj, limits if limits is not None else self.limits,
                         decimation=self.chunk if ck else 1, checkpoint=ck)[0]
 
     def metrics(self, theta, trajs: Trajectory, payload: jax.Array | None = None, **kw) -> Metrics:
@@ -285,9 +291,9 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                             sharpness=ts.sharpness)
     base = cfg.base.gains(st.dt, control.impedance)
     base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), base)
-    lim = cfg.limits.limits()
-    lim = Limits(qd_max=jnp.asarray(lim.qd_max * (1 - ts.margin), dtype),
-                 qdd_max=jnp.asarray(lim.qdd_max * (1 - ts.margin), dtype))
+    full = cfg.limits.limits()
+    lim = Limits(qd_max=jnp.asarray(full.qd_max * (1 - ts.margin), dtype),
+                 qdd_max=jnp.asarray(full.qdd_max * (1 - ts.margin), dtype))
     ratio = cfg.base.damping_ratio if cfg.base.D is None else \
         float(np.mean(np.asarray(base.D) / (st.dt * np.asarray(base.K))))
     nominal = study_robot(st, dtype)
@@ -295,7 +301,9 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        real=real_plant_for(nominal, st.real_model, dtype=dtype)[0] if st.nric else None,
                        base=base, control=control, limits=lim, params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
-                       temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search)
+                       temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search,
+                       control_limits=Limits(qd_max=jnp.asarray(full.qd_max, dtype),
+                                             qdd_max=jnp.asarray(full.qdd_max, dtype)))
 
 
 def _trajectories(spec, given, st, dtype):

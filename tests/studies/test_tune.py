@@ -374,3 +374,23 @@ def test_payload_per_path_travels_with_its_path(tmp_path):
         parse_study_config({**cfg, "study": {**cfg["study"], "nric": False}})
     with pytest.raises(ValueError, match="key 'holdout.payload_kg' must be \\[lo, hi\\]"):
         parse_study_config({**cfg, "holdout": {**cfg["holdout"], "payload_kg": [3.0, 1.0]}})
+
+
+def test_tune_margin_tightens_the_measure_not_the_controller():
+    """tune.margin m: the peak ratios are measured against (1 - m) x eq. (3), while the governor
+    keeps the limits the gains are deployed with, so the trained controller is the judged one."""
+    import dataclasses
+    base = {**TUNE, "study": {**TUNE["study"], "governor": "clip"}}
+    traj1 = jax.tree_util.tree_map(jnp.asarray, wrist_line(q5_end_deg=-80.0))
+    problems = {m: make_problem(parse_study_config({**base, "tune": {**base["tune"], "margin": m}}))
+                for m in (0.0, 0.2)}
+    theta = problems[0.0].theta0()
+    run = lambda p, th: jax.jit(lambda t: p.member_metrics(t, traj1, checkpoint=False))(th)
+    m0, m2 = run(problems[0.0], theta), run(problems[0.2], theta)
+    assert max(float(m0.qd_ratio_max), float(m0.qdd_ratio_max)) > 0.9  # the governor bites on this path
+    np.testing.assert_allclose(float(m2.qd_ratio_max) * 0.8, float(m0.qd_ratio_max), rtol=1e-12)
+    np.testing.assert_allclose(float(m2.qdd_ratio_max) * 0.8, float(m0.qdd_ratio_max), rtol=1e-12)
+    assert float(m2.pos_err_rms_mm) == float(m0.pos_err_rms_mm)
+    # a governor held to the tightened limits moves the arm otherwise: the check above can fail
+    tight = dataclasses.replace(problems[0.2], control_limits=problems[0.2].limits)
+    assert abs(float(run(tight, theta).pos_err_rms_mm) - float(m0.pos_err_rms_mm)) > 1e-6
