@@ -10,7 +10,10 @@ qddot_max of eq. (24) times s), against the same objective
     J = mean_k e_k + mu mean_k g_k,   e_k = pos_rms_k / pos_ref + rot_rms_k / rot_ref,
     g_k = (r_qd,k - 1)+ + (r_qdd,k - 1)+   (peak ratios against s x eq. (24); 10 if path k diverged),
 
-so every training path counts (not their mean excess alone). Budget: the Sobol sweep's
+so every training path counts (not their mean excess alone). With `train_margin` t the peak ratios
+in g_k are taken against (1 - t) s x eq. (24) (the gradient tuner's tune.margin; the controller
+itself keeps s x eq. (24)), so that a pick keeps room for the paths it did not see; the fraction
+inside is judged against s x eq. (24) itself, and holdout_J is J with the margin. Budget: the Sobol sweep's
 n_trials x n_train x T rollout steps. Optuna's samplers get the same number of trials through
 ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call. The gradient tuner
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
@@ -92,6 +95,9 @@ def load_config(path: Path) -> dict:
     k = cfg.get("select_iterates", 0)
     if not isinstance(k, int) or isinstance(k, bool) or k < 0:
         raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
+    tm = cfg.get("train_margin", 0.0)
+    if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
+        raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
     return cfg
 
 
@@ -104,6 +110,42 @@ def split_paths(p):
     """(trajectories, payloads [kg] or None) of a path set: a bare trajectory batch, or a
     (trajectories, payloads) pair. A Trajectory is itself a NamedTuple, so it is told by its .t."""
     return (p, None) if hasattr(p, "t") else p
+
+
+HOLDOUT_KINDS = ("wrist", "elbow", "shoulder")  # held-out crossings, kind k drawn from seed + 101 + k
+
+
+def study_paths(cfg: dict, kinds=HOLDOUT_KINDS, nonsingular_holdout: bool = True) -> dict:
+    """The study's paths, each set with its payloads where the config has `payload_kg`.
+
+    "train_b": the training trajectories, stacked (n_train random crossings from seed + 11, then
+    `nonsingular_train` figure-eights from seed + 13); "train": those with the gradient tuner's
+    payload draw (study.seed); "holdout": kind -> `holdout_per_kind` crossings of that kind (only
+    `kinds`, each from its own seed, so a subset draws the same paths); "holdout_nonsingular": the
+    `holdout_nonsingular` figure-eights (seed + 201), or None."""
+    import jax
+    import jax.numpy as jnp
+    from fdc_jax.sim.trajectories import random_nonsingular, random_singular
+    from fdc_jax.studies.designs import path_payloads
+    dur, seed = cfg["duration"], cfg["seed"]
+    kg_range = tuple(cfg["payload_kg"]) if "payload_kg" in cfg else None
+
+    def loaded(batch, kg_seed):  # the paths with a payload each (the gradient tuner's draw), or bare
+        b = jax.tree_util.tree_map(jnp.asarray, batch)
+        kg = path_payloads(kg_range, int(b.t.shape[0]), kg_seed)
+        return b if kg is None else (b, jnp.asarray(kg))
+
+    train_b = random_singular(seed + 11, cfg["n_train"], duration=dur)
+    if cfg.get("nonsingular_train"):  # figure-eights away from singularities, so accuracy there counts too
+        ns_b = random_nonsingular(seed + 13, cfg["nonsingular_train"], duration=dur)
+        train_b = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), train_b, ns_b)
+    hold = {kind: loaded(random_singular(seed + 101 + k, cfg["holdout_per_kind"], duration=dur, kinds=(kind,)),
+                         seed + 101 + k)
+            for k, kind in enumerate(HOLDOUT_KINDS) if kind in kinds}
+    hold_ns = None
+    if nonsingular_holdout and cfg.get("holdout_nonsingular"):  # held-out figure-eights, as training mixes them in
+        hold_ns = loaded(random_nonsingular(seed + 201, cfg["holdout_nonsingular"], duration=dur), seed + 201)
+    return {"train_b": train_b, "train": loaded(train_b, seed), "holdout": hold, "holdout_nonsingular": hold_ns}
 
 
 class Stages:
@@ -224,16 +266,23 @@ class Evaluator:
         return m
 
 
-def objective(m, refs, mu, tracking="ratio"):
-    """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess."""
+def objective(m, refs, mu, tracking="ratio", margin=0.0):
+    """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
+    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess."""
     pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
     if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
         pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
     e = pos + rot
-    g = np.maximum(np.asarray(m.qd_ratio_max) - 1, 0) + np.maximum(np.asarray(m.qdd_ratio_max) - 1, 0)
+    r_qd, r_qdd = np.asarray(m.qd_ratio_max) / (1 - margin), np.asarray(m.qdd_ratio_max) / (1 - margin)
+    g = np.maximum(r_qd - 1, 0) + np.maximum(r_qdd - 1, 0)
     bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
     e, g = np.where(bad, 10.0, e), np.where(bad, 10.0, g)
     return e.mean(axis=1) + mu * g.mean(axis=1), g.max(axis=1)
+
+
+def study_J(m, refs, cfg):
+    """`objective` with the config's mu, tracking and train_margin: the J every tuner minimises."""
+    return objective(m, refs, cfg["mu"], cfg.get("tracking", "ratio"), cfg.get("train_margin", 0.0))
 
 
 def epoch_iterates(run_dir: Path, k: int) -> tuple[np.ndarray, list[int]]:
@@ -266,7 +315,7 @@ def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
     else:
         cand = np.log([[json.loads((run_dir / "summary.json").read_text())["tuned"][p] for p in PARAMS]])
         epochs = [None]
-    J, worst = objective(ev(cand, trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+    J, worst = study_J(ev(cand, trajs), refs, cfg)
     names = ["last" if e is None or e == epochs[-1] else f"epoch {e + 1}" for e in epochs]
     if k:
         cand, J, worst = np.vstack([start[0][None], cand]), np.r_[start[1], J], np.r_[start[2], worst]
@@ -289,7 +338,7 @@ def run_sobol(ev, trajs, refs, cfg, seed):
     th = to_theta(u)
     J, worst = [], []
     for i in range(0, len(th), cfg["batch"]):
-        j, w = objective(ev(th[i:i + cfg["batch"]], trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+        j, w = study_J(ev(th[i:i + cfg["batch"]], trajs), refs, cfg)
         J.append(j)
         worst.append(w)
         _log(f"sobol: {min(i + cfg['batch'], len(th))}/{len(th)} trials, best J {np.min(np.concatenate(J)):.4f}")
@@ -324,7 +373,7 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
     for size in sizes:
         trials = [study.ask(dist) for _ in range(size)]
         th = np.log([[t.params[k] for k in PARAMS] for t in trials])
-        J, w = objective(ev(th, trajs), refs, cfg["mu"], cfg.get("tracking", "ratio"))
+        J, w = study_J(ev(th, trajs), refs, cfg)
         for t, j in zip(trials, J):
             study.tell(t, float(j))
         th_all.append(th)
@@ -360,7 +409,7 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
         "tune": {"params": list(PARAMS), "epochs": int(epochs), "batch_size": m, "chunk": cfg.get("chunk", 200),
                  "learning_rate": cfg.get("warm_start_learning_rate", cfg["learning_rate"]) if theta0 is not None
                  else cfg["learning_rate"], "constraint": cfg.get("constraint", "augmented_lagrangian"),
-                 "aggregate": "per_path", "penalty": cfg["mu"], "margin": 0.0,
+                 "aggregate": "per_path", "penalty": cfg["mu"], "margin": cfg.get("train_margin", 0.0),
                  "pos_ref_mm": refs[0], "rot_ref_deg": refs[1], "rho_max": 1e4,
                  "tracking": cfg.get("tracking", "ratio"),
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
@@ -418,39 +467,23 @@ def main(argv=None):
     from fdc_jax.control.limits import Limits, paper_limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot, with_payload
-    from fdc_jax.studies.designs import path_payloads, payload_bands
+    from fdc_jax.studies.designs import payload_bands
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
-    from fdc_jax.sim.trajectories import nonsingular, random_singular
+    from fdc_jax.sim.trajectories import nonsingular
     from fdc_jax.common.files import markdown_table
     from fdc_jax.studies.results import device_label
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    dur, seed = cfg["duration"], cfg["seed"]
+    seed = cfg["seed"]
     nominal = load_robot()
     real = real_plant_for(nominal)[0] if cfg.get("nric") else None  # as the gradient tuner's study.nric
-    train_b = random_singular(seed + 11, cfg["n_train"], duration=dur)
-    if cfg.get("nonsingular_train"):  # figure-eights away from singularities, so accuracy there counts too
-        from fdc_jax.sim.trajectories import random_nonsingular
-        ns_b = random_nonsingular(seed + 13, cfg["nonsingular_train"], duration=dur)
-        train_b = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), train_b, ns_b)
+    paths = study_paths(cfg)
+    train_b, train_j, hold, hold_ns = paths["train_b"], paths["train"], paths["holdout"], paths["holdout_nonsingular"]
     train = {f"train-{i}": _stack(train_b, i) for i in range(int(train_b.t.shape[0]))}
     T = int(train_b.t.shape[1])
     kg_range = tuple(cfg["payload_kg"]) if "payload_kg" in cfg else None
-
-    def loaded(batch, kg_seed):  # the paths with a payload each (the gradient tuner's draw), or bare
-        b = jax.tree_util.tree_map(jnp.asarray, batch)
-        kg = path_payloads(kg_range, int(b.t.shape[0]), kg_seed)
-        return b if kg is None else (b, jnp.asarray(kg))
-
-    train_j = loaded(train_b, seed)  # seed: the gradient tuner's study.seed, which draws its payloads
-    hold = {kind: loaded(random_singular(seed + 101 + k, cfg["holdout_per_kind"], duration=dur, kinds=(kind,)),
-                         seed + 101 + k)
-            for k, kind in enumerate(("wrist", "elbow", "shoulder"))}
-    if cfg.get("holdout_nonsingular"):  # held-out figure-eights, as the training set mixes them in
-        from fdc_jax.sim.trajectories import random_nonsingular
-        hold_ns = loaded(random_nonsingular(seed + 201, cfg["holdout_nonsingular"], duration=dur), seed + 201)
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
@@ -466,7 +499,7 @@ def main(argv=None):
         paper_th = np.log([[paper_gains()[k] for k in PARAMS]])
         m0 = ev(paper_th, train_j)
         refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
-        J0, worst0 = objective(m0, refs, cfg["mu"], cfg.get("tracking", "ratio"))
+        J0, worst0 = study_J(m0, refs, cfg)
         # the paper's gains under the study's own controller (governor, saturation): the point to beat
         if prior is not None:  # --judge-only: the methods and their tuning record from the earlier run
             methods = {r.method: {"theta": np.log([r.f_cut, r.b0, r.a]), "train_J": r.train_J,
@@ -479,61 +512,59 @@ def main(argv=None):
                                                     "train_worst_excess": float(worst0[0]), "row_steps": 0,
                                                     "wall_s": 0.0, "trials": 1}}
             run = set(cfg.get("methods", METHODS))  # the config may pick some of METHODS
-            for name, fn in (("sobol", lambda: run_sobol(ev, train_j, refs, cfg, seed)),
-                             ("optuna_tpe", lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed)),
-                             ("optuna_cmaes", lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed))):
+
+            def sweep(fn, name):  # a sampler's pick: its best trial by J, and every trial's record
+                t0, s0 = time.perf_counter(), ev.row_steps
+                th, J, worst = fn()
+                best = int(np.argmin(J))
+                mth = {"theta": th[best], "train_J": float(J[best]), "train_worst_excess": float(worst[best]),
+                       "row_steps": ev.row_steps - s0, "wall_s": time.perf_counter() - t0, "trials": len(J)}
+                _log(f"scale {scale} {name}: {len(J)} trials in {mth['wall_s']:.0f} s, training J {J[best]:.4f}")
+                return mth, [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t).tolist())),
+                              "J": float(j), "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
+
+            def gradient(name, start, fraction=1.0, cost=(0, 0.0)):
+                """The gradient tuner from start (theta, J, worst excess) on `fraction` of the budget; cost:
+                (rollout steps, seconds) already spent on finding the start."""
+                t0 = time.perf_counter() - cost[1]
+                _log(f"scale {scale} {name}: tuning")
+                info = run_gradient(train, scale, cfg, out, refs, T,
+                                    theta0=None if name == "gradient" else start[0], fraction=fraction,
+                                    tag="gradient" if name == "gradient" else "warm_gradient", resume=args.resume)
+                sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), start)
+                info.update(row_steps=info["row_steps"] + cost[0] + sel.pop("select_row_steps"),
+                            wall_s=time.perf_counter() - t0)
+                _log(f"scale {scale} {name}: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
+                     f"training J {sel['train_J']:.4f} (candidates {sel['candidates_J']})")
+                return {**sel, **info}, None
+
+            def warm_gradient():  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
+                t0, s0 = time.perf_counter(), ev.row_steps
+                k = max(1, int(round(warm * cfg["n_trials"])))
+                th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
+                i0 = int(np.argmin(J_s))
+                return gradient("sobol+gradient", (th_s[i0], J_s[i0], w_s[i0]), 1.0 - k / cfg["n_trials"],
+                                (ev.row_steps - s0, time.perf_counter() - t0))
+
+            warm = cfg.get("warm_start_fraction")
+            samplers = {"sobol": lambda: run_sobol(ev, train_j, refs, cfg, seed),
+                        "optuna_tpe": lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed),
+                        "optuna_cmaes": lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed)}
+            tuners = {**{n: (lambda f=f, n=n: sweep(f, n)) for n, f in samplers.items()},
+                      "gradient": lambda: gradient("gradient", (paper_th[0], J0[0], worst0[0])),
+                      **({"sobol+gradient": warm_gradient} if warm else {})}  # each -> (pick, trials or None)
+            for name, tune in tuners.items():
                 if name not in run:
                     continue
                 saved = stages.get(f"pick_s{scale}_{name}")
                 if saved is not None:  # --resume: tuned before the kill
-                    methods[name], trials = _method_of(saved["method"]), trials + saved["trials"]
+                    methods[name], trials = _method_of(saved["method"]), trials + saved.get("trials", [])
                     _log(f"scale {scale} {name}: pick from {stages.dir} (resumed)")
                     continue
-                t0, s0 = time.perf_counter(), ev.row_steps
-                th, J, worst = fn()
-                best = int(np.argmin(J))
-                methods[name] = {"theta": th[best], "train_J": float(J[best]),
-                                 "train_worst_excess": float(worst[best]), "row_steps": ev.row_steps - s0,
-                                 "wall_s": time.perf_counter() - t0, "trials": len(J)}
-                new = [{"scale": scale, "method": name, "trial": i, **dict(zip(PARAMS, np.exp(t).tolist())),
-                        "J": float(j), "worst_excess": float(w)} for i, (t, j, w) in enumerate(zip(th, J, worst))]
-                trials += new
-                stages.put(f"pick_s{scale}_{name}", {"method": _method_json(methods[name]), "trials": new})
-                _log(f"scale {scale} {name}: {len(J)} trials in {methods[name]['wall_s']:.0f} s, "
-                     f"training J {J[best]:.4f}")
-            if "gradient" in run and (saved := stages.get(f"pick_s{scale}_gradient")) is not None:
-                methods["gradient"] = _method_of(saved["method"])
-                _log(f"scale {scale} gradient: pick from {stages.dir} (resumed)")
-            elif "gradient" in run:
-                t0 = time.perf_counter()
-                _log(f"scale {scale} gradient: tuning")
-                info = run_gradient(train, scale, cfg, out, refs, T, resume=args.resume)
-                sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (paper_th[0], J0[0], worst0[0]))
-                info.update(row_steps=info["row_steps"] + sel.pop("select_row_steps"), wall_s=time.perf_counter() - t0)
-                methods["gradient"] = {**sel, **info}
-                stages.put(f"pick_s{scale}_gradient", {"method": _method_json(methods["gradient"])})
-                _log(f"scale {scale} gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
-                     f"training J {sel['train_J']:.4f} (candidates {sel['candidates_J']})")
-            warm = cfg.get("warm_start_fraction")
-            if warm and "sobol+gradient" in run and (saved := stages.get(f"pick_s{scale}_sobol+gradient")) is not None:
-                methods["sobol+gradient"] = _method_of(saved["method"])
-                _log(f"scale {scale} sobol+gradient: pick from {stages.dir} (resumed)")
-            elif warm and "sobol+gradient" in run:  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
-                _log(f"scale {scale} sobol+gradient: tuning")
-                t0, s0 = time.perf_counter(), ev.row_steps
-                k = max(1, int(round(warm * cfg["n_trials"])))
-                th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
-                sobol_steps, i0 = ev.row_steps - s0, int(np.argmin(J_s))
-                info = run_gradient(train, scale, cfg, out, refs, T, theta0=th_s[i0],
-                                    fraction=1.0 - k / cfg["n_trials"], tag="warm_gradient",
-                                    resume=args.resume)
-                sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), (th_s[i0], J_s[i0], w_s[i0]))
-                info.update(row_steps=info["row_steps"] + sobol_steps + sel.pop("select_row_steps"),
-                            wall_s=time.perf_counter() - t0)
-                methods["sobol+gradient"] = {**sel, **info}
-                stages.put(f"pick_s{scale}_sobol+gradient", {"method": _method_json(methods["sobol+gradient"])})
-                _log(f"scale {scale} sobol+gradient: {info['steps']} steps in {info['wall_s']:.0f} s, pick {sel['pick']}, "
-                     f"training J {sel['train_J']:.4f} (candidates {sel['candidates_J']})")
+                methods[name], new = tune()
+                trials += new or []
+                stages.put(f"pick_s{scale}_{name}", {"method": _method_json(methods[name]),
+                                                      **({"trials": new} if new is not None else {})})
         # the reference row: the paper's controller (JD+CFS, continuous saturation, f_cut = 300 N)
         paper_g = paper()
         ref_one = lambda tr, kg: simulate(nominal, paper_g, tr, mode("JD+CFS", nric=real is not None), limits,
@@ -584,8 +615,7 @@ def main(argv=None):
                 errs.append(err)
                 rots.append(rot)
                 # the tuners' own objective on these paths (per-path terms; diverged paths count 10)
-                Js.append(objective(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs, cfg["mu"],
-                                    cfg.get("tracking", "ratio"))[0][0] * len(ok))
+                Js.append(study_J(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs, cfg)[0][0] * len(ok))
             n_hold = sum(len(x) for x in inside)
             row["inside_all"] = float(np.concatenate(inside).mean())
             row["err_mm_all"] = float(np.concatenate(errs).mean())
@@ -599,8 +629,8 @@ def main(argv=None):
                 row["heldout_ns_inside"] = float(np.asarray(within_limits(np.asarray(m.diverged), np.asarray(
                     m.qd_ratio_max), np.asarray(m.qdd_ratio_max))).mean())
                 row["heldout_ns_err_mm"] = float(np.asarray(m.pos_err_rms_mm)[live].mean())
-                row["heldout_ns_J"] = float(objective(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs,
-                                                      cfg["mu"], cfg.get("tracking", "ratio"))[0][0])
+                row["heldout_ns_J"] = float(study_J(jax.tree_util.tree_map(lambda x: np.asarray(x)[None], m), refs,
+                                                    cfg)[0][0])
                 # the held-out objective in the training set's mix of crossings and figure-eights
                 row["holdout_J_mix"] = (n_cross * row["holdout_J"] + n_ns * row["heldout_ns_J"]) / (n_cross + n_ns)
             m = judge(ns)

@@ -74,6 +74,10 @@ def test_objective_counts_every_path(ct):
     J, worst = ct.objective(M, (1.0, 1.0), 10.0)
     np.testing.assert_allclose(J, [(7.0 / 3 + 1.0) + 10.0 * 0.2 / 3, (1.0 + 1.0 + 10.0 + 2.0) / 3 + 10.0 * (0.5 + 10.0) / 3])
     np.testing.assert_allclose(worst, [0.2, 10.0])
+    # train_margin t: the excess over (1 - t) x the limits (0.9 / 0.8 - 1 on path 0 and 1, 1.2 / 0.8 - 1 on 2)
+    J, worst = ct.study_J(M, (1.0, 1.0), {"mu": 10.0, "train_margin": 0.2})
+    np.testing.assert_allclose(J[0], 7.0 / 3 + 1.0 + 10.0 * (0.125 + 0.125 + 0.5) / 3)
+    np.testing.assert_allclose(worst[0], 0.5)
 
 
 def _run_dir(tmp_path, ends):
@@ -155,7 +159,9 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     for text, msg in [(loaded.replace("nric = true", "nric = false"), "payload_kg needs nric = true"),
                       (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = [3.0, 1.0]"), "payload_kg must be"),
                       (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be"),
-                      (loaded + 'constraint = "barrier"\n', "constraint must be")]:
+                      (loaded + 'constraint = "barrier"\n', "constraint must be"),
+                      (loaded + "train_margin = 1.0\n", "train_margin must be a number in"),
+                      (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
