@@ -1,0 +1,120 @@
+"""How far the held-out paths' peak joint rates lie beyond the training paths': the tails of a study.
+
+    python studies/peak_tails.py --config studies/configs/compare_tuners_nric_payload.toml \
+        --picks studies/results/compare_tuners_nric_payload/picks.json [--picks ...] \
+        [--kinds wrist] [--out studies/results/peak_tails]
+
+For every gain set in the given `compare_tuners.py` picks files (each method's pick, at each scale
+of the config; the first file's name for a method wins where two name it), on the config's training
+paths and on its held-out crossings of `--kinds` (the same paths and payloads as the study:
+`compare_tuners.study_paths`), under the study's own controller (`compare_tuners.Evaluator`): the
+quantiles (50, 90, 95, 99, 100 %) over the paths of each path's peak ratio
+r = max(r_qd, r_qdd) against s x eq. (24), and the fraction of paths with r > 1 and with
+r > 1 - train_margin (0.97 unless the config sets one). A tuner's objective sees only the training
+tail; where the held-out tail runs further, a pick that the training paths keep inside leaves the
+limits on paths it never saw, and a margin in the objective must cover the gap.
+
+Writes DIR/peak_tails.csv and DIR/peak_tails.md, with the device and wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, load_config, study_paths  # noqa: E402
+
+QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
+
+
+def peak_rows(ratios: np.ndarray, threshold: float) -> dict:
+    """Quantiles of the per-path peak ratios (n,) (each one a path's ratio: the inverted CDF, so a
+    diverged path's inf stays inf) and the fractions above 1 and above `threshold`."""
+    r = np.asarray(ratios, float)
+    row = {f"q{int(round(100 * q))}": float(np.quantile(r, q, method="inverted_cdf")) for q in QUANTILES}
+    row.update(above_1=float(np.mean(r > 1.0)), above_threshold=float(np.mean(r > threshold)))
+    return row
+
+
+def gain_sets(picks_files: list[Path]) -> dict[str, dict[str, dict]]:
+    """scale -> method -> {f_cut, b0, a} from compare_tuners picks.json files (first file wins)."""
+    sets: dict[str, dict[str, dict]] = {}
+    for path in picks_files:
+        for scale, methods in json.loads(Path(path).read_text())["picks"].items():
+            for name, g in methods.items():
+                sets.setdefault(scale, {}).setdefault(name, {k: float(g[k]) for k in PARAMS})
+    return sets
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--picks", action="append", required=True, help="a compare_tuners picks.json (repeatable)")
+    ap.add_argument("--kinds", default="wrist", help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}")
+    ap.add_argument("--out", default="out/peak_tails")
+    args = ap.parse_args(argv)
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    if not kinds or set(kinds) - set(HOLDOUT_KINDS):
+        ap.error(f"--kinds must name some of {list(HOLDOUT_KINDS)}, got {args.kinds!r}")
+    cfg = load_config(Path(args.config))
+    missing = [p for p in args.picks if not Path(p).is_file()]
+    if missing:
+        ap.error(f"--picks: no such file {missing[0]}")
+    sets = gain_sets([Path(p) for p in args.picks])
+    from fdc_jax.common.devices import set_cpu_devices
+    set_cpu_devices()
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import pandas as pd
+    from fdc_jax.common.files import markdown_table
+    from fdc_jax.control.config import mode
+    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.model.real_plant import real_plant_for
+    from fdc_jax.model.robot import load_robot
+    from fdc_jax.studies.results import device_label
+    t0 = time.perf_counter()
+    nominal = load_robot()
+    real = real_plant_for(nominal)[0] if cfg.get("nric") else None
+    paths = study_paths(cfg, kinds=kinds, nonsingular_holdout=False)
+    sets_of = {"training": paths["train"], **{f"held-out {k}": p for k, p in paths["holdout"].items()}}
+    threshold = 1.0 - cfg.get("train_margin", 0.03)
+    lim, rows = paper_limits(), []
+    for scale in cfg["scales"]:
+        named = sets.get(str(scale), {})
+        if not named:
+            continue
+        config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
+                      governor=cfg.get("governor", "none"), margin=cfg["margin"])
+        ev = Evaluator(nominal, config, Limits(lim.qd_max * scale, lim.qdd_max * scale), real)
+        theta = np.log([[g[k] for k in PARAMS] for g in named.values()])
+        for set_name, p in sets_of.items():
+            m = ev(theta, p)
+            r = np.maximum(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max))
+            r = np.where(np.asarray(m.diverged), np.inf, r)  # a diverged path is beyond every limit
+            for i, (name, g) in enumerate(named.items()):
+                rows.append({"scale": scale, "gains": name, **g, "paths": set_name, "n": int(r.shape[1]),
+                             **peak_rows(r[i], threshold)})
+    if not rows:
+        ap.error("no pick of the --picks files is at a scale of the config")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "peak_tails.csv", index=False)
+    wall = time.perf_counter() - t0
+    (out / "peak_tails.md").write_text(
+        f"Peak ratio max(r_qd, r_qdd) per path against s x eq. (24): quantiles over the paths, and the fraction "
+        f"above 1 and above {threshold:g} (config {args.config}; {device_label()}, {wall:.0f} s)\n\n"
+        + markdown_table(df, digits=4))
+    print(df.round(4).to_string(index=False))
+    print(f"wrote {out}/peak_tails.csv, peak_tails.md in {wall:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

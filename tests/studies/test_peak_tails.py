@@ -1,0 +1,60 @@
+"""studies/peak_tails.py: the quantiles and fractions of per-path peak ratios, the gain sets read
+from picks files, and compare_tuners.study_paths drawing a subset of held-out kinds as the whole."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from testlib import load_study
+
+
+@pytest.fixture(scope="module")
+def pt():
+    return load_study("peak_tails")
+
+
+def test_peak_rows_are_quantiles_and_fractions(pt):
+    r = np.array([0.5, 0.9, 0.96, 0.99, 1.2])
+    row = pt.peak_rows(r, 0.97)
+    assert row["q50"] == 0.96 and row["q100"] == 1.2
+    assert row["q90"] == 1.2 and row["q95"] == 1.2  # each quantile is one path's ratio
+    assert row["above_1"] == 0.2 and row["above_threshold"] == 0.4
+    bad = pt.peak_rows(np.array([0.5, np.inf]), 0.97)  # a diverged path counts outside
+    assert bad["above_1"] == 0.5 and bad["q50"] == 0.5 and bad["q100"] == np.inf
+
+
+def test_gain_sets_merge_picks_files_first_wins(pt, tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 400.0, "b0": 50.0, "a": 0.08}}}}))
+    b.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 1.0, "b0": 1.0, "a": 0.01},
+                                               "gradient": {"f_cut": 450.0, "b0": 33.0, "a": 0.03}}}}))
+    sets = pt.gain_sets([a, b])
+    assert sets["0.5"]["sobol"]["f_cut"] == 400.0 and sets["0.5"]["gradient"]["b0"] == 33.0
+
+
+def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
+    ct = load_study("compare_tuners")
+    cfg = {"seed": 3, "duration": 0.2, "n_train": 2, "nonsingular_train": 1, "holdout_per_kind": 2,
+           "holdout_nonsingular": 1, "payload_kg": [0.0, 3.0]}
+    whole, sub = ct.study_paths(cfg), ct.study_paths(cfg, kinds=("elbow",), nonsingular_holdout=False)
+    assert list(sub["holdout"]) == ["elbow"] and sub["holdout_nonsingular"] is None
+    assert whole["train_b"].t.shape[0] == 3 and whole["holdout_nonsingular"][0].t.shape[0] == 1
+    for x, y in zip(whole["holdout"]["elbow"][0], sub["holdout"]["elbow"][0]):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    np.testing.assert_array_equal(np.asarray(whole["holdout"]["elbow"][1]), np.asarray(sub["holdout"]["elbow"][1]))
+    kg = np.asarray(whole["train"][1])
+    assert kg.shape == (3,) and np.all((kg >= 0) & (kg <= 3))
+
+
+def test_bad_kinds_exit_2_before_compute(pt, tmp_path, capsys):
+    from testlib import REPO
+    cfg = str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml")
+    picks = str(REPO / "studies" / "results" / "compare_tuners_nric_payload" / "picks.json")
+    for argv, msg in ([["--kinds", "knee"], "--kinds must name"], [["--picks", str(tmp_path / "no.json")], "no such file"]):
+        with pytest.raises(SystemExit) as e:
+            pt.main(["--config", cfg, "--picks", picks, "--out", str(tmp_path / "o")] + argv)
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
