@@ -197,7 +197,7 @@ class TuneSettings:
     penalty: float = 10.0  # [1/s] fixed weight mu, or the initial rho of the augmented Lagrangian
     rho_growth: float = 2.0  # rho *= growth when an epoch's violation fell by less than 4x
     rho_max: float = 1e4  # [1/s]
-    margin: float = 0.0  # training limits are (1 - margin) x eq. (3)
+    margin: float = 0.0  # the peak ratios are measured against (1 - margin) x eq. (3); the controller keeps eq. (3)
     pos_ref_mm: float | None = None  # [mm] tracking normalisation; None: the base gains' value
     rot_ref_deg: float | None = None  # [deg]
     sharpness: float = 8.0  # n of the smooth saturation used for gradients
