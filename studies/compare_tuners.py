@@ -30,6 +30,11 @@ its peak step size `warm_start_learning_rate` (default: `learning_rate`). `const
 gradient tuner's (`tune.constraint`): "augmented_lagrangian" (default) starts every path's
 multiplier at 0 and raises it per epoch, so its early epochs weigh an excess less than J does;
 "penalty" fixes the multiplier at mu, and the tuner's objective on its minibatch is then J itself.
+With `gradient_paths` N the gradient tuner's steps draw their minibatches from N paths, the
+training set followed by N - (n_train + nonsingular_train) more from the same families in the same
+mix (`study_paths`), while its budget stays the sweep's on the shared training set and its
+training J is judged there, as every pick's: a sampler compares its trials on one common set, a
+gradient step needs no comparison and can see a fresh sample of paths each time.
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
@@ -95,6 +100,10 @@ def load_config(path: Path) -> dict:
     k = cfg.get("select_iterates", 0)
     if not isinstance(k, int) or isinstance(k, bool) or k < 0:
         raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
+    gp, n_shared = cfg.get("gradient_paths"), cfg["n_train"] + cfg.get("nonsingular_train", 0)
+    if gp is not None and not (isinstance(gp, int) and not isinstance(gp, bool) and gp >= n_shared):
+        raise ValueError(f"compare config {path}: gradient_paths must be a whole number >= the {n_shared} training "
+                         f"paths, got {gp!r}")
     tm = cfg.get("train_margin", 0.0)
     if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
         raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
@@ -122,7 +131,9 @@ def study_paths(cfg: dict, kinds=HOLDOUT_KINDS, nonsingular_holdout: bool = True
     `nonsingular_train` figure-eights from seed + 13); "train": those with the gradient tuner's
     payload draw (study.seed); "holdout": kind -> `holdout_per_kind` crossings of that kind (only
     `kinds`, each from its own seed, so a subset draws the same paths); "holdout_nonsingular": the
-    `holdout_nonsingular` figure-eights (seed + 201), or None."""
+    `holdout_nonsingular` figure-eights (seed + 201), or None; "gradient_b": the gradient tuner's
+    paths, train_b followed, with `gradient_paths` N, by N - len(train_b) more in the training mix
+    (crossings from seed + 17, figure-eights from seed + 19)."""
     import jax
     import jax.numpy as jnp
     from fdc_jax.sim.trajectories import random_nonsingular, random_singular
@@ -145,7 +156,16 @@ def study_paths(cfg: dict, kinds=HOLDOUT_KINDS, nonsingular_holdout: bool = True
     hold_ns = None
     if nonsingular_holdout and cfg.get("holdout_nonsingular"):  # held-out figure-eights, as training mixes them in
         hold_ns = loaded(random_nonsingular(seed + 201, cfg["holdout_nonsingular"], duration=dur), seed + 201)
-    return {"train_b": train_b, "train": loaded(train_b, seed), "holdout": hold, "holdout_nonsingular": hold_ns}
+    grad_b = train_b
+    extra = int(cfg.get("gradient_paths") or 0) - int(train_b.t.shape[0])
+    if extra > 0:  # more paths of the same families and mix, for the gradient tuner's steps only
+        n_ns = int(cfg.get("nonsingular_train", 0))
+        more_ns = round(extra * n_ns / (cfg["n_train"] + n_ns))
+        more = [random_singular(seed + 17, extra - more_ns, duration=dur)] if extra > more_ns else []
+        more += [random_nonsingular(seed + 19, more_ns, duration=dur)] if more_ns else []
+        grad_b = jax.tree_util.tree_map(lambda *x: np.concatenate([np.asarray(a) for a in x]), train_b, *more)
+    return {"train_b": train_b, "train": loaded(train_b, seed), "holdout": hold, "holdout_nonsingular": hold_ns,
+            "gradient_b": grad_b}
 
 
 class Stages:
@@ -392,14 +412,19 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     which refuses a checkpoint of another config); otherwise that folder starts afresh."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
     from fdc_jax.studies.tune_run import run_tune
-    n_train, m, k = len(train_trajs), cfg["grad_batch"], int(cfg.get("line_search", 0))
+    # the budget is the sweep's, on the shared training set; the tuner may draw its steps from more paths
+    n_shared, n_train = cfg["n_train"] + cfg.get("nonsingular_train", 0), len(train_trajs)
+    m, k = cfg["grad_batch"], int(cfg.get("line_search", 0))
     cost = 3 + k  # rollouts per step and path: forward, recomputed forward, backward; k line-search trials
-    budget = int(fraction * cfg["n_trials"] * n_train * T) - int(cfg.get("select_iterates", 0)) * n_train * T
+    budget = int(fraction * cfg["n_trials"] * n_shared * T) - int(cfg.get("select_iterates", 0)) * n_shared * T
     if budget < cost * m * T:
         raise ValueError(f"select_iterates = {cfg.get('select_iterates', 0)} leaves the gradient tuner no step of its budget")
-    steps = max(1, budget // (cost * m * T))
+    steps = budget // (cost * m * T)
     per_epoch = -(-n_train // m)
-    epochs = max(1, steps // per_epoch)
+    if steps < per_epoch:  # whole epochs only: a partial one would overrun the budget
+        raise ValueError(f"the gradient tuner's budget buys {steps} steps of {m} paths, less than one epoch of its "
+                         f"{n_train} paths ({per_epoch} steps): fewer gradient_paths or a smaller grad_batch")
+    epochs = steps // per_epoch
     tune_cfg = {
         "study": {"name": f"compare_s{scale}", "seed": cfg["seed"], "mode": "JD+CFS",
                   "saturation": cfg.get("saturation", "constraint_smooth"), "governor": cfg.get("governor", "none"),
@@ -481,7 +506,8 @@ def main(argv=None):
     real = real_plant_for(nominal)[0] if cfg.get("nric") else None  # as the gradient tuner's study.nric
     paths = study_paths(cfg)
     train_b, train_j, hold, hold_ns = paths["train_b"], paths["train"], paths["holdout"], paths["holdout_nonsingular"]
-    train = {f"train-{i}": _stack(train_b, i) for i in range(int(train_b.t.shape[0]))}
+    grad_b = paths["gradient_b"]  # the gradient tuner's steps draw from these (train_b, or more with gradient_paths)
+    train = {f"train-{i}": _stack(grad_b, i) for i in range(int(grad_b.t.shape[0]))}
     T = int(train_b.t.shape[1])
     kg_range = tuple(cfg["payload_kg"]) if "payload_kg" in cfg else None
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)

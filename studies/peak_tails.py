@@ -1,11 +1,11 @@
 """How far the held-out paths' peak joint rates lie beyond the training paths': the tails of a study.
 
     python studies/peak_tails.py --config studies/configs/compare_tuners_nric_payload.toml \
-        --picks studies/results/compare_tuners_nric_payload/picks.json [--picks ...] \
+        --picks studies/results/compare_tuners_nric_payload/picks.json [--picks LABEL=PATH ...] \
         [--kinds wrist] [--out studies/results/peak_tails]
 
 For every gain set in the given `compare_tuners.py` picks files (each method's pick, at each scale
-of the config; the first file's name for a method wins where two name it), on the config's training
+of the config, named "LABEL METHOD"; a set met twice is judged once), on the config's training
 paths and on its held-out crossings of `--kinds` (the same paths and payloads as the study:
 `compare_tuners.study_paths`), under the study's own controller (`compare_tuners.Evaluator`): the
 quantiles (50, 90, 95, 99, 100 %) over the paths of each path's peak ratio
@@ -42,20 +42,33 @@ def peak_rows(ratios: np.ndarray, threshold: float) -> dict:
     return row
 
 
-def gain_sets(picks_files: list[Path]) -> dict[str, dict[str, dict]]:
-    """scale -> method -> {f_cut, b0, a} from compare_tuners picks.json files (first file wins)."""
+def gain_sets(picks_files: list[tuple[str, Path]]) -> dict[str, dict[str, dict]]:
+    """scale -> name -> {f_cut, b0, a} from (label, compare_tuners picks.json) pairs: each method's
+    pick named "LABEL METHOD" (or METHOD for an empty label). A name or a gain set met before keeps
+    its first name, so one set is judged once."""
     sets: dict[str, dict[str, dict]] = {}
-    for path in picks_files:
+    for label, path in picks_files:
         for scale, methods in json.loads(Path(path).read_text())["picks"].items():
+            named = sets.setdefault(scale, {})
             for name, g in methods.items():
-                sets.setdefault(scale, {}).setdefault(name, {k: float(g[k]) for k in PARAMS})
+                g = {k: float(g[k]) for k in PARAMS}
+                name = f"{label} {name}" if label else name
+                if name not in named and g not in named.values():
+                    named[name] = g
     return sets
+
+
+def picks_arg(text: str) -> tuple[str, Path]:
+    """--picks [LABEL=]PATH -> (LABEL or "", PATH)."""
+    label, _, path = text.rpartition("=")
+    return label, Path(path)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True)
-    ap.add_argument("--picks", action="append", required=True, help="a compare_tuners picks.json (repeatable)")
+    ap.add_argument("--picks", action="append", required=True, type=picks_arg, metavar="[LABEL=]PATH",
+                    help="a compare_tuners picks.json, its picks named 'LABEL METHOD' (repeatable)")
     ap.add_argument("--kinds", default="wrist", help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}")
     ap.add_argument("--out", default="out/peak_tails")
     args = ap.parse_args(argv)
@@ -63,10 +76,10 @@ def main(argv=None) -> int:
     if not kinds or set(kinds) - set(HOLDOUT_KINDS):
         ap.error(f"--kinds must name some of {list(HOLDOUT_KINDS)}, got {args.kinds!r}")
     cfg = load_config(Path(args.config))
-    missing = [p for p in args.picks if not Path(p).is_file()]
+    missing = [str(p) for _, p in args.picks if not p.is_file()]
     if missing:
         ap.error(f"--picks: no such file {missing[0]}")
-    sets = gain_sets([Path(p) for p in args.picks])
+    sets = gain_sets(args.picks)
     from fdc_jax.common.devices import set_cpu_devices
     set_cpu_devices()
     import jax

@@ -161,10 +161,15 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
                       (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be"),
                       (loaded + 'constraint = "barrier"\n', "constraint must be"),
                       (loaded + "train_margin = 1.0\n", "train_margin must be a number in"),
+                      (loaded + "gradient_paths = 63\n", "gradient_paths must be a whole number >= the 64"),
                       (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
+    # a budget that buys less than one epoch of the gradient tuner's paths is refused before it runs
+    cfg = {**ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload_fresh.toml"), "n_trials": 16}
+    with pytest.raises(ValueError, match="buys 3 steps of 64 paths, less than one epoch of its 384"):
+        ct.run_gradient({f"p{i}": None for i in range(384)}, 0.5, cfg, tmp_path, (1.0, 1.0), 100)
     with pytest.raises(SystemExit) as e:  # --methods names only known methods, before any compute
         ct.main(["--config", str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml"),
                  "--out", str(tmp_path / "o"), "--methods", "sobol,grid"])

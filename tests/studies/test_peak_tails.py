@@ -26,13 +26,17 @@ def test_peak_rows_are_quantiles_and_fractions(pt):
     assert bad["above_1"] == 0.5 and bad["q50"] == 0.5 and bad["q100"] == np.inf
 
 
-def test_gain_sets_merge_picks_files_first_wins(pt, tmp_path):
+def test_gain_sets_name_each_pick_once(pt, tmp_path):
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     a.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 400.0, "b0": 50.0, "a": 0.08}}}}))
     b.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 1.0, "b0": 1.0, "a": 0.01},
                                                "gradient": {"f_cut": 450.0, "b0": 33.0, "a": 0.03}}}}))
-    sets = pt.gain_sets([a, b])
+    sets = pt.gain_sets([("", a), ("", b)])
     assert sets["0.5"]["sobol"]["f_cut"] == 400.0 and sets["0.5"]["gradient"]["b0"] == 33.0
+    sets = pt.gain_sets([("first", a), ("second", b), ("again", a)])  # labelled; a set met before is judged once
+    assert list(sets["0.5"]) == ["first sobol", "second sobol", "second gradient"]
+    assert pt.picks_arg("full=x/picks.json") == ("full", pt.Path("x/picks.json"))
+    assert pt.picks_arg("x/picks.json") == ("", pt.Path("x/picks.json"))
 
 
 def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
@@ -47,6 +51,12 @@ def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
     np.testing.assert_array_equal(np.asarray(whole["holdout"]["elbow"][1]), np.asarray(sub["holdout"]["elbow"][1]))
     kg = np.asarray(whole["train"][1])
     assert kg.shape == (3,) and np.all((kg >= 0) & (kg <= 3))
+    assert whole["gradient_b"] is whole["train_b"]  # no gradient_paths: the gradient tuner's are the training paths
+    more = ct.study_paths({**cfg, "gradient_paths": 6}, kinds=(), nonsingular_holdout=False)
+    assert more["gradient_b"].t.shape[0] == 6  # 3 more: 2 crossings and 1 figure-eight, the training mix
+    for x, y in zip(more["gradient_b"], whole["train_b"]):
+        np.testing.assert_array_equal(np.asarray(x)[:3], np.asarray(y))
+    assert not np.array_equal(np.asarray(more["gradient_b"].q0[3]), np.asarray(whole["train_b"].q0[0]))
 
 
 def test_bad_kinds_exit_2_before_compute(pt, tmp_path, capsys):
