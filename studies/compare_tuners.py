@@ -404,16 +404,19 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed):
         np.concatenate(w_all)[:cfg["n_trials"]]
 
 
-def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient", resume=False):
+def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient", resume=False,
+                 budget_paths=None):
     """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters
-    theta0: its cost and run folder ("run_dir"; the pick is `select_iterate`'s).
+    theta0: its cost and run folder ("run_dir"; the pick is `select_iterate`'s). The budget is the
+    sweep's on `budget_paths` paths (default: all of train_trajs; with gradient_paths, the shared set).
 
     resume: continue from the checkpoint a killed study left in out/TAG_sSCALE (`run_tune`'s resume,
     which refuses a checkpoint of another config); otherwise that folder starts afresh."""
     from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
     from fdc_jax.studies.tune_run import run_tune
     # the budget is the sweep's, on the shared training set; the tuner may draw its steps from more paths
-    n_shared, n_train = cfg["n_train"] + cfg.get("nonsingular_train", 0), len(train_trajs)
+    n_train = len(train_trajs)
+    n_shared = n_train if budget_paths is None else int(budget_paths)
     m, k = cfg["grad_batch"], int(cfg.get("line_search", 0))
     cost = 3 + k  # rollouts per step and path: forward, recomputed forward, backward; k line-search trials
     budget = int(fraction * cfg["n_trials"] * n_shared * T) - int(cfg.get("select_iterates", 0)) * n_shared * T
@@ -556,7 +559,8 @@ def main(argv=None):
                 _log(f"scale {scale} {name}: tuning")
                 info = run_gradient(train, scale, cfg, out, refs, T,
                                     theta0=None if name == "gradient" else start[0], fraction=fraction,
-                                    tag="gradient" if name == "gradient" else "warm_gradient", resume=args.resume)
+                                    tag="gradient" if name == "gradient" else "warm_gradient", resume=args.resume,
+                                    budget_paths=int(train_b.t.shape[0]))
                 sel = select_iterate(ev, train_j, refs, cfg, info.pop("run_dir"), start)
                 info.update(row_steps=info["row_steps"] + cost[0] + sel.pop("select_row_steps"),
                             wall_s=time.perf_counter() - t0)

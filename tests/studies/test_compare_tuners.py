@@ -169,7 +169,7 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     # a budget that buys less than one epoch of the gradient tuner's paths is refused before it runs
     cfg = {**ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload_fresh.toml"), "n_trials": 16}
     with pytest.raises(ValueError, match="buys 3 steps of 64 paths, less than one epoch of its 384"):
-        ct.run_gradient({f"p{i}": None for i in range(384)}, 0.5, cfg, tmp_path, (1.0, 1.0), 100)
+        ct.run_gradient({f"p{i}": None for i in range(384)}, 0.5, cfg, tmp_path, (1.0, 1.0), 100, budget_paths=64)
     with pytest.raises(SystemExit) as e:  # --methods names only known methods, before any compute
         ct.main(["--config", str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml"),
                  "--out", str(tmp_path / "o"), "--methods", "sobol,grid"])
