@@ -492,7 +492,7 @@ def main(argv=None):
     import pandas as pd
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
-    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.control.limits import paper_limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot, with_payload
     from fdc_jax.studies.designs import payload_bands
@@ -520,7 +520,7 @@ def main(argv=None):
     lim = paper_limits()
     rows, picks, trials = [], {}, []
     for scale in cfg["scales"]:
-        limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
+        limits = lim.scaled(scale)
         config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
         ev = Evaluator(nominal, config, limits, real)

@@ -72,7 +72,7 @@ def main(argv=None):
     from fdc_jax.common.files import markdown_table
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
-    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.control.limits import paper_limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot
     from fdc_jax.sim.rollout import simulate
@@ -92,7 +92,7 @@ def main(argv=None):
     pick = np.unique(np.linspace(0, n - 1, min(args.paths, n)).round().astype(int))  # crossings and figure-eights
     trajs = jax.tree_util.tree_map(lambda x: jnp.asarray(np.asarray(x)[pick]), trajs)
     lim = paper_limits()
-    limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
+    limits = lim.scaled(scale)
     judged = mode("JD+CFS", saturation=cfg.get("saturation", "continuous"), nric=real is not None,
                   governor=cfg.get("governor", "none"), margin=cfg["margin"])
     base = paper()

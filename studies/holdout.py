@@ -129,7 +129,7 @@ def main(argv=None):
     from fdc_jax.common.files import atomic_write_bytes, markdown_table
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
-    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.control.limits import paper_limits
     from fdc_jax.model.robot import load_robot, with_payload
     from fdc_jax.sim.metrics import within_limits
     from fdc_jax.sim.rollout import simulate
@@ -166,7 +166,7 @@ def main(argv=None):
                 continue
             if "scales" in cand and scale not in cand["scales"]:  # a pick tuned for another scale
                 continue
-            limits = Limits(lim.qd_max * scale, lim.qdd_max * scale)
+            limits = lim.scaled(scale)
             config = mode(cand.get("mode", "JD+CFS"), nric=cfg["nric"], governor=cand.get("governor", "none"),
                           margin=cand.get("margin", 0.95), start=cand.get("start", "rest"),
                           **({"jerk_time": cand["jerk_time"]} if "jerk_time" in cand else {}),

@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     import pandas as pd
     from fdc_jax.common.files import markdown_table
     from fdc_jax.control.config import mode
-    from fdc_jax.control.limits import Limits, paper_limits
+    from fdc_jax.control.limits import paper_limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot
     from fdc_jax.studies.results import device_label
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
             continue
         config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
-        ev = Evaluator(nominal, config, Limits(lim.qd_max * scale, lim.qdd_max * scale), real)
+        ev = Evaluator(nominal, config, lim.scaled(scale), real)
         theta = np.log([[g[k] for k in PARAMS] for g in named.values()])
         for set_name, p in sets_of.items():
             m = ev(theta, p)

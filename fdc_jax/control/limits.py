@@ -28,6 +28,10 @@ class Limits:
     def nv(self) -> int:
         return int(self.qd_max.shape[-1])
 
+    def scaled(self, s) -> Limits:
+        """Both limits times s (a limit scale such as 0.5 x eq. (24), or 1 - a margin)."""
+        return Limits(self.qd_max * s, self.qdd_max * s)
+
 
 def make_limits(qd_max_deg, qdd_max_deg, nv: int | None = None) -> Limits:
     """Validated `Limits` from degrees: |qdot_i| <= qd_max_i, |qddot_i| <= qdd_max_i.

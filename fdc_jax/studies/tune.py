@@ -292,18 +292,16 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
     base = cfg.base.gains(st.dt, control.impedance)
     base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), base)
     full = cfg.limits.limits()
-    lim = Limits(qd_max=jnp.asarray(full.qd_max * (1 - ts.margin), dtype),
-                 qdd_max=jnp.asarray(full.qdd_max * (1 - ts.margin), dtype))
+    cast = lambda lim: jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), lim)  # scaled first, then cast to the dtype
     ratio = cfg.base.damping_ratio if cfg.base.D is None else \
         float(np.mean(np.asarray(base.D) / (st.dt * np.asarray(base.K))))
     nominal = study_robot(st, dtype)
     return TuneProblem(nominal=nominal,
                        real=real_plant_for(nominal, st.real_model, dtype=dtype)[0] if st.nric else None,
-                       base=base, control=control, limits=lim, params=ts.params, chunk=ts.chunk,
+                       base=base, control=control, limits=cast(full.scaled(1 - ts.margin)), params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
                        temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search,
-                       control_limits=Limits(qd_max=jnp.asarray(full.qd_max, dtype),
-                                             qdd_max=jnp.asarray(full.qdd_max, dtype)))
+                       control_limits=cast(full))
 
 
 def _trajectories(spec, given, st, dtype):
