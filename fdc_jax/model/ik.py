@@ -179,7 +179,7 @@ def ik_scan(robot: Robot, p: jax.Array, R: jax.Array, history: jax.Array
 
 
 _ik_scan_jit = jax.jit(ik_scan)
-_SCAN_CHUNK = 256  # poses per compiled `ik_scan` call (one compilation for every path length)
+_SCAN_CHUNK = 256  # poses per compiled `ik_scan` call (one compilation for every path length > 1)
 
 
 def as_float64(robot: Robot) -> Robot:
@@ -249,13 +249,14 @@ def ik_along(robot: Robot, p, R, q_seed=None, check: bool = True):
         if not np.all(np.isfinite(x)):
             raise ValueError(f"ik_along: {name} contains NaN or inf")
     n, outs = len(p), []
+    chunk = 1 if n == 1 else _SCAN_CHUNK  # a single pose (solve_ik) gets its own kernel, not 255 padded solves
     with jax.enable_x64(True):
         r64 = as_float64(robot)
         history = np.stack([q_seed] * 3)
-        for k in range(0, n, _SCAN_CHUNK):
-            pk, Rk = p[k:k + _SCAN_CHUNK], R[k:k + _SCAN_CHUNK]
+        for k in range(0, n, chunk):
+            pk, Rk = p[k:k + chunk], R[k:k + chunk]
             m = len(pk)
-            pad = _SCAN_CHUNK - m  # repeat the last pose; those solutions are dropped
+            pad = chunk - m  # repeat the last pose; those solutions are dropped
             pk = np.concatenate([pk, np.repeat(pk[-1:], pad, axis=0)])
             Rk = np.concatenate([Rk, np.repeat(Rk[-1:], pad, axis=0)])
             out, history = _ik_scan_jit(r64, jnp.asarray(pk), jnp.asarray(Rk), jnp.asarray(history))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -64,6 +65,8 @@ def singular_crossing(robot: Robot, spec: SingularSpec, duration: float, dt: flo
     return from_joint_path(robot, q, qd, qdd, dt)
 
 
+_chain_terms = jax.jit(functools.partial(robot_terms, backend="chain"))  # one compile, not op by op per line
+
 LOST_BLEND = 0.5  # tan of the angle between a singular line and the arm's reachable twists
 LINE_SCALE = 0.2  # [m] per rad: weighs rotation against translation in twist norms
 
@@ -100,7 +103,7 @@ def singular_line(robot: Robot, spec: SingularSpec, duration: float, dt: float =
     with jax.enable_x64(True):
         r64 = ik.as_float64(robot)
         qs = np.asarray(spec.q_singular, dtype=np.float64)
-        terms = jax.device_get(robot_terms(r64, jnp.asarray(qs), jnp.zeros(robot.nv), backend="chain"))
+        terms = jax.device_get(_chain_terms(r64, jnp.asarray(qs), jnp.zeros(robot.nv)))
     J, P, Rs = (np.asarray(x, dtype=np.float64) for x in (terms.J, terms.p, terms.R))
     W = np.diag([1, 1, 1, LINE_SCALE, LINE_SCALE, LINE_SCALE])
     U, _, _ = np.linalg.svd(W @ J)
