@@ -36,6 +36,9 @@ mix (`study_paths`), while its budget stays the sweep's on the shared training s
 training J is judged there, as every pick's: a sampler compares its trials on one common set, a
 gradient step needs no comparison and can see a fresh sample of paths each time.
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
+`tuner_seed` (or `--tuner-seed`; default: `seed`) seeds the tuners' own draws only: the Sobol
+scramble, Optuna's samplers and the gradient tuner's data order (`tune.data_seed`). The paths and
+payloads keep `seed`, so runs that differ in it repeat one study with other draws of each tuner.
 
 With `nric = true` every rollout, in training and in judgement, drives the real plant
 (models/indy7_real.xml, its own 1 kg payload) through NRIC (eq. 6), and the limits bind the real
@@ -104,6 +107,9 @@ def load_config(path: Path) -> dict:
     if gp is not None and not (isinstance(gp, int) and not isinstance(gp, bool) and gp >= n_shared):
         raise ValueError(f"compare config {path}: gradient_paths must be a whole number >= the {n_shared} training "
                          f"paths, got {gp!r}")
+    ts = cfg.get("tuner_seed", 0)
+    if not (isinstance(ts, int) and not isinstance(ts, bool) and ts >= 0):
+        raise ValueError(f"compare config {path}: tuner_seed must be a whole number >= 0, got {ts!r}")
     tm = cfg.get("train_margin", 0.0)
     if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
         raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
@@ -442,7 +448,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "tracking": cfg.get("tracking", "ratio"),
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
                                      cfg.get("schedule", "constant")),
-                 "gradient_saturation": cfg.get("gradient_saturation", "smooth"), "line_search": k},
+                 "gradient_saturation": cfg.get("gradient_saturation", "smooth"), "line_search": k,
+                 **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {})},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }
@@ -473,12 +480,18 @@ def main(argv=None):
     ap.add_argument("--watchdog", type=float, metavar="S",
                     help="end the process (status 1, every thread's traceback on stderr) when one vmapped"
                          " evaluation runs longer than S seconds; continue with --resume")
+    ap.add_argument("--tuner-seed", type=int, metavar="N",
+                    help="the tuners' own seed, replacing the config's `tuner_seed` (the paths keep `seed`)")
     args = ap.parse_args(argv)
+    if args.tuner_seed is not None and args.tuner_seed < 0:
+        ap.error(f"--tuner-seed must be >= 0, got {args.tuner_seed}")
     if args.watchdog is not None and not args.watchdog > 0:
         ap.error(f"--watchdog must be > 0 seconds, got {args.watchdog}")
     global WATCHDOG_S
     WATCHDOG_S = args.watchdog
     cfg = load_config(Path(args.config))
+    if args.tuner_seed is not None:
+        cfg["tuner_seed"] = args.tuner_seed
     if args.methods:
         cfg["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
         unknown = set(cfg["methods"]) - set(METHODS)
@@ -504,7 +517,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    seed = cfg["seed"]
+    seed = cfg.get("tuner_seed", cfg["seed"])  # the tuners' own draws; the paths and payloads keep cfg["seed"]
     nominal = load_robot()
     real = real_plant_for(nominal)[0] if cfg.get("nric") else None  # as the gradient tuner's study.nric
     paths = study_paths(cfg)

@@ -26,7 +26,7 @@ from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.designs import trajectory_digest
 from fdc_jax.model.robot import with_payload
-from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _batches, _memory, _optimizer, initial_multipliers, make_problem, make_step
+from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _memory, _optimizer, data_order, initial_multipliers, make_problem, make_step
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, RunState, load_checkpoint, save_checkpoint
 
 
@@ -81,9 +81,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     def mult_of(idx):  # what the step sees: the batch members' multiplier rows for per_path
         return Multipliers(mult.lam[idx], mult.rho) if per_path else mult
 
-    # The data order of the whole run, fixed up front from the seed: a resumed run replays it.
-    rng = np.random.default_rng(st.seed)
-    schedule = [_batches(n_train, m, rng) for _ in range(ts.epochs)]
+    schedule = data_order(cfg, n_train, m)
     flat = [(e, i, idx) for e, epoch in enumerate(schedule) for i, idx in enumerate(epoch)]
     run = RunState(step=0, history=[], prev_g=None, epoch_g=[], member_g=np.zeros((n_train, 2)))
     chash = config_hash(cfg, extra=trajectory_digest(train_trajs))

@@ -162,7 +162,9 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
                       (loaded + 'constraint = "barrier"\n', "constraint must be"),
                       (loaded + "train_margin = 1.0\n", "train_margin must be a number in"),
                       (loaded + "gradient_paths = 63\n", "gradient_paths must be a whole number >= the 64"),
-                      (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in")]:
+                      (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in"),
+                      (loaded + "tuner_seed = -3\n", "tuner_seed must be a whole number >= 0"),
+                      (loaded + "tuner_seed = 1.5\n", "tuner_seed must be a whole number >= 0")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
@@ -173,6 +175,10 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     with pytest.raises(SystemExit) as e:  # --methods names only known methods, before any compute
         ct.main(["--config", str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml"),
                  "--out", str(tmp_path / "o"), "--methods", "sobol,grid"])
+    assert e.value.code == 2 and not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as e:
+        ct.main(["--config", str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml"),
+                 "--out", str(tmp_path / "o"), "--tuner-seed", "-1"])
     assert e.value.code == 2 and not (tmp_path / "o").exists()
 
 

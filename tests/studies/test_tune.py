@@ -20,7 +20,7 @@ from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, TuneProblem
-from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, gradient_step_cost
+from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, data_order, gradient_step_cost
 from fdc_jax.studies.config import config_hash
 from fdc_jax.studies.tune_run import run_tune
 from testlib import wrist_line
@@ -224,6 +224,25 @@ def test_line_search_is_read_and_hashed_only_when_set():
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="tune.line_search"):
             parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": bad}})
+
+
+def test_data_seed_reorders_the_same_paths_and_is_hashed_only_when_set():
+    """tune.data_seed draws the data order (study.seed where it is None): other seeds give other
+    batches of the same epochs, each epoch still every path once."""
+    base = {**TUNE, "tune": {**TUNE["tune"], "epochs": 3, "batch_size": 4}}
+    default = parse_study_config(base)
+    same = parse_study_config({**base, "tune": {**base["tune"], "data_seed": 0}})
+    other = parse_study_config({**base, "tune": {**base["tune"], "data_seed": 7}})
+    order = lambda cfg: [[i.tolist() for i in ep] for ep in data_order(cfg, 10, 4)]
+    assert default.tune.data_seed is None and order(default) == order(same)  # study.seed is 0
+    assert order(other) != order(default)
+    for ep in order(other):  # 10 paths in 3 batches of 4: each path once, the last batch topped up
+        flat = sum(ep, [])
+        assert len(ep) == 3 and sorted(set(flat)) == list(range(10)) and len(flat) == 12
+    assert "data_seed" not in default.to_dict()["tune"] and config_hash(default) != config_hash(other)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="tune.data_seed"):
+            parse_study_config({**base, "tune": {**base["tune"], "data_seed": bad}})
 
 
 def test_cosine_schedule_settles_and_exact_saturation_is_the_judged_one():
