@@ -1,0 +1,141 @@
+"""One compare_tuners study repeated with other tuner seeds: each tuner's spread, and how often one beats another.
+
+    python studies/tuner_seeds.py --seed 0=DIR[,DIR...] --seed 1=DIR ... [--against gradient] --out DIR
+
+Each `--seed N=DIRS` names the result folders (`studies/compare_tuners.py --tuner-seed N`) that hold
+the rows of tuner seed N; a seed's rows may come from several folders of one study (the samplers in
+one process, the gradient tuner in another: they must share the paths, payloads and budget, which
+is checked on their configs, `methods` and the gradient tuner's own keys aside). A method found in
+several folders of a seed takes the last folder's row. The paper's rows do not depend on the tuner
+seed and are kept once.
+
+Writes DIR/seeds.csv (one row per method and seed) and DIR/summary.md: per method, the mean, min
+and max over seeds of the fraction of held-out crossings inside, of all held-out paths inside
+(crossings and figure-eights), the mean position error on the crossings [mm], and holdout_J_mix;
+and, for `--against` (default: gradient) against every other tuner, the share of seed pairs
+(its seed i, the other's seed j) in which it meets the issue's bar: lower held-out error on the
+crossings at an equal or higher fraction of them inside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+PAPER_ROWS = ("paper (JD+CFS)", "paper (study controller)")
+# compare_tuners keys that only the gradient tuner reads: folders of one study may differ in them
+GRADIENT_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "constraint", "select_iterates",
+                 "learning_rate", "schedule", "chunk", "gradient_saturation", "warm_start_fraction",
+                 "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
+METRICS = ("inside_all", "inside_heldout", "err_mm_all", "holdout_J_mix")
+
+
+def _seed_arg(text: str) -> tuple[int, list[Path]]:
+    seed, sep, dirs = text.partition("=")
+    if not sep or not seed.strip().isdigit() or not dirs.strip():
+        raise argparse.ArgumentTypeError(f"expected N=DIR[,DIR...], got {text!r}")
+    return int(seed), [Path(d) for d in dirs.split(",") if d.strip()]
+
+
+def read_seed(seed: int, dirs: list[Path], study: dict | None) -> tuple[pd.DataFrame, dict]:
+    """The rows of one tuner seed from its folders, with `inside_heldout`; `study`: the config every
+    folder must match outside GRADIENT_KEYS (None: the first folder's)."""
+    frames = []
+    for d in dirs:
+        for f in ("results.csv", "picks.json"):
+            if not (d / f).is_file():
+                raise ValueError(f"seed {seed}: {d} has no {f}")
+        meta = json.loads((d / "picks.json").read_text())
+        cfg = {k: v for k, v in meta["config"].items() if k not in GRADIENT_KEYS}
+        study = cfg if study is None else study
+        if cfg != study:
+            diff = sorted(k for k in set(cfg) | set(study) if cfg.get(k) != study.get(k))
+            raise ValueError(f"seed {seed}: {d} is another study (its config differs in {', '.join(diff)})")
+        if int(meta["config"].get("tuner_seed", meta["config"]["seed"])) != seed:
+            raise ValueError(f"seed {seed}: {d} was tuned with tuner seed "
+                             f"{meta['config'].get('tuner_seed', meta['config']['seed'])}")
+        df = pd.read_csv(d / "results.csv")
+        n_cross = sum(meta["n_holdout"].values())
+        n_ns = int(meta.get("n_holdout_nonsingular", 0))
+        ns = df["heldout_ns_inside"] if n_ns else 0.0
+        df["inside_heldout"] = (n_cross * df["inside_all"] + n_ns * ns) / (n_cross + n_ns)
+        frames.append(df)
+    df = pd.concat(frames).drop_duplicates("method", keep="last")
+    return df.assign(tuner_seed=seed), study
+
+
+def beats(a: pd.Series, b: pd.Series) -> bool:
+    """The issue's bar: lower held-out crossing error at an equal or higher fraction of them inside."""
+    return bool(a.err_mm_all < b.err_mm_all and a.inside_all >= b.inside_all)
+
+
+def summarize(rows: pd.DataFrame, against: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    tuners = rows[~rows.method.isin(PAPER_ROWS)]
+    paper = rows[rows.method.isin(PAPER_ROWS)].drop_duplicates("method")
+    agg = []
+    for method, g in itertools.chain(paper.groupby("method", sort=False), tuners.groupby("method", sort=False)):
+        r = {"method": method, "seeds": len(g)}
+        for m in METRICS:
+            r.update({f"{m}_mean": g[m].mean(), f"{m}_min": g[m].min(), f"{m}_max": g[m].max()})
+        agg.append(r)
+    pairs = []
+    mine = tuners[tuners.method == against]
+    for other, g in tuners[tuners.method != against].groupby("method", sort=False):
+        won = [beats(a, b) for (_, a), (_, b) in itertools.product(mine.iterrows(), g.iterrows())]
+        pairs.append({"method": against, "against": other, "pairs": len(won), "won": int(sum(won)),
+                      "share": float(np.mean(won)) if won else float("nan")})
+    for name in PAPER_ROWS[1:]:  # and against the paper's gains under the study's controller
+        ref = paper[paper.method == name]
+        if len(ref) and len(mine):
+            won = [beats(a, ref.iloc[0]) for _, a in mine.iterrows()]
+            pairs.append({"method": against, "against": name, "pairs": len(won), "won": int(sum(won)),
+                          "share": float(np.mean(won))})
+    return pd.DataFrame(agg), pd.DataFrame(pairs)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=DIR[,DIR...]")
+    ap.add_argument("--against", default="gradient", help="the tuner judged against the others (default: gradient)")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    seeds = [s for s, _ in args.seed]
+    if len(set(seeds)) != len(seeds):
+        ap.error(f"--seed: a seed is named twice: {seeds}")
+    try:
+        frames, study = [], None
+        for seed, dirs in args.seed:
+            df, study = read_seed(seed, dirs, study)
+            frames.append(df)
+    except ValueError as exc:
+        ap.error(str(exc))
+    rows = pd.concat(frames, ignore_index=True)
+    if args.against not in set(rows.method):
+        ap.error(f"--against: no rows of {args.against!r} (methods: {sorted(set(rows.method))})")
+    from fdc_jax.common.files import markdown_table
+    agg, pairs = summarize(rows, args.against)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    keep = ["tuner_seed", "method", "f_cut", "b0", "a", "train_J", *METRICS, "heldout_ns_inside", "err_mm_wrist",
+            "err_mm_elbow", "err_mm_shoulder", "heldout_ns_err_mm", "nonsingular_err_vs_paper"]
+    rows[[c for c in keep if c in rows]].to_csv(out / "seeds.csv", index=False)
+    text = (f"Tuner seeds {sorted(seeds)}; the paper's rows do not depend on them.\n\n"
+            + markdown_table(agg.round(4)) + "\n\n" + f"{args.against} against each tuner, over seed pairs "
+            "(lower held-out crossing error at an equal or higher fraction inside):\n\n" + markdown_table(pairs))
+    (out / "summary.md").write_text(text + "\n")
+    with pd.option_context("display.width", 250, "display.max_columns", 30):
+        print(rows[[c for c in keep if c in rows]].round(4).to_string(index=False))
+        print(agg.round(4).to_string(index=False))
+        print(pairs.to_string(index=False))
+    print(f"wrote {out}/seeds.csv, summary.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

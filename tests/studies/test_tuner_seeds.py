@@ -1,0 +1,70 @@
+"""studies/tuner_seeds.py: rows of one study gathered per tuner seed, checked to be one study, and
+the issue's bar counted over seed pairs."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from testlib import load_study
+
+CFG = {"seed": 0, "duration": 4.0, "n_train": 56, "mu": 100.0, "grad_batch": 64, "methods": ["sobol"]}
+
+
+@pytest.fixture(scope="module")
+def ts():
+    return load_study("tuner_seeds")
+
+
+def _folder(path, rows, tuner_seed=None, **cfg):
+    path.mkdir()
+    config = {**CFG, **cfg, **({"tuner_seed": tuner_seed} if tuner_seed is not None else {})}
+    (path / "picks.json").write_text(json.dumps({"config": config, "n_holdout": {"wrist": 3, "elbow": 1},
+                                                 "n_holdout_nonsingular": 4}))
+    pd.DataFrame(rows).to_csv(path / "results.csv", index=False)
+
+
+def _row(method, inside, err, ns_inside=1.0):
+    return {"method": method, "f_cut": 300.0, "b0": 50.0, "a": 0.04, "train_J": -1.0, "inside_all": inside,
+            "err_mm_all": err, "holdout_J_mix": -err / 10, "heldout_ns_inside": ns_inside}
+
+
+def test_seeds_gather_and_the_bar_counts_pairs(ts, tmp_path):
+    paper = _row("paper (study controller)", 1.0, 20.0)
+    _folder(tmp_path / "s0", [paper, _row("sobol", 1.0, 19.0, ns_inside=0.5), _row("gradient", 1.0, 30.0)])
+    _folder(tmp_path / "g0", [paper, _row("gradient", 1.0, 18.5)], grad_batch=4, gradient_paths=384)
+    _folder(tmp_path / "s1", [paper, _row("sobol", 0.75, 18.0), _row("gradient", 0.75, 18.2)], tuner_seed=1)
+    assert ts.main(["--seed", f"0={tmp_path / 's0'},{tmp_path / 'g0'}", "--seed", f"1={tmp_path / 's1'}",
+                    "--out", str(tmp_path / "out")]) == 0
+    rows = pd.read_csv(tmp_path / "out" / "seeds.csv")
+    grad0 = rows[(rows.method == "gradient") & (rows.tuner_seed == 0)].iloc[0]
+    assert grad0.err_mm_all == 18.5  # the later folder's row of a method
+    sob0 = rows[(rows.method == "sobol") & (rows.tuner_seed == 0)].iloc[0]
+    assert sob0.inside_heldout == pytest.approx((4 * 1.0 + 4 * 0.5) / 8)  # crossings and figure-eights
+    agg, pairs = ts.summarize(rows, "gradient")
+    assert agg[agg.method == "paper (study controller)"].seeds.iloc[0] == 1  # kept once
+    sob = agg[agg.method == "sobol"].iloc[0]
+    assert sob.seeds == 2 and sob.err_mm_all_min == 18.0 and sob.inside_all_mean == 0.875
+    vs = pairs.set_index("against")
+    # gradient (18.5, 1.0) beats sobol (19.0, 1.0) but not (18.0, 0.75): lower error is not enough
+    # where the other keeps more inside, nor more inside where the error is higher; (18.2, 0.75)
+    # beats neither; against the paper (20.0, 1.0): seed 0 only
+    assert (vs.loc["sobol", "pairs"], vs.loc["sobol", "won"]) == (4, 1)
+    assert (vs.loc["paper (study controller)", "pairs"], vs.loc["paper (study controller)", "won"]) == (2, 1)
+
+
+def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
+    _folder(tmp_path / "a", [_row("sobol", 1.0, 19.0)])
+    _folder(tmp_path / "b", [_row("gradient", 1.0, 19.0)], duration=6.0)
+    _folder(tmp_path / "c", [_row("sobol", 1.0, 19.0)], tuner_seed=2)
+    for argv, msg in [(["--seed", f"0={tmp_path / 'a'},{tmp_path / 'b'}"], "another study (its config differs in duration)"),
+                      (["--seed", f"1={tmp_path / 'c'}"], "was tuned with tuner seed 2"),
+                      (["--seed", f"0={tmp_path / 'a'}", "--seed", f"0={tmp_path / 'a'}"], "a seed is named twice"),
+                      (["--seed", f"0={tmp_path / 'missing'}"], "has no results.csv"),
+                      (["--seed", "x=y"], "expected N=DIR"),
+                      (["--seed", f"0={tmp_path / 'a'}", "--against", "tpe"], "no rows of 'tpe'")]:
+        with pytest.raises(SystemExit) as e:
+            ts.main(argv + ["--out", str(tmp_path / "o")])
+        assert e.value.code == 2 and msg in capsys.readouterr().err
