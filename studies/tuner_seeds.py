@@ -1,6 +1,6 @@
 """One compare_tuners study repeated with other tuner seeds: each tuner's spread, and how often one beats another.
 
-    python studies/tuner_seeds.py --seed 0=DIR[,DIR...] --seed 1=DIR ... [--against gradient] --out DIR
+    python studies/tuner_seeds.py --seed 0=DIR[,DIR...] --seed 1=DIR ... --out DIR
 
 Each `--seed N=DIRS` names the result folders (`studies/compare_tuners.py --tuner-seed N`) that hold
 the rows of tuner seed N; a seed's rows may come from several folders of one study (the samplers in
@@ -12,9 +12,9 @@ seed and are kept once.
 Writes DIR/seeds.csv (one row per method and seed) and DIR/summary.md: per method, the mean, min
 and max over seeds of the fraction of held-out crossings inside, of all held-out paths inside
 (crossings and figure-eights), the mean position error on the crossings [mm], and holdout_J_mix;
-and, for `--against` (default: gradient) against every other tuner, the share of seed pairs
-(its seed i, the other's seed j) in which it meets the issue's bar: lower held-out error on the
-crossings at an equal or higher fraction of them inside.
+and for every two tuners A and B the share of seed pairs (A's seed i, B's seed j) in which A meets
+the issue's bar against B: lower held-out error on the crossings at an equal or higher fraction
+of them inside (and A against the paper's gains under the study's controller).
 """
 
 from __future__ import annotations
@@ -75,7 +75,10 @@ def beats(a: pd.Series, b: pd.Series) -> bool:
     return bool(a.err_mm_all < b.err_mm_all and a.inside_all >= b.inside_all)
 
 
-def summarize(rows: pd.DataFrame, against: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per method: its seeds and the mean, min and max of METRICS over them; and the bar matrix:
+    row A, column B, "won / pairs" over the seed pairs (A's seed i, B's seed j) in which A beats B
+    (`beats`), the paper's gains under the study's controller a column of one seed."""
     tuners = rows[~rows.method.isin(PAPER_ROWS)]
     paper = rows[rows.method.isin(PAPER_ROWS)].drop_duplicates("method")
     agg = []
@@ -84,25 +87,25 @@ def summarize(rows: pd.DataFrame, against: str) -> tuple[pd.DataFrame, pd.DataFr
         for m in METRICS:
             r.update({f"{m}_mean": g[m].mean(), f"{m}_min": g[m].min(), f"{m}_max": g[m].max()})
         agg.append(r)
-    pairs = []
-    mine = tuners[tuners.method == against]
-    for other, g in tuners[tuners.method != against].groupby("method", sort=False):
-        won = [beats(a, b) for (_, a), (_, b) in itertools.product(mine.iterrows(), g.iterrows())]
-        pairs.append({"method": against, "against": other, "pairs": len(won), "won": int(sum(won)),
-                      "share": float(np.mean(won)) if won else float("nan")})
-    for name in PAPER_ROWS[1:]:  # and against the paper's gains under the study's controller
-        ref = paper[paper.method == name]
-        if len(ref) and len(mine):
-            won = [beats(a, ref.iloc[0]) for _, a in mine.iterrows()]
-            pairs.append({"method": against, "against": name, "pairs": len(won), "won": int(sum(won)),
-                          "share": float(np.mean(won))})
-    return pd.DataFrame(agg), pd.DataFrame(pairs)
+    names = list(dict.fromkeys(tuners.method))
+    against = {n: tuners[tuners.method == n] for n in names}
+    against.update({n: paper[paper.method == n] for n in PAPER_ROWS[1:] if (paper.method == n).any()})
+    matrix = []
+    for a in names:
+        row = {"method": a}
+        for b, gb in against.items():
+            if b == a:
+                row[b] = "-"
+                continue
+            won = [beats(x, y) for (_, x), (_, y) in itertools.product(against[a].iterrows(), gb.iterrows())]
+            row[b] = f"{sum(won)} / {len(won)}"
+        matrix.append(row)
+    return pd.DataFrame(agg), pd.DataFrame(matrix)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=DIR[,DIR...]")
-    ap.add_argument("--against", default="gradient", help="the tuner judged against the others (default: gradient)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     seeds = [s for s, _ in args.seed]
@@ -116,23 +119,22 @@ def main(argv=None) -> int:
     except ValueError as exc:
         ap.error(str(exc))
     rows = pd.concat(frames, ignore_index=True)
-    if args.against not in set(rows.method):
-        ap.error(f"--against: no rows of {args.against!r} (methods: {sorted(set(rows.method))})")
     from fdc_jax.common.files import markdown_table
-    agg, pairs = summarize(rows, args.against)
+    agg, matrix = summarize(rows)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     keep = ["tuner_seed", "method", "f_cut", "b0", "a", "train_J", *METRICS, "heldout_ns_inside", "err_mm_wrist",
             "err_mm_elbow", "err_mm_shoulder", "heldout_ns_err_mm", "nonsingular_err_vs_paper"]
     rows[[c for c in keep if c in rows]].to_csv(out / "seeds.csv", index=False)
     text = (f"Tuner seeds {sorted(seeds)}; the paper's rows do not depend on them.\n\n"
-            + markdown_table(agg.round(4)) + "\n\n" + f"{args.against} against each tuner, over seed pairs "
-            "(lower held-out crossing error at an equal or higher fraction inside):\n\n" + markdown_table(pairs))
+            + markdown_table(agg.round(4)) + "\n\nSeed pairs in which the row's tuner beats the column's (lower "
+            "held-out crossing error at an equal or higher fraction of them inside), won / pairs:\n\n"
+            + markdown_table(matrix))
     (out / "summary.md").write_text(text + "\n")
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(rows[[c for c in keep if c in rows]].round(4).to_string(index=False))
         print(agg.round(4).to_string(index=False))
-        print(pairs.to_string(index=False))
+        print(matrix.to_string(index=False))
     print(f"wrote {out}/seeds.csv, summary.md")
     return 0
 

@@ -43,16 +43,18 @@ def test_seeds_gather_and_the_bar_counts_pairs(ts, tmp_path):
     assert grad0.err_mm_all == 18.5  # the later folder's row of a method
     sob0 = rows[(rows.method == "sobol") & (rows.tuner_seed == 0)].iloc[0]
     assert sob0.inside_heldout == pytest.approx((4 * 1.0 + 4 * 0.5) / 8)  # crossings and figure-eights
-    agg, pairs = ts.summarize(rows, "gradient")
+    agg, matrix = ts.summarize(rows)
     assert agg[agg.method == "paper (study controller)"].seeds.iloc[0] == 1  # kept once
     sob = agg[agg.method == "sobol"].iloc[0]
     assert sob.seeds == 2 and sob.err_mm_all_min == 18.0 and sob.inside_all_mean == 0.875
-    vs = pairs.set_index("against")
+    m = matrix.set_index("method")
     # gradient (18.5, 1.0) beats sobol (19.0, 1.0) but not (18.0, 0.75): lower error is not enough
     # where the other keeps more inside, nor more inside where the error is higher; (18.2, 0.75)
     # beats neither; against the paper (20.0, 1.0): seed 0 only
-    assert (vs.loc["sobol", "pairs"], vs.loc["sobol", "won"]) == (4, 1)
-    assert (vs.loc["paper (study controller)", "pairs"], vs.loc["paper (study controller)", "won"]) == (2, 1)
+    assert m.loc["gradient", "sobol"] == "1 / 4" and m.loc["gradient", "paper (study controller)"] == "1 / 2"
+    # sobol (18.0, 0.75) beats gradient (18.2, 0.75); (19.0, 1.0) beats (30.0, 1.0) of no one (replaced)
+    assert m.loc["sobol", "gradient"] == "1 / 4" and m.loc["sobol", "sobol"] == "-"
+    assert "paper (study controller)" not in m.index
 
 
 def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
@@ -63,8 +65,7 @@ def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
                       (["--seed", f"1={tmp_path / 'c'}"], "was tuned with tuner seed 2"),
                       (["--seed", f"0={tmp_path / 'a'}", "--seed", f"0={tmp_path / 'a'}"], "a seed is named twice"),
                       (["--seed", f"0={tmp_path / 'missing'}"], "has no results.csv"),
-                      (["--seed", "x=y"], "expected N=DIR"),
-                      (["--seed", f"0={tmp_path / 'a'}", "--against", "tpe"], "no rows of 'tpe'")]:
+                      (["--seed", "x=y"], "expected N=DIR")]:
         with pytest.raises(SystemExit) as e:
             ts.main(argv + ["--out", str(tmp_path / "o")])
         assert e.value.code == 2 and msg in capsys.readouterr().err
