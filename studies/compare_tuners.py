@@ -36,6 +36,7 @@ mix (`study_paths`), while its budget stays the sweep's on the shared training s
 training J is judged there, as every pick's: a sampler compares its trials on one common set, a
 gradient step needs no comparison and can see a fresh sample of paths each time.
 `methods` (default: all of `METHODS`) runs only some; the paper's rows are always judged.
+`clip_norm` c clips the gradient tuner's gradient to global norm c before adam (`tune.clip_norm`).
 `tuner_seed` (or `--tuner-seed`; default: `seed`) seeds the tuners' own draws only: the Sobol
 scramble, Optuna's samplers and the gradient tuner's data order (`tune.data_seed`). The paths and
 payloads keep `seed`, so runs that differ in it repeat one study with other draws of each tuner.
@@ -110,6 +111,9 @@ def load_config(path: Path) -> dict:
     ts = cfg.get("tuner_seed", 0)
     if not (isinstance(ts, int) and not isinstance(ts, bool) and ts >= 0):
         raise ValueError(f"compare config {path}: tuner_seed must be a whole number >= 0, got {ts!r}")
+    cn = cfg.get("clip_norm")
+    if cn is not None and not (isinstance(cn, (int, float)) and not isinstance(cn, bool) and cn > 0):
+        raise ValueError(f"compare config {path}: clip_norm must be a number > 0, got {cn!r}")
     tm = cfg.get("train_margin", 0.0)
     if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
         raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
@@ -449,7 +453,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
                                      cfg.get("schedule", "constant")),
                  "gradient_saturation": cfg.get("gradient_saturation", "smooth"), "line_search": k,
-                 **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {})},
+                 **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {}),
+                 **({"clip_norm": float(cfg["clip_norm"])} if cfg.get("clip_norm") is not None else {})},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }

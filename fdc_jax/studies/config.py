@@ -210,6 +210,7 @@ class TuneSettings:
     gradient_saturation: str = "smooth"  # "exact": train through the study's own saturation (a.e. differentiable)
     line_search: int = 0  # k > 0: each step takes the best of 1, 1/2, ..., 2^-(k-1) of adam's update, or none
     data_seed: int | None = None  # of the data order (which paths each step sees); None: study.seed
+    clip_norm: float | None = None  # the gradient's global norm is clipped to this before adam; None: not clipped
 
 
 @dataclasses.dataclass(frozen=True)
@@ -237,7 +238,7 @@ class TuneConfig:
 # sweep or tuning run started before they existed still resumes.
 _LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_time": JERK_TIME},
                    "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth",
-                            "line_search": 0, "data_seed": None},
+                            "line_search": 0, "data_seed": None, "clip_norm": None},
                    **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
 
 
@@ -255,8 +256,8 @@ def config_hash(cfg, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
     fields added later left out while at their defaults: study.governor "none", study.margin 0.95,
     study.jerk_time 0.05 s, tune.tracking "ratio",
-    tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0, tune.data_seed None, no
-    payload_kg of train or holdout).
+    tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0, tune.data_seed and
+    tune.clip_norm None, no payload_kg of train or holdout).
 
     Args:
       cfg: a study config dataclass.

@@ -247,6 +247,7 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         gradient_saturation=r.string(t, "tune", "gradient_saturation", d.gradient_saturation, GRADIENT_SATURATIONS),
         line_search=r.number(t, "tune", "line_search", d.line_search, integer=True, nonnegative=True),
         data_seed=r.number(t, "tune", "data_seed", None, integer=True, nonnegative=True),
+        clip_norm=r.number(t, "tune", "clip_norm", None, positive=True),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
     for key, low in (("rho_growth", 1), ("sharpness", 1)):
         if getattr(s, key) < low:

@@ -342,14 +342,22 @@ def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformatio
     then decays the same way. adam's first steps are about the step size whatever the gradient's
     scale, so a run started from a good point (a sweep's best) moves away from it at full size
     under "cosine"; the warm-up keeps its first steps small.
+
+    With tune.clip_norm c the gradient's global norm is clipped to c first. adam is blind to the
+    gradient's scale but not to its scale over time: one step on which a path leaves the limits
+    can give the penalty a gradient 1000x the others, and adam's second moment (beta2 = 0.999)
+    then keeps that step's direction for the rest of a short run. Clipped, it counts as a few
+    ordinary steps.
     """
     ts, n = cfg.tune, max(n_steps, 1)
     if ts.schedule == "cosine":
-        return optax.adam(optax.cosine_decay_schedule(ts.learning_rate, n))
-    if ts.schedule == "warmup_cosine":
+        opt = optax.adam(optax.cosine_decay_schedule(ts.learning_rate, n))
+    elif ts.schedule == "warmup_cosine":
         warm = max(1, round(WARMUP_FRACTION * n))
-        return optax.adam(optax.warmup_cosine_decay_schedule(0.0, ts.learning_rate, warm, max(n, warm + 1)))
-    return optax.adam(ts.learning_rate)
+        opt = optax.adam(optax.warmup_cosine_decay_schedule(0.0, ts.learning_rate, warm, max(n, warm + 1)))
+    else:
+        opt = optax.adam(ts.learning_rate)
+    return opt if ts.clip_norm is None else optax.chain(optax.clip_by_global_norm(ts.clip_norm), opt)
 
 
 def _memory(compiled) -> dict:

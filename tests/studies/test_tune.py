@@ -245,6 +245,35 @@ def test_data_seed_reorders_the_same_paths_and_is_hashed_only_when_set():
             parse_study_config({**base, "tune": {**base["tune"], "data_seed": bad}})
 
 
+def test_clip_norm_keeps_one_spike_from_steering_the_steps_after_it():
+    """tune.clip_norm: adam after one gradient 1000x the others keeps its direction for steps
+    (beta2 = 0.999); clipped to the ordinary gradients' norm first, the steps soon follow them."""
+    base = {**TUNE, "tune": {**TUNE["tune"], "learning_rate": 0.1}}
+    plain = parse_study_config(base)
+    clipped = parse_study_config({**base, "tune": {**base["tune"], "clip_norm": 1.0}})
+    theta = {"x": jnp.asarray(0.0), "y": jnp.asarray(0.0)}
+    grads = [{"x": jnp.asarray(1000.0), "y": jnp.asarray(0.0)}] + [{"x": jnp.asarray(-0.6), "y": jnp.asarray(0.8)}] * 3
+    moves = {}
+    for name, c in (("plain", plain), ("clipped", clipped)):
+        opt = _optimizer(c)
+        state, ups = opt.init(theta), []
+        for g in grads:
+            upd, state = opt.update(g, state, theta)
+            ups.append((float(upd["x"]), float(upd["y"])))
+        moves[name] = ups
+    assert moves["plain"][0] == pytest.approx(moves["clipped"][0])  # adam's first step: lr whatever the scale
+    assert all(ux < 0 for ux, _ in moves["plain"][1:])  # x still moves against the spike's gradient
+    # clipped, adam's momentum (beta1 = 0.9) carries the spike one step, at a third of the size,
+    # and then x follows the ordinary gradients
+    assert abs(moves["clipped"][1][0]) < 0.3 * abs(moves["plain"][1][0])
+    assert all(ux > 0 for ux, _ in moves["clipped"][2:])
+    assert plain.tune.clip_norm is None and "clip_norm" not in plain.to_dict()["tune"]
+    assert config_hash(plain) != config_hash(clipped)
+    for bad in (0, -1.0, "big"):
+        with pytest.raises(ValueError, match="tune.clip_norm"):
+            parse_study_config({**base, "tune": {**base["tune"], "clip_norm": bad}})
+
+
 def test_cosine_schedule_settles_and_exact_saturation_is_the_judged_one():
     """schedule = "cosine": adam's steps shrink to 0 by the run's end (the last iterate settles);
     gradient_saturation = "exact": the gradient flows through the study's own saturation. Both
