@@ -1,12 +1,13 @@
 """One compare_tuners study repeated with other tuner seeds: each tuner's spread, and how often one beats another.
 
-    python studies/tuner_seeds.py --seed 0=DIR[,DIR...] --seed 1=DIR ... --out DIR
+    python studies/tuner_seeds.py --seed 0=[LABEL:]DIR[,...] --seed 1=[LABEL:]DIR ... --out DIR
 
 Each `--seed N=DIRS` names the result folders (`studies/compare_tuners.py --tuner-seed N`) that hold
 the rows of tuner seed N; a seed's rows may come from several folders of one study (the samplers in
 one process, the gradient tuner in another: they must share the paths, payloads and budget, which
 is checked on their configs, `methods` and the gradient tuner's own keys aside). A method found in
-several folders of a seed takes the last folder's row. The paper's rows do not depend on the tuner
+several folders of a seed takes the last folder's row; a folder given as LABEL:DIR names its
+tuners "LABEL METHOD" instead (a variant of a tuner beside the tuner itself). The paper's rows do not depend on the tuner
 seed and are kept once.
 
 Writes DIR/seeds.csv (one row per method and seed) and DIR/summary.md: per method, the mean, min
@@ -36,18 +37,24 @@ GRADIENT_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "cons
 METRICS = ("inside_all", "inside_heldout", "err_mm_all", "holdout_J_mix")
 
 
-def _seed_arg(text: str) -> tuple[int, list[Path]]:
+def _seed_arg(text: str) -> tuple[int, list[tuple[str, Path]]]:
+    """N=[LABEL:]DIR[,[LABEL:]DIR...] -> (N, [(label or "", dir)])."""
     seed, sep, dirs = text.partition("=")
     if not sep or not seed.strip().isdigit() or not dirs.strip():
-        raise argparse.ArgumentTypeError(f"expected N=DIR[,DIR...], got {text!r}")
-    return int(seed), [Path(d) for d in dirs.split(",") if d.strip()]
+        raise argparse.ArgumentTypeError(f"expected N=[LABEL:]DIR[,...], got {text!r}")
+    out = []
+    for d in (d.strip() for d in dirs.split(",") if d.strip()):
+        label, colon, rest = d.partition(":")
+        out.append((label, Path(rest)) if colon and label and "/" not in label else ("", Path(d)))
+    return int(seed), out
 
 
-def read_seed(seed: int, dirs: list[Path], study: dict | None) -> tuple[pd.DataFrame, dict]:
-    """The rows of one tuner seed from its folders, with `inside_heldout`; `study`: the config every
-    folder must match outside GRADIENT_KEYS (None: the first folder's)."""
+def read_seed(seed: int, dirs: list[tuple[str, Path]], study: dict | None) -> tuple[pd.DataFrame, dict]:
+    """The rows of one tuner seed from its (label, folder)s, with `inside_heldout`; a label names
+    the folder's tuners "LABEL METHOD". `study`: the config every folder must match outside
+    GRADIENT_KEYS (None: the first folder's)."""
     frames = []
-    for d in dirs:
+    for label, d in dirs:
         for f in ("results.csv", "picks.json"):
             if not (d / f).is_file():
                 raise ValueError(f"seed {seed}: {d} has no {f}")
@@ -65,6 +72,8 @@ def read_seed(seed: int, dirs: list[Path], study: dict | None) -> tuple[pd.DataF
         n_ns = int(meta.get("n_holdout_nonsingular", 0))
         ns = df["heldout_ns_inside"] if n_ns else 0.0
         df["inside_heldout"] = (n_cross * df["inside_all"] + n_ns * ns) / (n_cross + n_ns)
+        if label:
+            df["method"] = [m if m in PAPER_ROWS else f"{label} {m}" for m in df["method"]]
         frames.append(df)
     df = pd.concat(frames).drop_duplicates("method", keep="last")
     return df.assign(tuner_seed=seed), study
@@ -105,7 +114,7 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=DIR[,DIR...]")
+    ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=[LABEL:]DIR[,...]")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     seeds = [s for s, _ in args.seed]

@@ -55,6 +55,11 @@ def test_seeds_gather_and_the_bar_counts_pairs(ts, tmp_path):
     # sobol (18.0, 0.75) beats gradient (18.2, 0.75); (19.0, 1.0) beats (30.0, 1.0) of no one (replaced)
     assert m.loc["sobol", "gradient"] == "1 / 4" and m.loc["sobol", "sobol"] == "-"
     assert "paper (study controller)" not in m.index
+    # a labelled folder: its tuners beside the unlabelled ones of the seed, the paper's rows once
+    assert ts.main(["--seed", f"0={tmp_path / 's0'},clip:{tmp_path / 'g0'}", "--out", str(tmp_path / "o2")]) == 0
+    rows = pd.read_csv(tmp_path / "o2" / "seeds.csv")
+    assert sorted(rows.method) == ["clip gradient", "gradient", "paper (study controller)", "sobol"]
+    assert rows.set_index("method").loc["clip gradient", "err_mm_all"] == 18.5
 
 
 def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
@@ -65,7 +70,7 @@ def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
                       (["--seed", f"1={tmp_path / 'c'}"], "was tuned with tuner seed 2"),
                       (["--seed", f"0={tmp_path / 'a'}", "--seed", f"0={tmp_path / 'a'}"], "a seed is named twice"),
                       (["--seed", f"0={tmp_path / 'missing'}"], "has no results.csv"),
-                      (["--seed", "x=y"], "expected N=DIR")]:
+                      (["--seed", "x=y"], "expected N=[LABEL:]DIR")]:
         with pytest.raises(SystemExit) as e:
             ts.main(argv + ["--out", str(tmp_path / "o")])
         assert e.value.code == 2 and msg in capsys.readouterr().err
