@@ -26,8 +26,26 @@ from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.designs import trajectory_digest
 from fdc_jax.model.robot import with_payload
-from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _memory, _optimizer, data_order, initial_multipliers, make_problem, make_step
+from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _memory, _optimizer, initial_multipliers, make_problem, make_step
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, RunState, load_checkpoint, save_checkpoint
+
+
+def data_order(cfg: TuneConfig, n_train: int, m: int) -> list[list[np.ndarray]]:
+    """The data order of a whole run, fixed up front: per epoch, its batches of m path indices.
+
+    Drawn from tune.data_seed (study.seed where that is None), so that a resumed run replays it,
+    and runs that differ only in data_seed see the same paths, with the same payloads, in other
+    orders."""
+    rng = np.random.default_rng(cfg.study.seed if cfg.tune.data_seed is None else cfg.tune.data_seed)
+    return [_batches(n_train, m, rng) for _ in range(cfg.tune.epochs)]
+
+
+def _batches(n: int, m: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """One epoch: a permutation of n split into batches of m, the last topped up from the start."""
+    perm = rng.permutation(n)
+    k = -(-n // m)
+    idx = np.concatenate([perm, perm[: k * m - n]]) if k * m > n else perm
+    return [idx[i * m:(i + 1) * m] for i in range(k)]
 
 
 def run_tune(config, out_dir, *, progress: bool = True, train: Mapping[str, Trajectory] | None = None,

@@ -20,9 +20,9 @@ from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, TuneProblem
-from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, data_order, gradient_step_cost
+from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, gradient_step_cost
 from fdc_jax.studies.config import config_hash
-from fdc_jax.studies.tune_run import run_tune
+from fdc_jax.studies.tune_run import data_order, run_tune
 from testlib import wrist_line
 
 _FD_STEP = 1e-4  # central-difference step on log f_cut
