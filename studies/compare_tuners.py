@@ -79,6 +79,11 @@ import numpy as np
 
 PARAMS = ("f_cut", "b0", "a")
 METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
+# keys only the gradient tuner reads: runs that differ in them share the samplers' rows (and `methods`
+# and `tuner_seed` pick what runs and which draws, not the study)
+GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "constraint", "select_iterates",
+                      "learning_rate", "schedule", "chunk", "gradient_saturation", "clip_norm", "warm_start_fraction",
+                      "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
 LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
 
 

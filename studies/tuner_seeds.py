@@ -29,11 +29,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+sys.path.insert(0, str(Path(__file__).parent))
+from compare_tuners import GRADIENT_ONLY_KEYS  # noqa: E402  (folders of one study may differ in them)
+
 PAPER_ROWS = ("paper (JD+CFS)", "paper (study controller)")
-# compare_tuners keys that only the gradient tuner reads: folders of one study may differ in them
-GRADIENT_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "constraint", "select_iterates",
-                 "learning_rate", "schedule", "chunk", "gradient_saturation", "warm_start_fraction",
-                 "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
 METRICS = ("inside_all", "inside_heldout", "err_mm_all", "holdout_J_mix")
 
 
@@ -52,14 +51,14 @@ def _seed_arg(text: str) -> tuple[int, list[tuple[str, Path]]]:
 def read_seed(seed: int, dirs: list[tuple[str, Path]], study: dict | None) -> tuple[pd.DataFrame, dict]:
     """The rows of one tuner seed from its (label, folder)s, with `inside_heldout`; a label names
     the folder's tuners "LABEL METHOD". `study`: the config every folder must match outside
-    GRADIENT_KEYS (None: the first folder's)."""
+    GRADIENT_ONLY_KEYS (None: the first folder's)."""
     frames = []
     for label, d in dirs:
         for f in ("results.csv", "picks.json"):
             if not (d / f).is_file():
                 raise ValueError(f"seed {seed}: {d} has no {f}")
         meta = json.loads((d / "picks.json").read_text())
-        cfg = {k: v for k, v in meta["config"].items() if k not in GRADIENT_KEYS}
+        cfg = {k: v for k, v in meta["config"].items() if k not in GRADIENT_ONLY_KEYS}
         study = cfg if study is None else study
         if cfg != study:
             diff = sorted(k for k in set(cfg) | set(study) if cfg.get(k) != study.get(k))
