@@ -19,7 +19,11 @@ ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
 gets floor(budget / ((3 + k) m T)) steps of m paths: a checkpointed gradient step costs about three
 rollouts (forward, recomputed forward, backward), and `line_search` k (`tune.line_search`: the
-best of k fractions of adam's update, or none, by the objective on the step's paths) k more. Each method's pick is its best trial by J
+best of k fractions of adam's update, or none, by the objective on the step's paths) k more;
+`line_search_paths = "next"` (`tune.line_search_paths`) judges them on the next step's paths
+instead, against the step's start on those paths: k + 1 more. `line_search_keep_inside = true`
+(`tune.line_search_keep_inside`) refuses a trial with more of those paths outside the limits.
+Each method's pick is its best trial by J
 (the gradient tuner's: its last iterate; with `select_iterates` k, the best by J of its start and
 k of its epoch ends, evenly spaced back from the last, each judged on every training path as a
 sweep's trial is and charged to its budget: k x n_train x T fewer steps for the gradient). With
@@ -81,7 +85,9 @@ PARAMS = ("f_cut", "b0", "a")
 METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
 # keys only the gradient tuner reads: runs that differ in them share the samplers' rows (and `methods`
 # and `tuner_seed` pick what runs and which draws, not the study)
-GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "constraint", "select_iterates",
+GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "line_search_paths",
+                      "line_search_keep_inside", "constraint",
+                      "select_iterates",
                       "learning_rate", "schedule", "chunk", "gradient_saturation", "clip_norm", "warm_start_fraction",
                       "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
 LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
@@ -116,6 +122,15 @@ def load_config(path: Path) -> dict:
     ts = cfg.get("tuner_seed", 0)
     if not (isinstance(ts, int) and not isinstance(ts, bool) and ts >= 0):
         raise ValueError(f"compare config {path}: tuner_seed must be a whole number >= 0, got {ts!r}")
+    from fdc_jax.studies.config import LINE_SEARCH_PATHS
+    lsp = cfg.get("line_search_paths", "batch")
+    if lsp not in LINE_SEARCH_PATHS or (lsp == "next" and not cfg.get("line_search")):
+        raise ValueError(f"compare config {path}: line_search_paths must be \"batch\" or \"next\" (with "
+                         f"line_search >= 1), got {lsp!r}")
+    ki = cfg.get("line_search_keep_inside", False)
+    if not isinstance(ki, bool) or (ki and not cfg.get("line_search")):
+        raise ValueError(f"compare config {path}: line_search_keep_inside must be true or false (true with "
+                         f"line_search >= 1), got {ki!r}")
     cn = cfg.get("clip_norm")
     if cn is not None and not (isinstance(cn, (int, float)) and not isinstance(cn, bool) and cn > 0):
         raise ValueError(f"compare config {path}: clip_norm must be a number > 0, got {cn!r}")
@@ -433,7 +448,9 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     n_train = len(train_trajs)
     n_shared = n_train if budget_paths is None else int(budget_paths)
     m, k = cfg["grad_batch"], int(cfg.get("line_search", 0))
-    cost = 3 + k  # rollouts per step and path: forward, recomputed forward, backward; k line-search trials
+    held = k and cfg.get("line_search_paths", "batch") == "next"
+    cost = 3 + k + bool(held)  # rollouts per step and path: forward, recomputed forward, backward; k line-search
+    # trials, and with line_search_paths = "next" the step's start on the next step's paths
     budget = int(fraction * cfg["n_trials"] * n_shared * T) - int(cfg.get("select_iterates", 0)) * n_shared * T
     if budget < cost * m * T:
         raise ValueError(f"select_iterates = {cfg.get('select_iterates', 0)} leaves the gradient tuner no step of its budget")
@@ -458,6 +475,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  "schedule": cfg.get("warm_start_schedule" if theta0 is not None else "schedule",
                                      cfg.get("schedule", "constant")),
                  "gradient_saturation": cfg.get("gradient_saturation", "smooth"), "line_search": k,
+                 **({"line_search_paths": "next"} if held else {}),
+                 **({"line_search_keep_inside": True} if cfg.get("line_search_keep_inside") else {}),
                  **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {}),
                  **({"clip_norm": float(cfg["clip_norm"])} if cfg.get("clip_norm") is not None else {})},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},

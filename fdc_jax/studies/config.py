@@ -32,6 +32,7 @@ CONSTRAINTS = ("penalty", "augmented_lagrangian")
 AGGREGATES = ("mean", "max", "per_path")  # how the training paths' constraints combine
 TRACKINGS = ("ratio", "log")  # tracking term per path: error / ref, or log(error / ref) (scale-free)
 SCHEDULES = ("constant", "cosine", "warmup_cosine")  # adam's step size over the run (studies.tune._optimizer)
+LINE_SEARCH_PATHS = ("batch", "next")  # which paths judge a line search's trials (studies.tune.make_step)
 GRADIENT_SATURATIONS = ("smooth", "exact")  # what the gradient flows through: a smooth surrogate, or the judged one
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
@@ -209,6 +210,8 @@ class TuneSettings:
     # "warmup_cosine": it first rises from 0 over WARMUP_FRACTION of the run (for warm starts)
     gradient_saturation: str = "smooth"  # "exact": train through the study's own saturation (a.e. differentiable)
     line_search: int = 0  # k > 0: each step takes the best of 1, 1/2, ..., 2^-(k-1) of adam's update, or none
+    line_search_paths: str = "batch"  # the trials judged on the step's own paths, or "next": the next step's
+    line_search_keep_inside: bool = False  # a trial may not have more paths outside the limits than the start
     data_seed: int | None = None  # of the data order (which paths each step sees); None: study.seed
     clip_norm: float | None = None  # the gradient's global norm is clipped to this before adam; None: not clipped
 
@@ -238,7 +241,9 @@ class TuneConfig:
 # sweep or tuning run started before they existed still resumes.
 _LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_time": JERK_TIME},
                    "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth",
-                            "line_search": 0, "data_seed": None, "clip_norm": None},
+                            "line_search": 0, "line_search_paths": "batch",
+                            "line_search_keep_inside": False, "data_seed": None,
+                            "clip_norm": None},
                    **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
 
 
@@ -256,7 +261,8 @@ def config_hash(cfg, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of the config (source path excluded, and the
     fields added later left out while at their defaults: study.governor "none", study.margin 0.95,
     study.jerk_time 0.05 s, tune.tracking "ratio",
-    tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0, tune.data_seed and
+    tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0,
+    tune.line_search_paths "batch", tune.line_search_keep_inside false, tune.data_seed and
     tune.clip_norm None, no payload_kg of train or holdout).
 
     Args:

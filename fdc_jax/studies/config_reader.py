@@ -11,7 +11,7 @@ from fdc_jax.control.config import DT, GOVERNORS, JERK_TIME, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, LINE_SEARCH_PATHS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
 from fdc_jax.studies.table_reader import TableReader
 
 
@@ -246,12 +246,18 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         schedule=r.string(t, "tune", "schedule", d.schedule, SCHEDULES),
         gradient_saturation=r.string(t, "tune", "gradient_saturation", d.gradient_saturation, GRADIENT_SATURATIONS),
         line_search=r.number(t, "tune", "line_search", d.line_search, integer=True, nonnegative=True),
+        line_search_paths=r.string(t, "tune", "line_search_paths", d.line_search_paths, LINE_SEARCH_PATHS),
+        line_search_keep_inside=r.boolean(t, "tune", "line_search_keep_inside", d.line_search_keep_inside),
         data_seed=r.number(t, "tune", "data_seed", None, integer=True, nonnegative=True),
         clip_norm=r.number(t, "tune", "clip_norm", None, positive=True),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
     for key, low in (("rho_growth", 1), ("sharpness", 1)):
         if getattr(s, key) < low:
             r.fail(f"tune.{key}", f"must be >= {low}, got {getattr(s, key)}")
+    if s.line_search_paths != "batch" and not s.line_search:
+        r.fail("tune.line_search_paths", f"{s.line_search_paths!r} needs tune.line_search >= 1 (trials to judge)")
+    if s.line_search_keep_inside and not s.line_search:
+        r.fail("tune.line_search_keep_inside", "needs tune.line_search >= 1 (trials to judge)")
     if s.margin >= 1:
         r.fail("tune.margin", f"must be < 1 (limits shrink to (1 - margin) x eq. (3)), got {s.margin}")
     return s

@@ -48,8 +48,16 @@ theta with no more members diverged, else it leaves theta where it is (the optim
 still take in the gradient). A step then never raises the objective on the paths it was computed
 on, whatever the gradient's sign or size; on the real plant, where the peak excess is rough in the
 gains and minibatch gradients often point uphill, that is what an accepted step needs. It costs k
-forward rollouts of the minibatch per step. The result is judged on held-out trajectories
-the optimiser never sees, with the study's own saturation ("continuous" for JD+CFS; "smooth" is
+forward rollouts of the minibatch per step. A step chosen on the paths its gradient came from
+lowers L there almost always, and says little about paths it never saw: each step refits its own
+minibatch. ``line_search_paths = "next"`` judges theta itself and its k trials on the next step's
+minibatch (the last step: the first's), paths the gradient did not see, so a step is taken only
+where it lowers L on other paths too (paired on the same paths: low noise). It costs k + 1 forward
+rollouts per step. ``line_search_keep_inside`` also refuses a trial with more paths outside the
+training limits than theta has on the paths that judge it, whatever its L: the issue's bar counts
+paths inside first, and J's mean excess lets a tracking gain outweigh a path that left them.
+The result is judged on held-out trajectories the optimiser never sees, with the study's own
+saturation ("continuous" for JD+CFS; "smooth" is
 replaced by "continuous"), the limits of eq. (3) without margin, and the hard metrics (peak
 ratios <= 1, time outside the limits). The tuned gains are the last iterate.
 """
@@ -57,7 +65,6 @@ ratios <= 1, time outside the limits). The tuned gains are the last iterate.
 from __future__ import annotations
 
 import dataclasses
-import time
 from typing import Mapping, NamedTuple
 
 import jax
@@ -74,13 +81,8 @@ from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import Robot, with_payload
 from fdc_jax.sim.rollout import simulate
 from fdc_jax.studies.config import TuneConfig
-from fdc_jax.studies.config_reader import as_config
 from fdc_jax.studies.designs import load_trajectories, path_payloads, stack_trajectories, study_robot
-from fdc_jax.studies.results import device_label
 from fdc_jax.control.targets import Trajectory
-
-
-
 
 
 class Multipliers(NamedTuple):
@@ -117,7 +119,14 @@ class TuneProblem:
     temperature: float = 20.0  # of the smooth maximum
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref) (`member_terms`)
     line_search: int = 0  # k trial fractions 1, 1/2, ... of adam's update per step (`make_step`); 0: none
+    line_search_paths: str = "batch"  # the trials judged on the step's batch, or "next": on the `check` batch
+    line_search_keep_inside: bool = False  # a trial may not have more members outside the limits than theta
     control_limits: Limits | None = None  # what the governor and constraint saturations keep (None: `limits`)
+
+    @property
+    def checks_on_next(self) -> bool:
+        """Whether the line search judges its trials on the next step's paths (`make_step`'s check)."""
+        return bool(self.line_search) and self.line_search_paths == "next"
 
     def theta0(self) -> dict[str, jax.Array]:
         """log of the base values (k_scale starts at 1)."""
@@ -245,16 +254,24 @@ def initial_multipliers(cfg: TuneConfig, n_train: int | None = None) -> Multipli
 
 
 def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
-    """The jitted update (theta, opt_state, mult, trajs, refs, payload=None) -> (theta, opt_state,
-    loss, aux, grads, ok); payload (n,) [kg] is the real plant's on each path of the batch.
+    """The jitted update (theta, opt_state, mult, trajs, refs, payload=None, check=None) -> (theta,
+    opt_state, loss, aux, grads, ok); payload (n,) [kg] is the real plant's on each path of the batch.
 
     loss, aux and grads are those at the incoming theta; aux.step_taken is the fraction of adam's
     update u that the step applied. Without a line search it is 1; with `problem.line_search` k it
     is the best of 1, 1/2, ..., 2^-(k-1) by the objective L on the same batch (same multipliers),
-    or 0 where none lowers L without a new diverged member (module docstring). A step whose loss or
+    or 0 where none lowers L without a new diverged member (module docstring). With
+    `problem.line_search_paths` "next", `check` = (trajs, mult, payload) of other paths judges the
+    trials instead, against L and the diverged count of theta itself on them; with
+    `problem.line_search_keep_inside` a trial with more members outside `limits` than theta on the
+    judging paths is refused as well. A step whose loss or
     gradient is not finite leaves theta and the optimiser state unchanged (ok = False, taken 0).
     """
-    def step(theta, opt_state, mult, trajs, refs, payload=None):
+    held = problem.checks_on_next
+
+    def step(theta, opt_state, mult, trajs, refs, payload=None, check=None):
+        if held and check is None:
+            raise ValueError('line_search_paths = "next" needs the check batch (trajs, mult, payload)')
         (loss, aux), grads = problem.value_and_grad(theta, trajs, mult, refs, payload)
         leaves = jax.tree_util.tree_leaves(grads)
         ok = jnp.isfinite(loss) & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
@@ -262,12 +279,19 @@ def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
         taken = jnp.ones((), loss.dtype)
         if problem.line_search:
             fracs = 0.5 ** jnp.arange(problem.line_search, dtype=loss.dtype)
+            if held:  # theta itself is judged on the check paths too: the first trial, at fraction 0
+                fracs = jnp.concatenate([jnp.zeros(1, fracs.dtype), fracs])
+            c_trajs, c_mult, c_kg = check if held else (trajs, mult, payload)
             cands = jax.vmap(lambda c: jax.tree_util.tree_map(lambda x, u: x + c * u, theta, updates))(fracs)
-            trial, trial_aux = jax.vmap(lambda th: problem.objective(th, trajs, mult, refs, payload))(cands)
-            fair = jnp.isfinite(trial) & (trial_aux.n_diverged <= aux.n_diverged)
+            trial, trial_aux = jax.vmap(lambda th: problem.objective(th, c_trajs, c_mult, refs, c_kg))(cands)
+            ref, ref_div = (trial[0], trial_aux.n_diverged[0]) if held else (loss, aux.n_diverged)
+            fair = jnp.isfinite(trial) & (trial_aux.n_diverged <= ref_div)
+            if problem.line_search_keep_inside:  # members outside the (training) limits: no more than theta's
+                n_out = lambda a: jnp.sum(jnp.any(a.member_violation > 0, axis=-1), axis=-1)
+                fair &= n_out(trial_aux) <= (n_out(trial_aux)[0] if held else n_out(aux))
             trial = jnp.where(fair, trial, jnp.inf)
             best = jnp.argmin(trial)
-            taken = jnp.where(trial[best] < loss, fracs[best], 0.0)
+            taken = jnp.where(trial[best] < ref, fracs[best], 0.0)
         taken = jnp.where(ok, taken, 0.0)
         new_theta = jax.tree_util.tree_map(lambda x, u: (x + taken * u).astype(x.dtype), theta, updates)
         keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(ok, x, y), a, b)  # 0 x NaN is NaN
@@ -301,6 +325,7 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        base=base, control=control, limits=cast(full.scaled(1 - ts.margin)), params=ts.params, chunk=ts.chunk,
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
                        temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search,
+                       line_search_paths=ts.line_search_paths, line_search_keep_inside=ts.line_search_keep_inside,
                        control_limits=cast(full))
 
 
@@ -340,44 +365,3 @@ def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformatio
     else:
         opt = optax.adam(ts.learning_rate)
     return opt if ts.clip_norm is None else optax.chain(optax.clip_by_global_norm(ts.clip_norm), opt)
-
-
-def _memory(compiled) -> dict:
-    mem = compiled.memory_analysis()
-    return {} if mem is None else {k: int(getattr(mem, k)) for k in dir(mem) if k.endswith("_in_bytes")}
-
-
-def gradient_step_cost(config, *, checkpoint: bool = True, repeats: int = 3,
-                       train: Mapping[str, Trajectory] | None = None) -> dict:
-    """Compile and time one gradient step of a tuning config on its first training batch.
-
-    Returns compile_s, step_s (median of `repeats`), the batch shape, and XLA's compiled memory
-    analysis (`*_in_bytes`, where the backend provides it; temp_size is the activation memory).
-    """
-    cfg = as_config(config, "tune")
-    with jax.enable_x64(cfg.study.dtype == "float64"):
-        problem = make_problem(cfg, checkpoint=checkpoint)
-        _, trajs, kg = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype))
-        m = min(cfg.tune.batch_size, trajs.t.shape[0])
-        batch = jax.tree_util.tree_map(lambda x: x[:m], trajs)
-        kg = None if kg is None else kg[:m]
-        opt = _optimizer(cfg)
-        theta = problem.theta0()
-        state = opt.init(theta)
-        mult = initial_multipliers(cfg, m)
-        refs = jnp.ones(2, trajs.t.dtype)
-        step = make_step(problem, opt)
-        t0 = time.perf_counter()
-        compiled = step.lower(theta, state, mult, batch, refs, kg).compile()
-        compile_s = time.perf_counter() - t0
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled(theta, state, mult, batch, refs, kg))
-            times.append(time.perf_counter() - t0)
-    return {"compile_s": compile_s, "step_s": float(np.median(times)), "batch": int(m),
-            "steps_per_trajectory": int(trajs.t.shape[1]), "checkpoint": checkpoint,
-            "chunk": cfg.tune.chunk if checkpoint else 1, "device": device_label(),
-            "dtype": cfg.study.dtype, **_memory(compiled)}
-
-

@@ -26,7 +26,7 @@ from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.designs import trajectory_digest
 from fdc_jax.model.robot import with_payload
-from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _memory, _optimizer, initial_multipliers, make_problem, make_step
+from fdc_jax.studies.tune import _per_path, _trajectories, Multipliers, TuneProblem, _optimizer, initial_multipliers, make_problem, make_step
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, RunState, load_checkpoint, save_checkpoint
 
 
@@ -99,8 +99,18 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     def mult_of(idx):  # what the step sees: the batch members' multiplier rows for per_path
         return Multipliers(mult.lam[idx], mult.rho) if per_path else mult
 
+    kg_of = lambda idx: None if train_kg is None else train_kg[idx]  # the batch's payloads travel with it
+
     schedule = data_order(cfg, n_train, m)
     flat = [(e, i, idx) for e, epoch in enumerate(schedule) for i, idx in enumerate(epoch)]
+    held = problem.checks_on_next
+    if held and n_train <= m:
+        raise ValueError(f'tune.line_search_paths = "next" judges each step on other paths: it needs more training '
+                         f"paths than tune.batch_size ({m}), got {n_train}")
+
+    def check_of(j):  # the step's check batch: the next step's paths (the last step: the first's)
+        idx = flat[(j + 1) % len(flat)][2]
+        return (jax.tree_util.tree_map(lambda x: x[idx], train_trajs), mult_of(idx), kg_of(idx)) if held else None
     run = RunState(step=0, history=[], prev_g=None, epoch_g=[], member_g=np.zeros((n_train, 2)))
     chash = config_hash(cfg, extra=trajectory_digest(train_trajs))
     ck_path = out / CHECKPOINT
@@ -112,8 +122,8 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
 
     t0 = time.perf_counter()
     first = jax.tree_util.tree_map(lambda x: x[:m], train_trajs)
-    kg_of = lambda idx: None if train_kg is None else train_kg[idx]  # the batch's payloads travel with it
-    compiled = step.lower(theta, opt_state, mult_of(flat[0][2]), first, refs_a, kg_of(flat[0][2])).compile()
+    compiled = step.lower(theta, opt_state, mult_of(flat[0][2]), first, refs_a, kg_of(flat[0][2]),
+                          check_of(0)).compile()
     cost = {"compile_s": time.perf_counter() - t0, **_memory(compiled)}
 
     step_times = []
@@ -124,7 +134,7 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
             batch = jax.tree_util.tree_map(lambda x: x[idx], train_trajs)
             t1 = time.perf_counter()
             new_theta, opt_state, loss, aux, grads, ok = jax.block_until_ready(
-                compiled(theta, opt_state, mult_of(idx), batch, refs_a, kg_of(idx)))
+                compiled(theta, opt_state, mult_of(idx), batch, refs_a, kg_of(idx), check_of(run.step)))
             step_times.append(time.perf_counter() - t1)
             g = np.asarray(aux.violation)
             run.epoch_g.append(g.tolist())
@@ -266,3 +276,44 @@ def _plot(hist, params, path: Path) -> None:
         a.legend(loc="best", fontsize=8)
         a.grid(alpha=0.3)
     save_figure(fig, path, dpi=120)
+
+
+def _memory(compiled) -> dict:
+    mem = compiled.memory_analysis()
+    return {} if mem is None else {k: int(getattr(mem, k)) for k in dir(mem) if k.endswith("_in_bytes")}
+
+
+def gradient_step_cost(config, *, checkpoint: bool = True, repeats: int = 3,
+                       train: Mapping[str, Trajectory] | None = None) -> dict:
+    """Compile and time one gradient step of a tuning config on its first training batch.
+
+    Returns compile_s, step_s (median of `repeats`), the batch shape, and XLA's compiled memory
+    analysis (`*_in_bytes`, where the backend provides it; temp_size is the activation memory).
+    """
+    cfg = as_config(config, "tune")
+    with jax.enable_x64(cfg.study.dtype == "float64"):
+        problem = make_problem(cfg, checkpoint=checkpoint)
+        _, trajs, kg = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype))
+        m = min(cfg.tune.batch_size, trajs.t.shape[0])
+        batch = jax.tree_util.tree_map(lambda x: x[:m], trajs)
+        kg = None if kg is None else kg[:m]
+        opt = _optimizer(cfg)
+        theta = problem.theta0()
+        state = opt.init(theta)
+        mult = initial_multipliers(cfg, m)
+        refs = jnp.ones(2, trajs.t.dtype)
+        step = make_step(problem, opt)
+        t0 = time.perf_counter()
+        compiled = step.lower(theta, state, mult, batch, refs, kg).compile()
+        compile_s = time.perf_counter() - t0
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(theta, state, mult, batch, refs, kg))
+            times.append(time.perf_counter() - t0)
+    return {"compile_s": compile_s, "step_s": float(np.median(times)), "batch": int(m),
+            "steps_per_trajectory": int(trajs.t.shape[1]), "checkpoint": checkpoint,
+            "chunk": cfg.tune.chunk if checkpoint else 1, "device": device_label(),
+            "dtype": cfg.study.dtype, **_memory(compiled)}
+
+

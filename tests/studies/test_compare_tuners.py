@@ -164,7 +164,9 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
                       (loaded + "gradient_paths = 63\n", "gradient_paths must be a whole number >= the 64"),
                       (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in"),
                       (loaded + "tuner_seed = -3\n", "tuner_seed must be a whole number >= 0"),
-                      (loaded + "tuner_seed = 1.5\n", "tuner_seed must be a whole number >= 0")]:
+                      (loaded + "tuner_seed = 1.5\n", "tuner_seed must be a whole number >= 0"),
+                      (loaded + 'line_search_paths = "all"\n', "line_search_paths must be"),
+                      (loaded + "line_search_keep_inside = 1\n", "line_search_keep_inside must be true or false")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
@@ -191,7 +193,8 @@ def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monke
 
     def fake_run_tune(tune_cfg, run_dir, *, progress, train, holdout, resume):
         seen.append((resume, sorted(p.name for p in run_dir.iterdir()) if run_dir.exists() else None,
-                     tune_cfg["tune"]["epochs"]))
+                     tune_cfg["tune"]["epochs"], tune_cfg["tune"].get("line_search_paths", "batch"),
+                     tune_cfg["tune"].get("line_search_keep_inside", False)))
         run_dir.mkdir(parents=True, exist_ok=True)
         return run_dir / "gains.json"
 
@@ -216,6 +219,14 @@ def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monke
     info = ct.run_gradient(train, 0.5, {**cfg, "n_trials": 8, "line_search": 2}, tmp_path, (1.0, 1.0), T)
     assert info["steps"] == 2 and info["row_steps"] == 5 * 2 * T  # 3 steps of 50: one epoch of 2
     assert seen[-1][2] == 1
+    # line_search_paths = "next": the step's start judged on the next step's paths, one rollout more
+    info = ct.run_gradient(train, 0.5, {**cfg, "n_trials": 12, "line_search": 2, "line_search_paths": "next"},
+                           tmp_path, (1.0, 1.0), T)
+    assert info["steps"] == 4 and info["row_steps"] == 6 * 4 * T  # 240 rows buy 4 steps of 60 (5 at 50 before)
+    assert seen[-1][3] == "next" and seen[-1][4] is False
+    ct.run_gradient(train, 0.5, {**cfg, "n_trials": 12, "line_search": 2, "line_search_keep_inside": True},
+                    tmp_path, (1.0, 1.0), T)
+    assert seen[-1][3:] == ("batch", True)  # no rollout more: the trials' own paths are counted
 
 
 TINY = """seed = 0

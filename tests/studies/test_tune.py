@@ -4,6 +4,7 @@ round-trip through JSON into `make_gains`."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import jax
@@ -19,10 +20,10 @@ from fdc_jax.studies.config_reader import parse_study_config
 from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
-from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, TuneProblem
-from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer, gradient_step_cost
+from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, StepAux, TuneProblem
+from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer
 from fdc_jax.studies.config import config_hash
-from fdc_jax.studies.tune_run import data_order, run_tune
+from fdc_jax.studies.tune_run import data_order, gradient_step_cost, run_tune
 from testlib import wrist_line
 
 _FD_STEP = 1e-4  # central-difference step on log f_cut
@@ -215,6 +216,87 @@ def test_a_step_with_a_non_finite_gradient_leaves_theta(setup, k):
     assert float(new["f_cut"]) == float(theta["f_cut"])
 
 
+class _ShiftedBowl(_BowlProblem):
+    """pos = x / c + c / x with c = 1 + t per member: each member's floor at x = c."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        x, c = jnp.exp(theta["f_cut"]), 1.0 + traj.t
+        return super().member_metrics(theta, traj)._replace(pos_err_rms_mm=x / c + c / x, diverged=jnp.zeros((), bool))
+
+
+@pytest.mark.parametrize("check_t, taken", [
+    (0.0, 1.0),  # the check paths share the batch's floor (x = 1): the step down from x = 2 is taken
+    (2.0, 0.0),  # their floor is at x = 3: the same step raises L on them and is refused
+])
+def test_line_search_on_the_next_paths_takes_only_steps_that_carry_over(setup, check_t, taken):
+    """tune.line_search_paths = "next": the trials and the start are judged on the check paths, not on
+    the batch the gradient came from (on which the step lowers L in both cases)."""
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    held = _ShiftedBowl(**{**fields, "line_search": 2, "line_search_paths": "next"})
+    opt = optax.sgd(0.2)
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    mult = Multipliers(jnp.zeros(2), jnp.asarray(0.0))
+    batch, check = Trajectory(*(jnp.zeros(2),) * 8), Trajectory(*(jnp.full(2, check_t),) * 8)
+    step = make_step(held, opt)
+    new, _, loss, aux, grads, ok = step(theta, opt.init(theta), mult, batch, jnp.ones(2), None, (check, mult, None))
+    assert bool(ok) and float(loss) == pytest.approx(2.5) and float(aux.step_taken) == taken
+    np.testing.assert_allclose(float(new["f_cut"]), float(theta["f_cut"]) - taken * 0.2 * 1.5, rtol=1e-12)
+    same, *_ = make_step(dataclasses.replace(held, line_search_paths="batch"), opt)(
+        theta, opt.init(theta), mult, batch, jnp.ones(2))
+    assert float(same["f_cut"]) < float(theta["f_cut"])  # judged on its own batch it always steps
+    with pytest.raises(ValueError, match="needs the check batch"):
+        step(theta, opt.init(theta), mult, batch, jnp.ones(2))
+
+
+class _LeakyBowl(_BowlProblem):
+    """The bowl, and the member with t = 1 outside its qd limit where x > 0.6 (peak ratio x / 0.6)."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        m = super().member_metrics(theta, traj)
+        x = jnp.exp(theta["f_cut"])
+        return m._replace(qd_ratio_max=jnp.where(traj.t > 0.5, x / 0.6, 0.0), diverged=jnp.zeros((), bool))
+
+
+@pytest.mark.parametrize("paths", ["batch", "next"])
+@pytest.mark.parametrize("keep, taken", [(False, 1.0), (True, 0.5)])
+def test_line_search_keep_inside_refuses_a_trial_that_takes_a_path_out(setup, paths, keep, taken):
+    """From x = 0.5 (L = 2.5, no penalty weight) sgd's whole step lands at x = 0.675, L 2.16, with the
+    second member at 1.125 x its limit; the half step at 0.581 keeps it inside (0.968), L 2.30.
+    tune.line_search_keep_inside takes the half step; without it the whole one is taken."""
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    leaky = _LeakyBowl(**{**fields, "line_search": 2, "line_search_paths": paths, "line_search_keep_inside": keep})
+    opt = optax.sgd(0.2)
+    theta = {"f_cut": jnp.log(jnp.asarray(0.5))}
+    mult = Multipliers(jnp.zeros(2), jnp.asarray(0.0))
+    trajs = Trajectory(*(jnp.array([0.0, 1.0]),) * 8)
+    check = (trajs, mult, None) if paths == "next" else None
+    new, _, loss, aux, _, ok = make_step(leaky, opt)(theta, opt.init(theta), mult, trajs, jnp.ones(2), None, check)
+    assert bool(ok) and float(loss) == pytest.approx(2.5) and float(aux.step_taken) == taken
+    m = leaky.member_metrics(new, Trajectory(*(jnp.ones(()),) * 8))
+    assert (float(m.qd_ratio_max) <= 1.0) == keep
+
+
+def test_line_search_paths_is_read_checked_and_hashed_only_when_set(tmp_path):
+    default = parse_study_config(TUNE)
+    cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 1, "line_search_paths": "next"}})
+    assert default.tune.line_search_paths == "batch" and make_problem(cfg).line_search_paths == "next"
+    assert "line_search_paths" not in default.to_dict()["tune"]
+    assert config_hash(cfg) != config_hash(parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 1}}))
+    keep = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 1, "line_search_keep_inside": True}})
+    assert not default.tune.line_search_keep_inside and make_problem(keep).line_search_keep_inside
+    assert "line_search_keep_inside" not in default.to_dict()["tune"] and config_hash(keep) != config_hash(default)
+    for bad in ({"line_search_keep_inside": True}, {"line_search": 1, "line_search_keep_inside": "yes"}):
+        with pytest.raises(ValueError, match="tune.line_search_keep_inside"):
+            parse_study_config({**TUNE, "tune": {**TUNE["tune"], **bad}})
+    with pytest.raises(ValueError, match="tune.line_search_paths.*needs tune.line_search"):
+        parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search_paths": "next"}})
+    with pytest.raises(ValueError, match="tune.line_search_paths"):
+        parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 1, "line_search_paths": "all"}})
+    # two training paths in batches of two: no other paths to judge a step on, refused before compute
+    with pytest.raises(ValueError, match="needs more training paths than tune.batch_size"):
+        run_tune(cfg, tmp_path, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+
+
 def test_line_search_is_read_and_hashed_only_when_set():
     default = parse_study_config(TUNE)
     cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "line_search": 3}})
@@ -344,6 +426,44 @@ def test_run_tune_writes_gains_history_and_holdout(tmp_path):
     assert summary["steps"] == 2 and summary["holdout"] == ["h"] and summary["train"] == ["a", "b"]
     assert summary["gradient_step"]["step_s"] > 0 and summary["gains_valid"] is True
     assert (out / "history.png").stat().st_size > 1000
+
+
+def test_run_tune_judges_each_step_on_the_next_steps_paths(tmp_path, monkeypatch):
+    """line_search_paths = "next" in run_tune: step j gets the paths of step j + 1 as its check batch
+    (the last step: the first step's), in the run's data order. (What a step does with its check
+    batch: test_line_search_on_the_next_paths_takes_only_steps_that_carry_over; the step and the
+    judgement are stubbed here, so nothing compiles.)"""
+    import fdc_jax.studies.tune_run as tr
+    seen = []
+    train = {f"p{i}": wrist_line(q5_end_deg=-80.0 - i) for i in range(3)}
+    tag = lambda trajs: [float(x) for x in np.asarray(trajs.R)[:, -1].sum((-1, -2))]  # tells the paths apart
+
+    class FakeStep:  # make_step's jitted step: records which paths come as batch and as check
+        def lower(self, *args):
+            return self
+
+        def compile(self):
+            return self
+
+        def memory_analysis(self):
+            return None
+
+        def __call__(self, theta, state, mult, trajs, refs, payload=None, check=None):
+            seen.append((tag(trajs), tag(check[0])))
+            z = jnp.zeros(())
+            aux = StepAux(z, jnp.zeros(2), z, jnp.zeros((trajs.t.shape[0], 2)), z)
+            return theta, state, z, aux, theta, jnp.array(True)
+
+    monkeypatch.setattr(tr, "make_step", lambda problem, opt: FakeStep())
+    monkeypatch.setattr(tr, "_judge", lambda *a, **k: pd.DataFrame(columns=["gains", "diverged"]))
+    cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "batch_size": 1, "epochs": 2, "line_search": 1,
+                                               "line_search_paths": "next"}})
+    run_tune(cfg, tmp_path, progress=False, train=train, holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    batches = [b for b, _ in seen]
+    assert len(seen) == 6 and len({tuple(b) for b in batches}) == 3  # every path, in 2 epochs of 3 steps
+    assert [c for _, c in seen] == batches[1:] + batches[:1]
+    assert batches == [tag(jax.tree_util.tree_map(lambda x: x[idx], tr._trajectories(
+        cfg.train, train, cfg.study, np.float64)[1])) for epoch in data_order(cfg, 3, 1) for idx in epoch]
 
 
 def test_run_tune_reruns_are_bit_identical(tmp_path):
