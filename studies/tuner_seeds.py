@@ -15,7 +15,12 @@ and max over seeds of the fraction of held-out crossings inside, of all held-out
 (crossings and figure-eights), the mean position error on the crossings [mm], and holdout_J_mix;
 and for every two tuners A and B the share of seed pairs (A's seed i, B's seed j) in which A meets
 the issue's bar against B: lower held-out error on the crossings at an equal or higher fraction
-of them inside (and A against the paper's gains under the study's controller).
+of them inside (and A against the paper's gains under the study's controller); and whether the
+tuners' objective ranks what the bar judges: over every pick (each tuner and seed, and the paper's
+gains under the study's controller once), Spearman's rank correlation of the training J with each
+held-out measure, and of each gain with the fraction of crossings inside (`alignment`). A tuner
+can only be as good on the bar as J is a guide to it: where a lower J goes with fewer paths
+inside, the tuner that lowers J most loses on the bar.
 """
 
 from __future__ import annotations
@@ -111,6 +116,24 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(agg), pd.DataFrame(matrix)
 
 
+def alignment(rows: pd.DataFrame) -> pd.DataFrame:
+    """Spearman's rho (and its p-value) over the picks in `rows` (the paper's gains under the study's
+    controller once, its other row left out: it has no training J) of train_J against each held-out
+    measure, and of each gain against inside_all. rho > 0 against inside_all: lower J, fewer inside."""
+    from scipy.stats import spearmanr
+    picks = pd.concat([rows[~rows.method.isin(PAPER_ROWS)],
+                       rows[rows.method == PAPER_ROWS[1]].drop_duplicates("method")], ignore_index=True)
+    pairs = [("train_J", m) for m in ("inside_all", "err_mm_all", "holdout_J_mix")] + \
+            [(g, "inside_all") for g in ("f_cut", "b0", "a")]
+    out = []
+    for x, y in pairs:
+        ok = picks[[x, y]].dropna()
+        ranked = len(ok) > 2 and ok[x].nunique() > 1 and ok[y].nunique() > 1  # else rho is undefined
+        rho, p = spearmanr(ok[x], ok[y]) if ranked else (np.nan, np.nan)
+        out.append({"x": x, "y": y, "picks": len(ok), "spearman_rho": float(rho), "p_value": float(p)})
+    return pd.DataFrame(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=[LABEL:]DIR[,...]")
@@ -137,7 +160,9 @@ def main(argv=None) -> int:
     text = (f"Tuner seeds {sorted(seeds)}; the paper's rows do not depend on them.\n\n"
             + markdown_table(agg.round(4)) + "\n\nSeed pairs in which the row's tuner beats the column's (lower "
             "held-out crossing error at an equal or higher fraction of them inside), won / pairs:\n\n"
-            + markdown_table(matrix))
+            + markdown_table(matrix) + "\n\nDoes J rank what the bar judges? Spearman's rank correlation over "
+            "every pick (rho > 0 against inside_all: the picks with the lower training J keep fewer paths inside):\n\n"
+            + markdown_table(alignment(rows).round(3)))
     (out / "summary.md").write_text(text + "\n")
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(rows[[c for c in keep if c in rows]].round(4).to_string(index=False))

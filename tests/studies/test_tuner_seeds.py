@@ -74,3 +74,23 @@ def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
         with pytest.raises(SystemExit) as e:
             ts.main(argv + ["--out", str(tmp_path / "o")])
         assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_alignment_ranks_each_pick_once(ts):
+    """alignment: Spearman's rho over the picks, the paper's row under the study's controller once
+    (it repeats in every seed), the other paper row (no training J) left out."""
+    rows = pd.DataFrame([
+        {**_row("paper (JD+CFS)", 0.7, 18.0), "train_J": float("nan")},
+        {**_row("paper (study controller)", 1.0, 20.0), "train_J": -1.0, "tuner_seed": 0},
+        {**_row("paper (study controller)", 1.0, 20.0), "train_J": -1.0, "tuner_seed": 1},
+        {**_row("sobol", 0.98, 19.0), "train_J": -1.1, "b0": 40.0},
+        {**_row("gradient", 0.95, 18.9), "train_J": -1.2, "b0": 30.0},
+        {**_row("gradient", 0.90, 18.8), "train_J": -1.3, "b0": 20.0},
+    ])
+    al = ts.alignment(rows).set_index(["x", "y"])
+    # lower J, fewer inside: rank-perfectly so over the 4 picks (paper, sobol, two gradient)
+    assert al.loc[("train_J", "inside_all"), "picks"] == 4
+    assert al.loc[("train_J", "inside_all"), "spearman_rho"] == pytest.approx(1.0)
+    assert al.loc[("b0", "inside_all"), "spearman_rho"] == pytest.approx(1.0)  # b0 50, 40, 30, 20
+    assert al.loc[("train_J", "err_mm_all"), "spearman_rho"] == pytest.approx(1.0)
+    assert set(al.columns) == {"picks", "spearman_rho", "p_value"}
