@@ -16,7 +16,7 @@ and max over seeds of the fraction of held-out crossings inside, of all held-out
 and for every two tuners A and B the share of seed pairs (A's seed i, B's seed j) in which A meets
 the issue's bar against B: lower held-out error on the crossings at an equal or higher fraction
 of them inside (and A against the paper's gains under the study's controller); and whether the
-tuners' objective ranks what the bar judges: over every pick (each tuner and seed, and the paper's
+tuners' objective ranks what the bar judges: over every distinct pick (each tuner and seed, and the paper's
 gains under the study's controller once), Spearman's rank correlation of the training J with each
 held-out measure, and of each gain with the fraction of crossings inside (`alignment`). A tuner
 can only be as good on the bar as J is a guide to it: where a lower J goes with fewer paths
@@ -78,7 +78,7 @@ def read_seed(seed: int, dirs: list[tuple[str, Path]], study: dict | None) -> tu
         df["inside_heldout"] = (n_cross * df["inside_all"] + n_ns * ns) / (n_cross + n_ns)
         if label:
             df["method"] = [m if m in PAPER_ROWS else f"{label} {m}" for m in df["method"]]
-        frames.append(df)
+        frames.append(df.assign(folder=str(d)))
     df = pd.concat(frames).drop_duplicates("method", keep="last")
     return df.assign(tuner_seed=seed), study
 
@@ -116,13 +116,23 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(agg), pd.DataFrame(matrix)
 
 
-def alignment(rows: pd.DataFrame) -> pd.DataFrame:
-    """Spearman's rho (and its p-value) over the picks in `rows` (the paper's gains under the study's
-    controller once, its other row left out: it has no training J) of train_J against each held-out
-    measure, and of each gain against inside_all. rho > 0 against inside_all: lower J, fewer inside."""
-    from scipy.stats import spearmanr
+def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:
+    """Each distinct gain set in `rows` once (the paper's gains under the study's controller among
+    them, its other row left out: it has no training J). Tuners that return the same gains (a
+    gradient run that never moved, a CMA-ES pick at its start) share the study's paths, so their
+    rows are copies: counting them again would make a rank correlation look surer than it is."""
     picks = pd.concat([rows[~rows.method.isin(PAPER_ROWS)],
                        rows[rows.method == PAPER_ROWS[1]].drop_duplicates("method")], ignore_index=True)
+    key = picks[["f_cut", "b0", "a"]].apply(lambda c: c.map(lambda v: float(f"{v:.9g}")))
+    return picks[~key.duplicated()].reset_index(drop=True)
+
+
+def alignment(rows: pd.DataFrame) -> pd.DataFrame:
+    """Spearman's rho (and its p-value) over the distinct picks in `rows` (`distinct_picks`) of
+    train_J against each held-out measure, and of each gain against inside_all. rho > 0 against
+    inside_all: lower J, fewer inside."""
+    from scipy.stats import spearmanr
+    picks = distinct_picks(rows)
     pairs = [("train_J", m) for m in ("inside_all", "err_mm_all", "holdout_J_mix")] + \
             [(g, "inside_all") for g in ("f_cut", "b0", "a")]
     out = []
@@ -132,6 +142,42 @@ def alignment(rows: pd.DataFrame) -> pd.DataFrame:
         rho, p = spearmanr(ok[x], ok[y]) if ranked else (np.nan, np.nan)
         out.append({"x": x, "y": y, "picks": len(ok), "spearman_rho": float(rho), "p_value": float(p)})
     return pd.DataFrame(out)
+
+
+GRADIENT_RUNS = {"gradient": "gradient", "sobol+gradient": "warm_gradient"}  # method -> its run folder's tag
+
+
+def first_steps(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per gradient pick (a method whose last word is in GRADIENT_RUNS, its run folder beside the
+    seed's results): the steps it took, and the factor by which its first taken step moved each
+    gain (gain after / gain before; history.csv holds each step's incoming gains, summary.json the
+    tuned ones after the last). Says whether the tuner moves at all and where its first step sends
+    the gains; NaN factors: no step was taken. A pick whose folder holds no run (rows copied without
+    it) is left out; one with several runs of its tag is refused."""
+    out = []
+    for _, r in rows.iterrows():
+        tag = GRADIENT_RUNS.get(str(r.method).split(" ")[-1])
+        if tag is None or "folder" not in r:
+            continue
+        runs = sorted(Path(r.folder).glob(f"{tag}_s*/history.csv"))
+        if not runs:
+            continue
+        if len(runs) > 1:
+            raise ValueError(f"{r.method}, seed {r.tuner_seed}: expected one {tag}_s*/history.csv "
+                             f"in {r.folder}, found {len(runs)}")
+        h = pd.read_csv(runs[0])
+        tuned = json.loads((runs[0].parent / "summary.json").read_text())["tuned"]
+        taken = np.flatnonzero(h["step_taken"].to_numpy() > 0)
+        row = {"tuner_seed": r.tuner_seed, "method": r.method, "steps": len(h), "taken": len(taken)}
+        for g in ("f_cut", "b0", "a"):
+            if len(taken):
+                i = taken[0]
+                after = h[g].iloc[i + 1] if i + 1 < len(h) else tuned[g]
+                row[g] = after / h[g].iloc[i]
+            else:
+                row[g] = np.nan
+        out.append(row)
+    return pd.DataFrame(out, columns=["tuner_seed", "method", "steps", "taken", "f_cut", "b0", "a"])
 
 
 def main(argv=None) -> int:
@@ -147,9 +193,10 @@ def main(argv=None) -> int:
         for seed, dirs in args.seed:
             df, study = read_seed(seed, dirs, study)
             frames.append(df)
+        rows = pd.concat(frames, ignore_index=True)
+        steps = first_steps(rows)
     except ValueError as exc:
         ap.error(str(exc))
-    rows = pd.concat(frames, ignore_index=True)
     from fdc_jax.common.files import markdown_table
     agg, matrix = summarize(rows)
     out = Path(args.out)
@@ -161,8 +208,12 @@ def main(argv=None) -> int:
             + markdown_table(agg.round(4)) + "\n\nSeed pairs in which the row's tuner beats the column's (lower "
             "held-out crossing error at an equal or higher fraction of them inside), won / pairs:\n\n"
             + markdown_table(matrix) + "\n\nDoes J rank what the bar judges? Spearman's rank correlation over "
-            "every pick (rho > 0 against inside_all: the picks with the lower training J keep fewer paths inside):\n\n"
-            + markdown_table(alignment(rows).round(3)))
+            "every distinct pick (rho > 0 against inside_all: the picks with the lower training J keep fewer paths inside):\n\n"
+            + markdown_table(alignment(rows).round(3)) + f"\n\nover {len(distinct_picks(rows))} distinct gain sets"
+            " (tuners that returned the same gains counted once).")
+    if len(steps):
+        text += ("\n\nThe gradient picks: steps run and taken (a refused step leaves the gains), and the factor "
+                 "by which the first taken step moved each gain:\n\n" + markdown_table(steps.round(3)))
     (out / "summary.md").write_text(text + "\n")
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(rows[[c for c in keep if c in rows]].round(4).to_string(index=False))

@@ -77,8 +77,9 @@ def test_folders_of_another_study_or_seed_are_refused(ts, tmp_path, capsys):
 
 
 def test_alignment_ranks_each_pick_once(ts):
-    """alignment: Spearman's rho over the picks, the paper's row under the study's controller once
-    (it repeats in every seed), the other paper row (no training J) left out."""
+    """alignment: Spearman's rho over the distinct picks, the paper's row under the study's
+    controller once (it repeats in every seed), the other paper row (no training J) left out, and a
+    tuner that returned the paper's gains not counted again."""
     rows = pd.DataFrame([
         {**_row("paper (JD+CFS)", 0.7, 18.0), "train_J": float("nan")},
         {**_row("paper (study controller)", 1.0, 20.0), "train_J": -1.0, "tuner_seed": 0},
@@ -86,7 +87,9 @@ def test_alignment_ranks_each_pick_once(ts):
         {**_row("sobol", 0.98, 19.0), "train_J": -1.1, "b0": 40.0},
         {**_row("gradient", 0.95, 18.9), "train_J": -1.2, "b0": 30.0},
         {**_row("gradient", 0.90, 18.8), "train_J": -1.3, "b0": 20.0},
+        {**_row("keep gradient", 1.0, 20.0), "train_J": -1.0, "f_cut": 300.0 * (1 + 1e-12)},  # the paper's gains
     ])
+    assert len(ts.distinct_picks(rows)) == 4
     al = ts.alignment(rows).set_index(["x", "y"])
     # lower J, fewer inside: rank-perfectly so over the 4 picks (paper, sobol, two gradient)
     assert al.loc[("train_J", "inside_all"), "picks"] == 4
@@ -94,3 +97,36 @@ def test_alignment_ranks_each_pick_once(ts):
     assert al.loc[("b0", "inside_all"), "spearman_rho"] == pytest.approx(1.0)  # b0 50, 40, 30, 20
     assert al.loc[("train_J", "err_mm_all"), "spearman_rho"] == pytest.approx(1.0)
     assert set(al.columns) == {"picks", "spearman_rho", "p_value"}
+
+
+def test_first_steps_reads_each_gradient_run(ts, tmp_path):
+    """first_steps: the steps a gradient pick took and the factor of its first taken step, from
+    the run folder beside the seed's results; a run that took none has NaN factors."""
+    def run(folder, tag, taken, gains, tuned):
+        d = folder / f"{tag}_s0.5"
+        d.mkdir(parents=True)
+        pd.DataFrame([{"step": i, "step_taken": t, "f_cut": f, "b0": b, "a": a}
+                      for i, (t, (f, b, a)) in enumerate(zip(taken, gains))]).to_csv(d / "history.csv", index=False)
+        (d / "summary.json").write_text(json.dumps({"tuned": dict(zip(("f_cut", "b0", "a"), tuned))}))
+    start = (300.0, 50.0, 0.04)
+    run(tmp_path / "s0", "gradient", [0.0, 1.0, 0.5], [start, start, (360.0, 40.0, 0.05)], (380.0, 38.0, 0.05))
+    run(tmp_path / "s0", "warm_gradient", [0.0, 0.0], [start, start], start)
+    run(tmp_path / "s1", "gradient", [0.0, 1.0], [start, start], (330.0, 45.0, 0.044))  # taken last: summary's gains
+    rows = pd.DataFrame([
+        {"tuner_seed": 0, "method": "gradient", "folder": str(tmp_path / "s0")},
+        {"tuner_seed": 0, "method": "sobol+gradient", "folder": str(tmp_path / "s0")},
+        {"tuner_seed": 0, "method": "sobol", "folder": str(tmp_path / "s0")},
+        {"tuner_seed": 1, "method": "next gradient", "folder": str(tmp_path / "s1")},
+    ])
+    fs = ts.first_steps(rows).set_index(["tuner_seed", "method"])
+    assert len(fs) == 3  # the sweep has no run
+    g = fs.loc[(0, "gradient")]
+    assert (g.steps, g.taken) == (3, 2) and g.f_cut == pytest.approx(1.2) and g.b0 == pytest.approx(0.8)
+    assert fs.loc[(0, "sobol+gradient")].taken == 0 and pd.isna(fs.loc[(0, "sobol+gradient")].f_cut)
+    assert fs.loc[(1, "next gradient")].a == pytest.approx(1.1)
+    (tmp_path / "s1" / "gradient_s0.5" / "history.csv").unlink()
+    assert (1, "next gradient") not in ts.first_steps(rows).set_index(["tuner_seed", "method"]).index
+    run(tmp_path / "s0", "gradient_s0.5_again", [0.0], [start], start)  # a second run folder of the tag
+    (tmp_path / "s0" / "gradient_s0.5_again_s0.5").rename(tmp_path / "s0" / "gradient_s0.75")
+    with pytest.raises(ValueError, match="expected one gradient_s"):
+        ts.first_steps(rows)
