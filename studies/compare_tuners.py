@@ -13,7 +13,14 @@ qddot_max of eq. (24) times s), against the same objective
 so every training path counts (not their mean excess alone). With `train_margin` t the peak ratios
 in g_k are taken against (1 - t) s x eq. (24) (the gradient tuner's tune.margin; the controller
 itself keeps s x eq. (24)), so that a pick keeps room for the paths it did not see; the fraction
-inside is judged against s x eq. (24) itself, and holdout_J is J with the margin. Budget: the Sobol sweep's
+inside is judged against s x eq. (24) itself, and holdout_J is J with the margin. With
+`tail_fraction` alpha > 0, J += mu (CVaR_alpha(r) - `tail_target`)+ for every tuner alike
+(`objective`; the gradient tuner's tune.tail_fraction): the mean of the worst alpha of the paths'
+peak ratios r_k = max(r_qd,k, r_qdd,k), which sees how close the tail comes to the limits before
+any path leaves them; `tail_target = "reference"` sets the target at each scale to the paper's
+gains' own CVaR on the training paths (`resolve_tail`, judged before any tuner runs and not
+charged; saved as picks.json's "tail_target"), so no pick pays for a tail no closer to the limits
+than the reference gains'. Budget: the Sobol sweep's
 n_trials x n_train x T rollout steps. Optuna's samplers get the same number of trials through
 ask-and-tell, `batch` trials at a time, each batch evaluated in one vmapped call. The gradient tuner
 (`fdc_jax.studies.tune_run.run_tune`, a multiplier per path, augmented Lagrangian, minibatches)
@@ -137,6 +144,15 @@ def load_config(path: Path) -> dict:
     tm = cfg.get("train_margin", 0.0)
     if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
         raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
+    for key, ok, want in (("tail_fraction", lambda v: 0 <= v <= 1, "a number in [0, 1]"),
+                          ("tail_target", lambda v: v > 0, 'a number > 0 or "reference"')):
+        v = cfg.get(key, 0.0 if key == "tail_fraction" else 1.0)
+        if key == "tail_target" and v == "reference":
+            if not cfg.get("tail_fraction"):
+                raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
+            continue
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and ok(v)):
+            raise ValueError(f"compare config {path}: {key} must be {want}, got {v!r}")
     return cfg
 
 
@@ -316,9 +332,20 @@ class Evaluator:
         return m
 
 
-def objective(m, refs, mu, tracking="ratio", margin=0.0):
+def cvar(r, alpha: float) -> np.ndarray:
+    """The mean of the worst ceil(alpha n) of the n values along the last axis of r (CVaR_alpha of
+    the per-path peak ratios; alpha = 1 / n: the maximum, 1: the mean)."""
+    r = np.asarray(r, float)
+    k = min(r.shape[-1], max(1, int(np.ceil(alpha * r.shape[-1]))))
+    return np.sort(r, axis=-1)[..., -k:].mean(axis=-1)
+
+
+def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail_target=1.0):
     """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
-    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess."""
+    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess. With
+    tail_fraction alpha > 0, J += mu (CVaR_alpha(r) - tail_target)+, r_k = max(r_qd,k, r_qdd,k)
+    (10 where path k diverged), CVaR_alpha the mean of the worst ceil(alpha n) paths (as the
+    gradient tuner's tune.tail_fraction)."""
     pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
     if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
         pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
@@ -327,12 +354,33 @@ def objective(m, refs, mu, tracking="ratio", margin=0.0):
     g = np.maximum(r_qd - 1, 0) + np.maximum(r_qdd - 1, 0)
     bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
     e, g = np.where(bad, 10.0, e), np.where(bad, 10.0, g)
-    return e.mean(axis=1) + mu * g.mean(axis=1), g.max(axis=1)
+    J = e.mean(axis=1) + mu * g.mean(axis=1)
+    if tail_fraction > 0:
+        r = np.where(bad, 10.0, peak_ratios(m, margin))
+        J = J + mu * np.maximum(cvar(r, tail_fraction) - tail_target, 0.0)
+    return J, g.max(axis=1)
+
+
+def peak_ratios(m, margin=0.0) -> np.ndarray:
+    """Each path's peak ratio r = max(r_qd, r_qdd) against (1 - margin) x the limits, 10 where it diverged."""
+    r = np.maximum(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)) / (1 - margin)
+    return np.where(np.asarray(m.diverged) | ~np.isfinite(r), 10.0, r)
+
+
+def resolve_tail(cfg: dict, m_ref) -> dict:
+    """cfg with tail_target = "reference" replaced by the reference gains' own CVaR of the peak
+    ratios on the training paths (m_ref: their metrics, (1, n)): no pick pays for a tail no closer
+    to the limits than theirs. Other configs come back as they are."""
+    if cfg.get("tail_target") != "reference":
+        return cfg
+    r = peak_ratios(m_ref, cfg.get("train_margin", 0.0))
+    return {**cfg, "tail_target": float(cvar(r, cfg["tail_fraction"])[0])}
 
 
 def study_J(m, refs, cfg):
-    """`objective` with the config's mu, tracking and train_margin: the J every tuner minimises."""
-    return objective(m, refs, cfg["mu"], cfg.get("tracking", "ratio"), cfg.get("train_margin", 0.0))
+    """`objective` with the config's mu, tracking, train_margin and tail: the J every tuner minimises."""
+    return objective(m, refs, cfg["mu"], cfg.get("tracking", "ratio"), cfg.get("train_margin", 0.0),
+                     cfg.get("tail_fraction", 0.0), cfg.get("tail_target", 1.0))
 
 
 def epoch_iterates(run_dir: Path, k: int) -> tuple[np.ndarray, list[int]]:
@@ -478,7 +526,9 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  **({"line_search_paths": "next"} if held else {}),
                  **({"line_search_keep_inside": True} if cfg.get("line_search_keep_inside") else {}),
                  **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {}),
-                 **({"clip_norm": float(cfg["clip_norm"])} if cfg.get("clip_norm") is not None else {})},
+                 **({"clip_norm": float(cfg["clip_norm"])} if cfg.get("clip_norm") is not None else {}),
+                 **({"tail_fraction": float(cfg["tail_fraction"]), "tail_target": float(cfg.get("tail_target", 1.0))}
+                    if cfg.get("tail_fraction", 0.0) > 0 else {})},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }
@@ -560,8 +610,9 @@ def main(argv=None):
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
     stages = Stages(out, cfg, resume=args.resume, enabled=prior is None)
     lim = paper_limits()
-    rows, picks, trials = [], {}, []
-    for scale in cfg["scales"]:
+    rows, picks, trials, tail_targets = [], {}, [], {}
+    study_cfg = cfg  # as given (saved, and matched on --resume); each scale's `cfg` has its tail target resolved
+    for scale in study_cfg["scales"]:
         limits = lim.scaled(scale)
         config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
@@ -570,6 +621,10 @@ def main(argv=None):
         paper_th = np.log([[paper_gains()[k] for k in PARAMS]])
         m0 = ev(paper_th, train_j)
         refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
+        cfg = resolve_tail(study_cfg, m0)
+        if cfg.get("tail_fraction"):
+            tail_targets[str(scale)] = float(cfg["tail_target"])
+            _log(f"scale {scale}: tail target CVaR_{cfg['tail_fraction']:g} = {cfg['tail_target']:.4f}")
         J0, worst0 = study_J(m0, refs, cfg)
         # the paper's gains under the study's own controller (governor, saturation): the point to beat
         if prior is not None:  # --judge-only: the methods and their tuning record from the earlier run
@@ -714,6 +769,7 @@ def main(argv=None):
             stages.put(f"row_s{scale}_{name}", {"theta": theta, "row": row})
             print(json.dumps(row), flush=True)
             _log(f"scale {scale} {name}: judged in {time.perf_counter() - t_row:.0f} s")
+    cfg = study_cfg
     df = pd.DataFrame(rows)
     for scale in cfg["scales"]:
         ref = df[(df.scale == scale) & (df.method == "paper (JD+CFS)")]["nonsingular_err_mm"].iloc[0]
@@ -721,7 +777,8 @@ def main(argv=None):
     df.to_csv(out / "results.csv", index=False)
     meta = {"config": cfg, "plant": "real (NRIC)" if real is not None else "nominal", "device": device_label(), "wall_s": round(time.perf_counter() - t_start, 1),
             "samples_per_path": T, "n_holdout": {k: int(split_paths(v)[0].t.shape[0]) for k, v in hold.items()},
-            "n_holdout_nonsingular": int(cfg.get("holdout_nonsingular", 0))}
+            "n_holdout_nonsingular": int(cfg.get("holdout_nonsingular", 0)),
+            **({"tail_target": tail_targets} if tail_targets else {})}
     if prior is None:  # a --judge-only run keeps the tuning run's picks and trials
         pd.DataFrame(trials).to_csv(out / "trials.csv", index=False)
         (out / "picks.json").write_text(json.dumps({**meta, "picks": picks}, indent=2) + "\n")

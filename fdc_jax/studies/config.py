@@ -214,6 +214,8 @@ class TuneSettings:
     line_search_keep_inside: bool = False  # a trial may not have more paths outside the limits than the start
     data_seed: int | None = None  # of the data order (which paths each step sees); None: study.seed
     clip_norm: float | None = None  # the gradient's global norm is clipped to this before adam; None: not clipped
+    tail_fraction: float = 0.0  # alpha > 0: + penalty x (CVaR_alpha of the peak ratios - tail_target)+ (tune.py)
+    tail_target: float = 1.0  # the CVaR of the members' peak ratios that costs nothing
 
 
 @dataclasses.dataclass(frozen=True)
@@ -243,7 +245,7 @@ _LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_t
                    "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth",
                             "line_search": 0, "line_search_paths": "batch",
                             "line_search_keep_inside": False, "data_seed": None,
-                            "clip_norm": None},
+                            "clip_norm": None, "tail_fraction": 0.0, "tail_target": 1.0},
                    **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
 
 
@@ -263,7 +265,7 @@ def config_hash(cfg, extra: str = "") -> str:
     study.jerk_time 0.05 s, tune.tracking "ratio",
     tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0,
     tune.line_search_paths "batch", tune.line_search_keep_inside false, tune.data_seed and
-    tune.clip_norm None, no payload_kg of train or holdout).
+    tune.clip_norm None, tune.tail_fraction 0, tune.tail_target 1, no payload_kg of train or holdout).
 
     Args:
       cfg: a study config dataclass.

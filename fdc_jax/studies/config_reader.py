@@ -250,6 +250,8 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         line_search_keep_inside=r.boolean(t, "tune", "line_search_keep_inside", d.line_search_keep_inside),
         data_seed=r.number(t, "tune", "data_seed", None, integer=True, nonnegative=True),
         clip_norm=r.number(t, "tune", "clip_norm", None, positive=True),
+        tail_fraction=r.number(t, "tune", "tail_fraction", d.tail_fraction, nonnegative=True),
+        tail_target=r.number(t, "tune", "tail_target", d.tail_target, positive=True),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
     for key, low in (("rho_growth", 1), ("sharpness", 1)):
         if getattr(s, key) < low:
@@ -258,6 +260,8 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         r.fail("tune.line_search_paths", f"{s.line_search_paths!r} needs tune.line_search >= 1 (trials to judge)")
     if s.line_search_keep_inside and not s.line_search:
         r.fail("tune.line_search_keep_inside", "needs tune.line_search >= 1 (trials to judge)")
+    if s.tail_fraction > 1:
+        r.fail("tune.tail_fraction", f"must be in [0, 1] (the share of paths in the tail), got {s.tail_fraction}")
     if s.margin >= 1:
         r.fail("tune.margin", f"must be < 1 (limits shrink to (1 - margin) x eq. (3)), got {s.margin}")
     return s

@@ -56,6 +56,15 @@ where it lowers L on other paths too (paired on the same paths: low noise). It c
 rollouts per step. ``line_search_keep_inside`` also refuses a trial with more paths outside the
 training limits than theta has on the paths that judge it, whatever its L: the issue's bar counts
 paths inside first, and J's mean excess lets a tracking gain outweigh a path that left them.
+``tail_fraction = alpha > 0`` adds a tail term on the peak ratios, w (CVaR_alpha(r) - target)+:
+r_k = max(r_qd,k, r_qdd,k) of each member (against the training limits), CVaR_alpha the mean of
+its worst ceil(alpha n) members, target `tail_target`, w the fixed weight `penalty`. The excess
+terms g see a path only once it has left the limits, so every pick that keeps its training paths
+inside scores the same there, however close to the limits their tail runs; the paths it never saw
+run 10-20 % past that tail (studies/results/peak_tails/). The tail term sees how close they come,
+from below: it is the mean of the tail, smoother in the gains than its maximum, and for alpha =
+1 / n it is the worst member. It is differentiable almost everywhere (through the members that
+make the tail).
 The result is judged on held-out trajectories the optimiser never sees, with the study's own
 saturation ("continuous" for JD+CFS; "smooth" is
 replaced by "continuous"), the limits of eq. (3) without margin, and the hard metrics (peak
@@ -122,6 +131,9 @@ class TuneProblem:
     line_search_paths: str = "batch"  # the trials judged on the step's batch, or "next": on the `check` batch
     line_search_keep_inside: bool = False  # a trial may not have more members outside the limits than theta
     control_limits: Limits | None = None  # what the governor and constraint saturations keep (None: `limits`)
+    tail_fraction: float = 0.0  # alpha of the tail term on the peak ratios (`_combine`); 0: none
+    tail_target: float = 1.0  # the CVaR of the peak ratios it may reach without cost
+    tail_weight: float = 0.0  # [1/s] w of the tail term
 
     @property
     def checks_on_next(self) -> bool:
@@ -172,20 +184,26 @@ class TuneProblem:
         return _per_path(lambda tr, kg: self.member_metrics(theta, tr, payload=kg, **kw), trajs, payload)
 
     def member_terms(self, theta, traj: Trajectory, refs: jax.Array, payload: jax.Array | None = None):
-        """(f_k, g_k1, g_k2) of one trajectory, (3,), and whether it counts (did not diverge)."""
+        """(f_k, g_k1, g_k2, r_k) of one trajectory, (4,), and whether it counts (did not diverge);
+        r_k = max(r_qd, r_qdd), the peak ratio of the tail term."""
         m = self.member_metrics(theta, traj, payload=payload)
         pos, rot = m.pos_err_rms_mm / refs[0], m.rot_err_rms_deg / refs[1]
         if self.tracking == "log":  # scale-free: a path's error doubling costs log 2, however small it is
             pos, rot = jnp.log(jnp.maximum(pos, 1e-9)), jnp.log(jnp.maximum(rot, 1e-9))
-        terms = jnp.stack([pos + rot,
-                           jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0)])
+        terms = jnp.stack([pos + rot, jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0),
+                           jnp.maximum(m.qd_ratio_max, m.qdd_ratio_max)])
         return terms, ~m.diverged & jnp.all(jnp.isfinite(terms))
 
     def objective(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
                   payload: jax.Array | None = None):
         """(L, StepAux) of the module docstring; refs = (pos_ref_mm, rot_ref_deg); payload (n,) [kg]."""
         terms, ok = _per_path(lambda tr, kg: self.member_terms(theta, tr, refs, kg), trajs, payload)
-        return _combine(terms, ok, mult, self.aggregate, self.temperature)[:2]
+        return _combine(terms, ok, mult, self.aggregate, self.temperature, self.tail)[:2]
+
+    @property
+    def tail(self) -> tuple[float, float, float]:
+        """(alpha, target, weight) of the tail term (`_combine`)."""
+        return self.tail_fraction, self.tail_target, self.tail_weight
 
     def value_and_grad(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
                        payload: jax.Array | None = None):
@@ -201,7 +219,7 @@ class TuneProblem:
         (terms, vjp, ok) = jax.vjp(
             lambda th: _per_path(lambda tr, kg, t: self.member_terms(t, tr, refs, kg), trajs, payload, th),
             theta_b, has_aux=True)
-        loss, aux, cot = _combine(terms, ok, mult, self.aggregate, self.temperature)
+        loss, aux, cot = _combine(terms, ok, mult, self.aggregate, self.temperature, self.tail)
         (g_b,) = vjp(cot)
         grads = jax.tree_util.tree_map(
             lambda g: jnp.sum(jnp.where(ok.reshape((n,) + (1,) * (g.ndim - 1)), g, 0.0), axis=0), g_b)
@@ -216,31 +234,41 @@ def _per_path(f, trajs: Trajectory, payload: jax.Array | None, *more):
 
 
 def _combine(terms: jax.Array, ok: jax.Array, mult: Multipliers, aggregate: str = "mean",
-             temperature: float = 20.0):
-    """L, StepAux and the per-member cotangent dL/dterms (n, 3) from member terms (n, 3).
+             temperature: float = 20.0, tail: tuple[float, float, float] = (0.0, 1.0, 0.0)):
+    """L, StepAux and the per-member cotangent dL/dterms (n, 4) from member terms (n, 4) (f_k, g_k1,
+    g_k2, r_k; a (n, 3) array without r_k has no tail term).
 
     aggregate "mean": g = the members' mean excess; "max": g = (1/T) log sum_k w_k exp(T g_k), a
     smooth maximum over the members (T = `temperature`; between the mean and the max, within
     log(n)/T of the max); "per_path": each member k keeps its own constraint and multiplier row,
     sum_k w_k (lam_k . g_k + rho |g_k|^2 / 2), so every training path must end inside.
+    tail = (alpha, target, w), alpha > 0: L += w (CVaR_alpha(r) - target)+, the mean of the worst
+    ceil(alpha n) r_k of the members that count (those masked out rank last, at 0).
     """
+    alpha, target, weight = tail
+    k_tail = min(terms.shape[0], max(1, int(np.ceil(alpha * terms.shape[0])))) if alpha > 0 else 0
     w = ok.astype(terms.dtype) / jnp.maximum(jnp.sum(ok), 1).astype(terms.dtype)  # float32 stays float32
     safe = jnp.where(ok[:, None], terms, 0.0)
 
     def loss_of(t):
-        f, g_k = jnp.sum(w * t[:, 0]), t[:, 1:]
+        f, g_k = jnp.sum(w * t[:, 0]), t[:, 1:3]
+        if k_tail:
+            cvar = jnp.mean(jax.lax.top_k(t[:, 3], k_tail)[0])
+            f_pen = weight * jax.nn.relu(cvar - target)
+        else:
+            f_pen = 0.0
         if aggregate == "per_path":
             pen = jnp.sum(w * (jnp.sum(mult.lam * g_k, axis=1) + 0.5 * mult.rho * jnp.sum(g_k * g_k, axis=1)))
-            return f + pen, (f, jnp.max(g_k, axis=0))  # reported: the worst member
+            return f + pen + f_pen, (f, jnp.max(g_k, axis=0))  # reported: the worst member
         if aggregate == "max":
             lw = jnp.where(ok, jnp.log(jnp.maximum(w, jnp.finfo(w.dtype).tiny)), -jnp.inf)[:, None]
             g = jnp.where(jnp.any(ok), jax.nn.logsumexp(temperature * g_k + lw, axis=0) / temperature, 0.0)
         else:
             g = jnp.sum(w[:, None] * g_k, axis=0)
-        return f + jnp.sum(mult.lam * g) + 0.5 * mult.rho * jnp.sum(g * g), (f, g)
+        return f + f_pen + jnp.sum(mult.lam * g) + 0.5 * mult.rho * jnp.sum(g * g), (f, g)
 
     (loss, (f, g)), cot = jax.value_and_grad(loss_of, has_aux=True)(safe)
-    return loss, StepAux(f, g, jnp.sum(~ok), safe[:, 1:]), jnp.where(ok[:, None], cot, 0.0)
+    return loss, StepAux(f, g, jnp.sum(~ok), safe[:, 1:3]), jnp.where(ok[:, None], cot, 0.0)
 
 
 def initial_multipliers(cfg: TuneConfig, n_train: int | None = None) -> Multipliers:
@@ -326,7 +354,8 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        checkpoint=checkpoint, base_ratio=float(ratio), aggregate=ts.aggregate,
                        temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search,
                        line_search_paths=ts.line_search_paths, line_search_keep_inside=ts.line_search_keep_inside,
-                       control_limits=cast(full))
+                       control_limits=cast(full), tail_fraction=ts.tail_fraction, tail_target=ts.tail_target,
+                       tail_weight=ts.penalty if ts.tail_fraction > 0 else 0.0)
 
 
 def _trajectories(spec, given, st, dtype):

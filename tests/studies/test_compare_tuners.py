@@ -78,6 +78,18 @@ def test_objective_counts_every_path(ct):
     J, worst = ct.study_J(M, (1.0, 1.0), {"mu": 10.0, "train_margin": 0.2})
     np.testing.assert_allclose(J[0], 7.0 / 3 + 1.0 + 10.0 * (0.125 + 0.125 + 0.5) / 3)
     np.testing.assert_allclose(worst[0], 0.5)
+    # the tail term: mu (mean of the worst ceil(alpha n) peak ratios - target)+; alpha 0.5 of 3 paths: the
+    # worst 2. Set 0: ratios 0.9, 0.9, 1.2 -> (1.2 + 0.9) / 2 - 0.95; set 1: 0.5, 1.5, 10 (diverged) -> 5.75 - 0.95
+    J0, _ = ct.objective(M, (1.0, 1.0), 10.0)
+    J, _ = ct.study_J(M, (1.0, 1.0), {"mu": 10.0, "tail_fraction": 0.5, "tail_target": 0.95})
+    np.testing.assert_allclose(J - J0, 10.0 * np.array([1.05 - 0.95, 5.75 - 0.95]))
+    J, _ = ct.objective(M, (1.0, 1.0), 10.0, tail_fraction=0.5, tail_target=2.0)  # under the target: free
+    np.testing.assert_allclose(J[0], J0[0])
+    # "reference": the target is the reference gains' own CVaR on the training paths (row 0 of M here)
+    ref = ct.resolve_tail({"mu": 10.0, "tail_fraction": 0.5, "tail_target": "reference"},
+                          type("R", (), {k: getattr(M, k)[:1] for k in ("qd_ratio_max", "qdd_ratio_max", "diverged")}))
+    assert ref["tail_target"] == pytest.approx(1.05)
+    assert ct.resolve_tail({"tail_target": 0.9}, None) == {"tail_target": 0.9}
 
 
 def _run_dir(tmp_path, ends):
@@ -166,7 +178,10 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
                       (loaded + "tuner_seed = -3\n", "tuner_seed must be a whole number >= 0"),
                       (loaded + "tuner_seed = 1.5\n", "tuner_seed must be a whole number >= 0"),
                       (loaded + 'line_search_paths = "all"\n', "line_search_paths must be"),
-                      (loaded + "line_search_keep_inside = 1\n", "line_search_keep_inside must be true or false")]:
+                      (loaded + "line_search_keep_inside = 1\n", "line_search_keep_inside must be true or false"),
+                      (loaded + "tail_fraction = 1.5\n", "tail_fraction must be a number in \\[0, 1\\]"),
+                      (loaded + "tail_target = 0\n", "tail_target must be a number > 0"),
+                      (loaded + 'tail_target = "reference"\n', "needs tail_fraction > 0")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)

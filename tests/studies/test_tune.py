@@ -115,6 +115,29 @@ def test_diverged_members_are_masked(setup):
     assert float(fake.objective(theta, flags, mult, jnp.ones(2))[0]) == pytest.approx(10.0)
 
 
+def test_tail_term_through_the_problem_and_the_config(setup):
+    """tune.tail_fraction / tail_target reach the problem with the penalty as the weight, are
+    hashed only when set and checked; on the closed-form problem the tail of two members (one
+    diverged, ranked last) is member 0's peak ratio 1 + x^2, so L and its gradient gain
+    w (1 + x^2 - target) and w 2x^2."""
+    cfg = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tail_fraction": 0.5, "tail_target": 1.5}})
+    problem = make_problem(cfg)
+    assert problem.tail == (0.5, 1.5, 10.0) and make_problem(parse_study_config(TUNE)).tail == (0.0, 1.0, 0.0)
+    default = parse_study_config(TUNE)
+    assert "tail_fraction" not in default.to_dict()["tune"] and config_hash(cfg) != config_hash(default)
+    for bad in ({"tail_fraction": 1.5}, {"tail_fraction": -0.1}, {"tail_target": 0.0}):
+        with pytest.raises(ValueError, match="tune.tail_"):
+            parse_study_config({**TUNE, "tune": {**TUNE["tune"], **bad}})
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    fake = _FakeProblem(**{**fields, "tail_fraction": 0.5, "tail_target": 1.5, "tail_weight": 10.0})
+    theta = {"f_cut": jnp.log(jnp.asarray(2.0))}
+    flags = Trajectory(*(jnp.array([0.0, 1.0]),) * 8)
+    mult = Multipliers(jnp.array([1.0, 0.0]), jnp.asarray(0.0))
+    (loss, _), grads = fake.value_and_grad(theta, flags, mult, jnp.ones(2))
+    assert float(loss) == pytest.approx(10.0 + 10.0 * (5.0 - 1.5))
+    assert float(grads["f_cut"]) == pytest.approx(14.0 + 10.0 * 8.0)
+
+
 def test_log_tracking_counts_relative_change(setup):
     problem = setup[0]
     fields = {f: getattr(problem, f) for f in problem.__dataclass_fields__}

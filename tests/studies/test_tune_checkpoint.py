@@ -139,3 +139,20 @@ def test_smooth_max_is_near_the_max():
     np.testing.assert_allclose(g, np.asarray(t)[np.asarray(ok), 1:].max(axis=0), atol=1e-3)
     g_mean = np.asarray(_combine(t, ok, mult, "mean")[1].violation)
     assert np.all(np.asarray(_combine(t, ok, mult, "max", temperature=1.0)[1].violation) >= g_mean - 1e-12)
+
+
+def test_tail_term_is_the_cvar_of_the_peak_ratios():
+    """tail = (alpha, target, w): L += w (mean of the worst ceil(alpha n) r_k - target)+, the masked
+    member ranking last; its cotangent is w / k on the members of the tail, and 0 where the tail is
+    under the target."""
+    t3, ok = _terms()
+    r = jnp.asarray([0.97, 0.90, 5.0, 0.99, 0.80])  # member 2 is masked out: its 5.0 does not count
+    t = jnp.concatenate([t3, r[:, None]], axis=1)
+    mult = Multipliers(jnp.full((5, 2), 2.0), jnp.asarray(0.0))
+    base = float(_combine(t3, ok, mult, "per_path")[0])
+    loss, _, cot = _combine(t, ok, mult, "per_path", tail=(0.4, 0.95, 10.0))  # ceil(0.4 x 5) = 2: 0.99, 0.97
+    assert float(loss) == pytest.approx(base + 10.0 * ((0.99 + 0.97) / 2 - 0.95), rel=1e-12)
+    np.testing.assert_allclose(np.asarray(cot)[:, 3], [5.0, 0.0, 0.0, 5.0, 0.0], atol=1e-12)
+    loss, _, cot = _combine(t, ok, mult, "mean", tail=(0.4, 1.0, 10.0))  # under the target: no cost
+    assert float(loss) == pytest.approx(float(_combine(t3, ok, mult, "mean")[0]), rel=1e-12)
+    assert np.all(np.asarray(cot)[:, 3] == 0)
