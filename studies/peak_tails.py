@@ -2,14 +2,15 @@
 
     python studies/peak_tails.py --config studies/configs/compare_tuners_nric_payload.toml \
         --picks studies/results/compare_tuners_nric_payload/picks.json [--picks LABEL=PATH ...] \
-        [--kinds wrist] [--out studies/results/peak_tails]
+        [--kinds wrist|none] [--out studies/results/peak_tails]
 
 For every gain set in the given `compare_tuners.py` picks files (each method's pick, at each scale
 of the config, named "LABEL METHOD"; a set met twice is judged once), on the config's training
 paths and on its held-out crossings of `--kinds` (the same paths and payloads as the study:
 `compare_tuners.study_paths`), under the study's own controller (`compare_tuners.Evaluator`): the
 quantiles (50, 90, 95, 99, 100 %) over the paths of each path's peak ratio
-r = max(r_qd, r_qdd) against s x eq. (24), and the fraction of paths with r > 1 and with
+r = max(r_qd, r_qdd) against s x eq. (24), its tail means CVaR_0.1 and CVaR_0.5 (the mean of the
+worst 10 % and 50 % of the paths: the tail term of the objective, `compare_tuners.cvar`), and the fraction of paths with r > 1 and with
 r > 1 - train_margin (0.97 unless the config sets one). A tuner's objective sees only the training
 tail; where the held-out tail runs further, a pick that the training paths keep inside leaves the
 limits on paths it never saw, and a margin in the objective must cover the gap.
@@ -28,16 +29,19 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, load_config, study_paths  # noqa: E402
+from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, cvar, load_config, study_paths  # noqa: E402
 
 QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
+CVARS = (0.1, 0.5)  # alpha of the tail means reported (compare_tuners.cvar: the objective's tail term)
 
 
 def peak_rows(ratios: np.ndarray, threshold: float) -> dict:
     """Quantiles of the per-path peak ratios (n,) (each one a path's ratio: the inverted CDF, so a
-    diverged path's inf stays inf) and the fractions above 1 and above `threshold`."""
+    diverged path's inf stays inf), their tail means CVaR_alpha for alpha in CVARS, and the
+    fractions above 1 and above `threshold`."""
     r = np.asarray(ratios, float)
     row = {f"q{int(round(100 * q))}": float(np.quantile(r, q, method="inverted_cdf")) for q in QUANTILES}
+    row.update({f"cvar{int(round(100 * a))}": float(cvar(r, a)) for a in CVARS})
     row.update(above_1=float(np.mean(r > 1.0)), above_threshold=float(np.mean(r > threshold)))
     return row
 
@@ -69,11 +73,12 @@ def main(argv=None) -> int:
     ap.add_argument("--config", required=True)
     ap.add_argument("--picks", action="append", required=True, type=picks_arg, metavar="[LABEL=]PATH",
                     help="a compare_tuners picks.json, its picks named 'LABEL METHOD' (repeatable)")
-    ap.add_argument("--kinds", default="wrist", help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}")
+    ap.add_argument("--kinds", default="wrist",
+                    help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}, or 'none': the training paths only")
     ap.add_argument("--out", default="out/peak_tails")
     args = ap.parse_args(argv)
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
-    if not kinds or set(kinds) - set(HOLDOUT_KINDS):
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip() and k.strip() != "none")
+    if (not kinds and args.kinds.strip() != "none") or set(kinds) - set(HOLDOUT_KINDS):
         ap.error(f"--kinds must name some of {list(HOLDOUT_KINDS)}, got {args.kinds!r}")
     cfg = load_config(Path(args.config))
     missing = [str(p) for _, p in args.picks if not p.is_file()]

@@ -1,6 +1,6 @@
 """One compare_tuners study repeated with other tuner seeds: each tuner's spread, and how often one beats another.
 
-    python studies/tuner_seeds.py --seed 0=[LABEL:]DIR[,...] --seed 1=[LABEL:]DIR ... --out DIR
+    python studies/tuner_seeds.py --seed 0=[LABEL:]DIR[,...] --seed 1=[LABEL:]DIR ... [--tails CSV] --out DIR
 
 Each `--seed N=DIRS` names the result folders (`studies/compare_tuners.py --tuner-seed N`) that hold
 the rows of tuner seed N; a seed's rows may come from several folders of one study (the samplers in
@@ -20,7 +20,9 @@ tuners' objective ranks what the bar judges: over every distinct pick (each tune
 gains under the study's controller once), Spearman's rank correlation of the training J with each
 held-out measure, and of each gain with the fraction of crossings inside (`alignment`). A tuner
 can only be as good on the bar as J is a guide to it: where a lower J goes with fewer paths
-inside, the tuner that lowers J most loses on the bar.
+inside, the tuner that lowers J most loses on the bar. `--tails` (a `studies/peak_tails.py`
+peak_tails.csv of the picks on the training paths) ranks the training tail too: each pick's
+median peak ratio and its tail means CVaR_0.1 and CVaR_0.5 against the fraction inside.
 """
 
 from __future__ import annotations
@@ -123,18 +125,18 @@ def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:
     rows are copies: counting them again would make a rank correlation look surer than it is."""
     picks = pd.concat([rows[~rows.method.isin(PAPER_ROWS)],
                        rows[rows.method == PAPER_ROWS[1]].drop_duplicates("method")], ignore_index=True)
-    key = picks[["f_cut", "b0", "a"]].apply(lambda c: c.map(lambda v: float(f"{v:.9g}")))
-    return picks[~key.duplicated()].reset_index(drop=True)
+    return picks[~_gain_key(picks).duplicated()].reset_index(drop=True)
 
 
 def alignment(rows: pd.DataFrame) -> pd.DataFrame:
     """Spearman's rho (and its p-value) over the distinct picks in `rows` (`distinct_picks`) of
-    train_J against each held-out measure, and of each gain against inside_all. rho > 0 against
+    train_J against each held-out measure, and of each gain (and TAIL_COLUMNS, where `with_tails`
+    added them) against inside_all. rho > 0 against
     inside_all: lower J, fewer inside."""
     from scipy.stats import spearmanr
     picks = distinct_picks(rows)
     pairs = [("train_J", m) for m in ("inside_all", "err_mm_all", "holdout_J_mix")] + \
-            [(g, "inside_all") for g in ("f_cut", "b0", "a")]
+            [(g, "inside_all") for g in ("f_cut", "b0", "a", *TAIL_COLUMNS) if g in picks]
     out = []
     for x, y in pairs:
         ok = picks[[x, y]].dropna()
@@ -142,6 +144,25 @@ def alignment(rows: pd.DataFrame) -> pd.DataFrame:
         rho, p = spearmanr(ok[x], ok[y]) if ranked else (np.nan, np.nan)
         out.append({"x": x, "y": y, "picks": len(ok), "spearman_rho": float(rho), "p_value": float(p)})
     return pd.DataFrame(out)
+
+
+TAIL_COLUMNS = ("train_q50", "train_cvar10", "train_cvar50")  # from peak_tails.py on the training paths (`with_tails`)
+
+
+def _gain_key(df: pd.DataFrame) -> pd.Series:
+    return df[["f_cut", "b0", "a"]].apply(lambda r: tuple(float(f"{v:.9g}") for v in r), axis=1)
+
+
+def with_tails(rows: pd.DataFrame, tails: pd.DataFrame) -> pd.DataFrame:
+    """rows with TAIL_COLUMNS: the training paths' median peak ratio and tail means CVaR_0.1 and
+    CVaR_0.5 of each pick (peak_tails.csv of `studies/peak_tails.py`, its "training" rows, matched
+    on the gains; NaN for a pick it did not judge). The tail the training paths show, beside
+    what the held-out paths did: does it rank the bar where J does not?"""
+    t = tails[tails["paths"] == "training"].copy()
+    t["key"] = _gain_key(t)
+    t = t.drop_duplicates("key").set_index("key")[["q50", "cvar10", "cvar50"]]
+    t.columns = list(TAIL_COLUMNS)
+    return pd.concat([rows.reset_index(drop=True), t.reindex(_gain_key(rows)).reset_index(drop=True)], axis=1)
 
 
 GRADIENT_RUNS = {"gradient": "gradient", "sobol+gradient": "warm_gradient"}  # method -> its run folder's tag
@@ -183,6 +204,7 @@ def first_steps(rows: pd.DataFrame) -> pd.DataFrame:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=_seed_arg, action="append", required=True, metavar="N=[LABEL:]DIR[,...]")
+    ap.add_argument("--tails", help="a peak_tails.csv whose training rows add the picks' tail columns (`with_tails`)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     seeds = [s for s, _ in args.seed]
@@ -195,6 +217,10 @@ def main(argv=None) -> int:
             frames.append(df)
         rows = pd.concat(frames, ignore_index=True)
         steps = first_steps(rows)
+        if args.tails:
+            if not Path(args.tails).is_file():
+                raise ValueError(f"--tails: no such file {args.tails}")
+            rows = with_tails(rows, pd.read_csv(args.tails))
     except ValueError as exc:
         ap.error(str(exc))
     from fdc_jax.common.files import markdown_table
@@ -202,7 +228,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     keep = ["tuner_seed", "method", "f_cut", "b0", "a", "train_J", *METRICS, "heldout_ns_inside", "err_mm_wrist",
-            "err_mm_elbow", "err_mm_shoulder", "heldout_ns_err_mm", "nonsingular_err_vs_paper"]
+            "err_mm_elbow", "err_mm_shoulder", "heldout_ns_err_mm", "nonsingular_err_vs_paper", *TAIL_COLUMNS]
     rows[[c for c in keep if c in rows]].to_csv(out / "seeds.csv", index=False)
     text = (f"Tuner seeds {sorted(seeds)}; the paper's rows do not depend on them.\n\n"
             + markdown_table(agg.round(4)) + "\n\nSeed pairs in which the row's tuner beats the column's (lower "

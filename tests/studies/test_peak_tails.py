@@ -22,6 +22,8 @@ def test_peak_rows_are_quantiles_and_fractions(pt):
     assert row["q50"] == 0.96 and row["q100"] == 1.2
     assert row["q90"] == 1.2 and row["q95"] == 1.2  # each quantile is one path's ratio
     assert row["above_1"] == 0.2 and row["above_threshold"] == 0.4
+    # tail means: ceil(0.1 x 5) = 1 path (the worst), ceil(0.5 x 5) = 3 paths
+    assert row["cvar10"] == 1.2 and row["cvar50"] == pytest.approx((0.96 + 0.99 + 1.2) / 3)
     bad = pt.peak_rows(np.array([0.5, np.inf]), 0.97)  # a diverged path counts outside
     assert bad["above_1"] == 0.5 and bad["q50"] == 0.5 and bad["q100"] == np.inf
 

@@ -130,3 +130,24 @@ def test_first_steps_reads_each_gradient_run(ts, tmp_path):
     (tmp_path / "s0" / "gradient_s0.5_again_s0.5").rename(tmp_path / "s0" / "gradient_s0.75")
     with pytest.raises(ValueError, match="expected one gradient_s"):
         ts.first_steps(rows)
+
+
+def test_with_tails_matches_picks_on_their_gains(ts):
+    """with_tails: the training rows of a peak_tails.csv join the picks on their gains (a pick it
+    did not judge gets NaN), and alignment ranks those columns against inside_all."""
+    rows = pd.DataFrame([
+        {**_row("paper (study controller)", 1.0, 20.0), "train_J": -1.0},
+        {**_row("sobol", 0.98, 19.0), "train_J": -1.1, "b0": 40.0},
+        {**_row("gradient", 0.95, 18.9), "train_J": -1.2, "b0": 30.0},
+        {**_row("optuna_tpe", 0.90, 18.8), "train_J": -1.3, "b0": 20.0},
+    ])
+    tails = pd.DataFrame([{"paths": p, "f_cut": 300.0, "b0": b0 * (1 + 1e-13), "a": 0.04, "q50": q, "cvar10": q + 0.1,
+                           "cvar50": q + 0.05} for p, b0, q in [("training", 50.0, 0.6), ("training", 40.0, 0.7),
+                                                                 ("held-out wrist", 30.0, 0.1), ("training", 30.0, 0.8),
+                                                                 ("training", 30.0, 0.0)]])  # a repeat: the first
+    out = ts.with_tails(rows, tails)
+    assert list(out.train_q50[:3]) == [0.6, 0.7, 0.8] and pd.isna(out.train_q50[3])
+    assert out.train_cvar50[1] == pytest.approx(0.75)
+    al = ts.alignment(out).set_index(["x", "y"])
+    assert al.loc[("train_cvar50", "inside_all"), "picks"] == 3
+    assert al.loc[("train_cvar50", "inside_all"), "spearman_rho"] == pytest.approx(-1.0)  # higher tail, fewer inside
