@@ -6,9 +6,12 @@
 # Each CONFIG:METHODS:NAME and seed N runs
 #   python studies/compare_tuners.py --config CONFIG --methods METHODS --tuner-seed N --resume
 #       --out $OUT/NAME/seedN
-# with its log beside it ($OUT/NAME/seedN.log). --resume continues a run of an earlier call whose
-# folder was put back under $OUT (RESUME_FROM=DIR copies DIR/* there first). Every run is ended at
-# BUDGET_S - 30 s so that what it wrote comes back. The card (nvidia-smi) goes to $OUT/device.txt.
+# with its log beside it ($OUT/NAME/seedN.log). Each NAME's run folders are packed into
+# $OUT/NAME.tar.gz at the end (the device returns files a few folders deep only: the stages and the
+# gradient runs sit deeper). --resume continues a run of an earlier call whose files were put back
+# under $OUT (RESUME_FROM=DIR copies DIR/* there first and unpacks its NAME.tar.gz). Every run is
+# ended at BUDGET_S - 40 s so that what it wrote is packed and comes back. The card (nvidia-smi)
+# goes to $OUT/device.txt.
 # Wheels in .whl/ (or $WHL_DIR) are installed into /tmp/site first; SKIP_WHL=1 skips that.
 set -uo pipefail
 
@@ -24,11 +27,14 @@ fi
 export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}" PYTHONUNBUFFERED=1
 export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the runs share the card
 export FDC_JAX_CACHE_DIR="${FDC_JAX_CACHE_DIR:-/tmp/jax_cache}"
-if [ -n "${RESUME_FROM:-}" ]; then cp -r "$RESUME_FROM"/. "$OUT"/; fi
+if [ -n "${RESUME_FROM:-}" ]; then
+    cp -r "$RESUME_FROM"/. "$OUT"/
+    for t in "$OUT"/*.tar.gz; do [ -e "$t" ] && tar -xzf "$t" -C "$OUT" && rm "$t"; done
+fi
 { nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv; nproc
   python3 -c 'import jax, mujoco; print("jax", jax.__version__, jax.devices(), "mujoco", mujoco.__version__)'
   git rev-parse HEAD 2>/dev/null; } > "$OUT/device.txt" 2>&1
-left=$((budget - 30 - (SECONDS - start)))
+left=$((budget - 40 - (SECONDS - start)))
 for spec in "$@"; do
     IFS=: read -r cfg methods name <<< "$spec"
     for s in ${SEEDS:-1 2 3}; do
@@ -38,5 +44,9 @@ for spec in "$@"; do
     done
 done
 wait
+for spec in "$@"; do
+    IFS=: read -r _ _ name <<< "$spec"
+    tar -czf "$OUT/$name.tar.gz" -C "$OUT" "$name" && find "$OUT/$name" -mindepth 1 -maxdepth 1 -type d -exec rm -rf {} +
+done
 for f in "$OUT"/*/seed*.log; do echo "== $f"; tail -n 4 "$f"; done
 echo "elapsed: $((SECONDS - start)) s"
