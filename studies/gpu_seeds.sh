@@ -33,7 +33,9 @@ if [ -n "${RESUME_FROM:-}" ]; then
 fi
 { nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv; nproc
   python3 -c 'import jax, mujoco; print("jax", jax.__version__, jax.devices(), "mujoco", mujoco.__version__)'
-  git rev-parse HEAD 2>/dev/null; } > "$OUT/device.txt" 2>&1
+  # the device copy's git metadata need not be the working tree's: hash the code that ran instead
+  echo "code sha256 $(find fdc_jax studies -name '*.py' | LC_ALL=C sort | xargs cat | sha256sum | cut -c1-16)"
+} > "$OUT/device.txt" 2>&1
 left=$((budget - 40 - (SECONDS - start)))
 for spec in "$@"; do
     IFS=: read -r cfg methods name <<< "$spec"
