@@ -11,7 +11,8 @@
 # gradient runs sit deeper). --resume continues a run of an earlier call whose files were put back
 # under $OUT (RESUME_FROM=DIR copies DIR/* there first and unpacks its NAME.tar.gz). Every run is
 # ended at BUDGET_S - 40 s so that what it wrote is packed and comes back. The card (nvidia-smi)
-# goes to $OUT/device.txt.
+# and a hash of the code that ran (the same command here tells which commit it was) go to
+# $OUT/device.txt.
 # Wheels in .whl/ (or $WHL_DIR) are installed into /tmp/site first; SKIP_WHL=1 skips that.
 set -uo pipefail
 
