@@ -144,15 +144,14 @@ def load_config(path: Path) -> dict:
     tm = cfg.get("train_margin", 0.0)
     if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
         raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
-    for key, ok, want in (("tail_fraction", lambda v: 0 <= v <= 1, "a number in [0, 1]"),
-                          ("tail_target", lambda v: v > 0, 'a number > 0 or "reference"')):
-        v = cfg.get(key, 0.0 if key == "tail_fraction" else 1.0)
-        if key == "tail_target" and v == "reference":
-            if not cfg.get("tail_fraction"):
-                raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
-            continue
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and ok(v)):
-            raise ValueError(f"compare config {path}: {key} must be {want}, got {v!r}")
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
+    tf, tt = cfg.get("tail_fraction", 0.0), cfg.get("tail_target", 1.0)
+    if not (number(tf) and 0 <= tf <= 1):
+        raise ValueError(f"compare config {path}: tail_fraction must be a number in [0, 1], got {tf!r}")
+    if tt == "reference" and not tf:
+        raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
+    if tt != "reference" and not (number(tt) and tt > 0):
+        raise ValueError(f'compare config {path}: tail_target must be a number > 0 or "reference", got {tt!r}')
     return cfg
 
 

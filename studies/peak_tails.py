@@ -77,8 +77,9 @@ def main(argv=None) -> int:
                     help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}, or 'none': the training paths only")
     ap.add_argument("--out", default="out/peak_tails")
     args = ap.parse_args(argv)
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip() and k.strip() != "none")
-    if (not kinds and args.kinds.strip() != "none") or set(kinds) - set(HOLDOUT_KINDS):
+    training_only = args.kinds.strip() == "none"
+    kinds = () if training_only else tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    if (not kinds and not training_only) or set(kinds) - set(HOLDOUT_KINDS):
         ap.error(f"--kinds must name some of {list(HOLDOUT_KINDS)}, got {args.kinds!r}")
     cfg = load_config(Path(args.config))
     missing = [str(p) for _, p in args.picks if not p.is_file()]

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import GRADIENT_ONLY_KEYS  # noqa: E402  (folders of one study may differ in them)
+from compare_tuners import GRADIENT_ONLY_KEYS, PARAMS  # noqa: E402  (folders of one study may differ in the keys)
 
 PAPER_ROWS = ("paper (JD+CFS)", "paper (study controller)")
 METRICS = ("inside_all", "inside_heldout", "err_mm_all", "holdout_J_mix")
@@ -118,6 +118,14 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(agg), pd.DataFrame(matrix)
 
 
+TAIL_COLUMNS = ("train_q50", "train_cvar10", "train_cvar50")  # from peak_tails.py on the training paths (`with_tails`)
+
+
+def _gain_key(df: pd.DataFrame) -> pd.Series:
+    """Each row's gains, to 9 significant digits: one key per gain set."""
+    return df[list(PARAMS)].apply(lambda r: tuple(float(f"{v:.9g}") for v in r), axis=1)
+
+
 def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:
     """Each distinct gain set in `rows` once (the paper's gains under the study's controller among
     them, its other row left out: it has no training J). Tuners that return the same gains (a
@@ -131,12 +139,11 @@ def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:
 def alignment(rows: pd.DataFrame) -> pd.DataFrame:
     """Spearman's rho (and its p-value) over the distinct picks in `rows` (`distinct_picks`) of
     train_J against each held-out measure, and of each gain (and TAIL_COLUMNS, where `with_tails`
-    added them) against inside_all. rho > 0 against
-    inside_all: lower J, fewer inside."""
+    added them) against inside_all. rho > 0 against inside_all: lower J, fewer inside."""
     from scipy.stats import spearmanr
     picks = distinct_picks(rows)
     pairs = [("train_J", m) for m in ("inside_all", "err_mm_all", "holdout_J_mix")] + \
-            [(g, "inside_all") for g in ("f_cut", "b0", "a", *TAIL_COLUMNS) if g in picks]
+            [(g, "inside_all") for g in (*PARAMS, *TAIL_COLUMNS) if g in picks]
     out = []
     for x, y in pairs:
         ok = picks[[x, y]].dropna()
@@ -144,13 +151,6 @@ def alignment(rows: pd.DataFrame) -> pd.DataFrame:
         rho, p = spearmanr(ok[x], ok[y]) if ranked else (np.nan, np.nan)
         out.append({"x": x, "y": y, "picks": len(ok), "spearman_rho": float(rho), "p_value": float(p)})
     return pd.DataFrame(out)
-
-
-TAIL_COLUMNS = ("train_q50", "train_cvar10", "train_cvar50")  # from peak_tails.py on the training paths (`with_tails`)
-
-
-def _gain_key(df: pd.DataFrame) -> pd.Series:
-    return df[["f_cut", "b0", "a"]].apply(lambda r: tuple(float(f"{v:.9g}") for v in r), axis=1)
 
 
 def with_tails(rows: pd.DataFrame, tails: pd.DataFrame) -> pd.DataFrame:
@@ -190,7 +190,7 @@ def first_steps(rows: pd.DataFrame) -> pd.DataFrame:
         tuned = json.loads((runs[0].parent / "summary.json").read_text())["tuned"]
         taken = np.flatnonzero(h["step_taken"].to_numpy() > 0)
         row = {"tuner_seed": r.tuner_seed, "method": r.method, "steps": len(h), "taken": len(taken)}
-        for g in ("f_cut", "b0", "a"):
+        for g in PARAMS:
             if len(taken):
                 i = taken[0]
                 after = h[g].iloc[i + 1] if i + 1 < len(h) else tuned[g]
