@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Tuner seeds of compare_tuners.py side by side on one GPU machine (one process per run).
 #
-#   SEEDS="1 2 3" bash studies/gpu_seeds.sh BUDGET_S CONFIG:METHODS:NAME [CONFIG:METHODS:NAME ...]
+#   SEEDS="1 2 3" bash studies/gpu_seeds.sh BUDGET_S CONFIG:METHODS:NAME[:cpu[:SEEDS]] ...
 #
 # Each CONFIG:METHODS:NAME and seed N runs
 #   python studies/compare_tuners.py --config CONFIG --methods METHODS --tuner-seed N --resume
 #       --out $OUT/NAME/seedN
-# with its log beside it ($OUT/NAME/seedN.log). Each NAME's run folders are packed into
+# with its log beside it ($OUT/NAME/seedN.log). A spec's fourth field `cpu` runs it on the host's
+# cores (JAX_PLATFORMS=cpu; empty: the card): the gradient tuner's checkpointed rollouts are
+# sequential and the card does not run them faster than the cores do, so they go there while the
+# samplers use the card. A fifth field, seeds with commas (1,2), replaces $SEEDS for that spec. Each NAME's run folders are packed into
 # $OUT/NAME.tar.gz at the end (the device returns files a few folders deep only: the stages and the
 # gradient runs sit deeper). --resume continues a run of an earlier call whose files were put back
 # under $OUT (RESUME_FROM=DIR copies DIR/* there first and unpacks its NAME.tar.gz). Every run is
@@ -39,16 +42,18 @@ fi
 } > "$OUT/device.txt" 2>&1
 left=$((budget - 40 - (SECONDS - start)))
 for spec in "$@"; do
-    IFS=: read -r cfg methods name <<< "$spec"
-    for s in ${SEEDS:-1 2 3}; do
+    IFS=: read -r cfg methods name platform seeds <<< "$spec"
+    seeds=${seeds:-${SEEDS:-1 2 3}}
+    for s in ${seeds//,/ }; do
         mkdir -p "$OUT/$name"
-        timeout "$left" python3 studies/compare_tuners.py --config "$cfg" --methods "$methods" \
+        echo "$name seed$s: ${platform:-default platform}" >> "$OUT/device.txt"
+        env ${platform:+JAX_PLATFORMS=$platform} timeout "$left" python3 studies/compare_tuners.py --config "$cfg" --methods "$methods" \
             --tuner-seed "$s" --resume --out "$OUT/$name/seed$s" > "$OUT/$name/seed$s.log" 2>&1 &
     done
 done
 wait
 for spec in "$@"; do
-    IFS=: read -r _ _ name <<< "$spec"
+    IFS=: read -r _ _ name _ <<< "$spec"
     tar -czf "$OUT/$name.tar.gz" -C "$OUT" "$name" && find "$OUT/$name" -mindepth 1 -maxdepth 1 -type d -exec rm -rf {} +
 done
 for f in "$OUT"/*/seed*.log; do echo "== $f"; tail -n 4 "$f"; done

@@ -52,3 +52,25 @@ def test_runs_are_packed_and_unpacked_for_resume(tmp_path):
     r = _run(tmp_path, tmp_path / "out2", RESUME_FROM=str(back))
     assert r.returncode == 0, r.stderr
     assert "resumed" in (tmp_path / "out2" / "runs" / "seed2.log").read_text()
+
+
+def test_a_spec_names_its_platform_and_seeds(tmp_path):
+    out = tmp_path / "out"
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    # the stub says which platform it was given and writes a file for the packing
+    (bin_dir / "python3").write_text('#!/usr/bin/env bash\nif [ "$1" = studies/compare_tuners.py ]; then\n'
+                                     '  while [ $# -gt 0 ]; do [ "$1" = --out ] && out=$2; shift; done\n'
+                                     '  mkdir -p "$out"; echo "platform=${JAX_PLATFORMS:-none}"; fi\n')
+    (bin_dir / "python3").chmod(0o755)
+    e = {k: v for k, v in os.environ.items() if k != "JAX_PLATFORMS"}
+    e.update(PATH=f"{bin_dir}:{os.environ['PATH']}", OUT=str(out), SKIP_WHL="1", SEEDS="1 2")
+    r = subprocess.run(["bash", str(REPO / "studies" / "gpu_seeds.sh"), "120", "a.toml:sobol:card",
+                        "b.toml:gradient:cores:cpu:3,5"], cwd=REPO, env=e, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (out / "card").iterdir()) == ["seed1.log", "seed2.log"]  # $SEEDS
+    assert sorted(p.name for p in (out / "cores").iterdir()) == ["seed3.log", "seed5.log"]  # the spec's own
+    assert "platform=none" in (out / "card" / "seed1.log").read_text()
+    assert "platform=cpu" in (out / "cores" / "seed5.log").read_text()
+    assert "cores seed3: cpu" in (out / "device.txt").read_text()
