@@ -331,20 +331,13 @@ class Evaluator:
         return m
 
 
-def cvar(r, alpha: float) -> np.ndarray:
-    """The mean of the worst ceil(alpha n) of the n values along the last axis of r (CVaR_alpha of
-    the per-path peak ratios; alpha = 1 / n: the maximum, 1: the mean)."""
-    r = np.asarray(r, float)
-    k = min(r.shape[-1], max(1, int(np.ceil(alpha * r.shape[-1]))))
-    return np.sort(r, axis=-1)[..., -k:].mean(axis=-1)
-
-
 def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail_target=1.0):
     """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
     excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess. With
     tail_fraction alpha > 0, J += mu (CVaR_alpha(r) - tail_target)+, r_k = max(r_qd,k, r_qdd,k)
     (10 where path k diverged), CVaR_alpha the mean of the worst ceil(alpha n) paths (as the
     gradient tuner's tune.tail_fraction)."""
+    from fdc_jax.sim.metrics import cvar
     pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
     if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
         pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
@@ -362,7 +355,8 @@ def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail
 
 def peak_ratios(m, margin=0.0) -> np.ndarray:
     """Each path's peak ratio r = max(r_qd, r_qdd) against (1 - margin) x the limits, 10 where it diverged."""
-    r = np.maximum(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)) / (1 - margin)
+    from fdc_jax.sim.metrics import peak_ratio
+    r = peak_ratio(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)) / (1 - margin)
     return np.where(np.asarray(m.diverged) | ~np.isfinite(r), 10.0, r)
 
 
@@ -370,6 +364,7 @@ def resolve_tail(cfg: dict, m_ref) -> dict:
     """cfg with tail_target = "reference" replaced by the reference gains' own CVaR of the peak
     ratios on the training paths (m_ref: their metrics, (1, n)): no pick pays for a tail no closer
     to the limits than theirs. Other configs come back as they are."""
+    from fdc_jax.sim.metrics import cvar
     if cfg.get("tail_target") != "reference":
         return cfg
     r = peak_ratios(m_ref, cfg.get("train_margin", 0.0))

@@ -10,7 +10,7 @@ paths and on its held-out crossings of `--kinds` (the same paths and payloads as
 `compare_tuners.study_paths`), under the study's own controller (`compare_tuners.Evaluator`): the
 quantiles (50, 90, 95, 99, 100 %) over the paths of each path's peak ratio
 r = max(r_qd, r_qdd) against s x eq. (24), its tail means CVaR_0.1 and CVaR_0.5 (the mean of the
-worst 10 % and 50 % of the paths: the tail term of the objective, `compare_tuners.cvar`), and the fraction of paths with r > 1 and with
+worst 10 % and 50 % of the paths: the tail term of the objective, `fdc_jax.sim.metrics.cvar`), and the fraction of paths with r > 1 and with
 r > 1 - train_margin (0.97 unless the config sets one). A tuner's objective sees only the training
 tail; where the held-out tail runs further, a pick that the training paths keep inside leaves the
 limits on paths it never saw, and a margin in the objective must cover the gap.
@@ -29,10 +29,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, cvar, load_config, study_paths  # noqa: E402
+from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, load_config, study_paths  # noqa: E402
+
+from fdc_jax.sim.metrics import cvar, peak_ratio  # noqa: E402
 
 QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
-CVARS = (0.1, 0.5)  # alpha of the tail means reported (compare_tuners.cvar: the objective's tail term)
+CVARS = (0.1, 0.5)  # alpha of the tail means reported (fdc_jax.sim.metrics.cvar: the objective's tail term)
 
 
 def peak_rows(ratios: np.ndarray, threshold: float) -> dict:
@@ -114,7 +116,7 @@ def main(argv=None) -> int:
         theta = np.log([[g[k] for k in PARAMS] for g in named.values()])
         for set_name, p in sets_of.items():
             m = ev(theta, p)
-            r = np.maximum(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max))
+            r = peak_ratio(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max))
             r = np.where(np.asarray(m.diverged), np.inf, r)  # a diverged path is beyond every limit
             for i, (name, g) in enumerate(named.items()):
                 rows.append({"scale": scale, "gains": name, **g, "paths": set_name, "n": int(r.shape[1]),

@@ -210,3 +210,29 @@ def within_limits(diverged, qd_ratio_max, qdd_ratio_max, scale=1.0):
     """
     ok = (qd_ratio_max <= scale) & (qdd_ratio_max <= scale)
     return ok & (not diverged) if isinstance(diverged, (bool, np.bool_)) else ok & ~diverged
+
+
+def peak_ratio(qd_ratio_max, qdd_ratio_max):
+    """r = max(r_qd, r_qdd): a motion's worst use of the joint velocity and acceleration limits of
+    eq. (3) (1 at a limit), the one number per path that the tail term of the tuners' objective and
+    the frontier's peak column rank by. JAX arrays (traced ones too) give a JAX array; NumPy arrays,
+    pandas Series and scalars give NumPy's."""
+    if isinstance(qd_ratio_max, jax.Array) or isinstance(qdd_ratio_max, jax.Array):
+        return jnp.maximum(qd_ratio_max, qdd_ratio_max)
+    return np.maximum(qd_ratio_max, qdd_ratio_max)
+
+
+def tail_count(n: int, alpha: float) -> int:
+    """How many of n paths the CVaR_alpha averages: ceil(alpha n), at least 1 and at most n."""
+    return min(n, max(1, int(math.ceil(alpha * n))))
+
+
+def cvar(r, alpha: float):
+    """CVaR_alpha of r along its last axis: the mean of its worst (largest) `tail_count(n, alpha)`
+    values (alpha = 1 / n: the maximum; 1: the mean). The tail term of the tuners' objective takes
+    it of the per-path peak ratios (`peak_ratio`). JAX arrays go through `jax.lax.top_k` (so a
+    gradient reaches the worst paths only); anything else through NumPy in float64."""
+    if isinstance(r, jax.Array):
+        return jnp.mean(jax.lax.top_k(r, tail_count(r.shape[-1], alpha))[0], axis=-1)
+    r = np.asarray(r, float)
+    return np.sort(r, axis=-1)[..., -tail_count(r.shape[-1], alpha):].mean(axis=-1)

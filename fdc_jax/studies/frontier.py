@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from fdc_jax.sim.metrics import peak_ratio
+
 ERROR = "pos_err_rms_mm_mean"  # mean over the paths of the RMS position error [mm]
 PEAK = "peak_ratio_max"  # the worst peak |qdot| or |qddot| ratio over the paths (eq. 3 holds at <= 1)
 
@@ -29,7 +31,7 @@ def pareto_front(x, y) -> np.ndarray:
 def with_peak(summary: pd.DataFrame) -> pd.DataFrame:
     """The summary with `PEAK`, the larger of the worst qdot and qddot peak ratios."""
     out = summary.copy()
-    out[PEAK] = np.maximum(out["qd_ratio_max_max"], out["qdd_ratio_max_max"])
+    out[PEAK] = peak_ratio(out["qd_ratio_max_max"], out["qdd_ratio_max_max"])
     return out
 
 

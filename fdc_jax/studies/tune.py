@@ -85,7 +85,7 @@ from fdc_jax.control.config import ControllerConfig
 from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import Gains
 from fdc_jax.control.limits import Limits
-from fdc_jax.sim.metrics import Metrics
+from fdc_jax.sim.metrics import Metrics, cvar, peak_ratio
 from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import Robot, with_payload
 from fdc_jax.sim.rollout import simulate
@@ -191,7 +191,7 @@ class TuneProblem:
         if self.tracking == "log":  # scale-free: a path's error doubling costs log 2, however small it is
             pos, rot = jnp.log(jnp.maximum(pos, 1e-9)), jnp.log(jnp.maximum(rot, 1e-9))
         terms = jnp.stack([pos + rot, jax.nn.relu(m.qd_ratio_max - 1.0), jax.nn.relu(m.qdd_ratio_max - 1.0),
-                           jnp.maximum(m.qd_ratio_max, m.qdd_ratio_max)])
+                           peak_ratio(m.qd_ratio_max, m.qdd_ratio_max)])
         return terms, ~m.diverged & jnp.all(jnp.isfinite(terms))
 
     def objective(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
@@ -246,15 +246,13 @@ def _combine(terms: jax.Array, ok: jax.Array, mult: Multipliers, aggregate: str 
     ceil(alpha n) r_k of the members that count (those masked out rank last, at 0).
     """
     alpha, target, weight = tail
-    k_tail = min(terms.shape[0], max(1, int(np.ceil(alpha * terms.shape[0])))) if alpha > 0 else 0
     w = ok.astype(terms.dtype) / jnp.maximum(jnp.sum(ok), 1).astype(terms.dtype)  # float32 stays float32
     safe = jnp.where(ok[:, None], terms, 0.0)
 
     def loss_of(t):
         f, g_k = jnp.sum(w * t[:, 0]), t[:, 1:3]
-        if k_tail:
-            cvar = jnp.mean(jax.lax.top_k(t[:, 3], k_tail)[0])
-            f_pen = weight * jax.nn.relu(cvar - target)
+        if alpha > 0:
+            f_pen = weight * jax.nn.relu(cvar(t[:, 3], alpha) - target)
         else:
             f_pen = 0.0
         if aggregate == "per_path":
