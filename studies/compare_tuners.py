@@ -30,6 +30,9 @@ best of k fractions of adam's update, or none, by the objective on the step's pa
 `line_search_paths = "next"` (`tune.line_search_paths`) judges them on the next step's paths
 instead, against the step's start on those paths: k + 1 more. `line_search_keep_inside = true`
 (`tune.line_search_keep_inside`) refuses a trial with more of those paths outside the limits.
+`descent = "common"` (`tune.descent`, with a tail term) steps the gradient tuner along the common
+descent of the tracking term and the tail CVaR instead of J's gradient, and takes a trial only where
+neither gets worse on the paths that judge it: one backward pass more per step (3 + k + 1 + 1).
 Each method's pick is its best trial by J
 (the gradient tuner's: its last iterate; with `select_iterates` k, the best by J of its start and
 k of its epoch ends, evenly spaced back from the last, each judged on every training path as a
@@ -93,7 +96,7 @@ METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient") 
 # keys only the gradient tuner reads: runs that differ in them share the samplers' rows (and `methods`
 # and `tuner_seed` pick what runs and which draws, not the study)
 GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "line_search_paths",
-                      "line_search_keep_inside", "constraint",
+                      "line_search_keep_inside", "constraint", "descent",
                       "select_iterates",
                       "learning_rate", "schedule", "chunk", "gradient_saturation", "clip_norm", "warm_start_fraction",
                       "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
@@ -152,6 +155,10 @@ def load_config(path: Path) -> dict:
         raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
     if tt != "reference" and not (number(tt) and tt > 0):
         raise ValueError(f'compare config {path}: tail_target must be a number > 0 or "reference", got {tt!r}')
+    de = cfg.get("descent", "joint")
+    if de not in ("joint", "common") or (de == "common" and not tf):
+        raise ValueError(f'compare config {path}: descent must be "joint" or "common" (with tail_fraction > 0), '
+                         f'got {de!r}')
     return cfg
 
 
@@ -491,8 +498,10 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     n_shared = n_train if budget_paths is None else int(budget_paths)
     m, k = cfg["grad_batch"], int(cfg.get("line_search", 0))
     held = k and cfg.get("line_search_paths", "batch") == "next"
-    cost = 3 + k + bool(held)  # rollouts per step and path: forward, recomputed forward, backward; k line-search
-    # trials, and with line_search_paths = "next" the step's start on the next step's paths
+    common = cfg.get("descent", "joint") == "common"
+    cost = 3 + k + bool(held) + common  # rollouts per step and path: forward, recomputed forward, backward; k
+    # line-search trials; with line_search_paths = "next" the step's start on the next step's paths; with
+    # descent = "common" a second backward pass (the tail's cotangent beside the tracking term's)
     budget = int(fraction * cfg["n_trials"] * n_shared * T) - int(cfg.get("select_iterates", 0)) * n_shared * T
     if budget < cost * m * T:
         raise ValueError(f"select_iterates = {cfg.get('select_iterates', 0)} leaves the gradient tuner no step of its budget")
@@ -522,7 +531,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
                  **({"data_seed": int(cfg["tuner_seed"])} if "tuner_seed" in cfg else {}),
                  **({"clip_norm": float(cfg["clip_norm"])} if cfg.get("clip_norm") is not None else {}),
                  **({"tail_fraction": float(cfg["tail_fraction"]), "tail_target": float(cfg.get("tail_target", 1.0))}
-                    if cfg.get("tail_fraction", 0.0) > 0 else {})},
+                    if cfg.get("tail_fraction", 0.0) > 0 else {}),
+                 **({"descent": "common"} if common else {})},
         "train": {"builtin": ["wrist"], **({"payload_kg": list(cfg["payload_kg"])} if "payload_kg" in cfg else {})},
         "holdout": {"builtin": ["wrist"]},
     }

@@ -33,6 +33,7 @@ AGGREGATES = ("mean", "max", "per_path")  # how the training paths' constraints 
 TRACKINGS = ("ratio", "log")  # tracking term per path: error / ref, or log(error / ref) (scale-free)
 SCHEDULES = ("constant", "cosine", "warmup_cosine")  # adam's step size over the run (studies.tune._optimizer)
 LINE_SEARCH_PATHS = ("batch", "next")  # which paths judge a line search's trials (studies.tune.make_step)
+DESCENTS = ("joint", "common")  # a step down L, or down the tracking term and the tail together (studies.tune)
 GRADIENT_SATURATIONS = ("smooth", "exact")  # what the gradient flows through: a smooth surrogate, or the judged one
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
@@ -216,6 +217,7 @@ class TuneSettings:
     clip_norm: float | None = None  # the gradient's global norm is clipped to this before adam; None: not clipped
     tail_fraction: float = 0.0  # alpha > 0: + penalty x (CVaR_alpha of the peak ratios - tail_target)+ (tune.py)
     tail_target: float = 1.0  # the CVaR of the members' peak ratios that costs nothing
+    descent: str = "joint"  # "common": each step lowers the tracking term and the tail CVaR together (tune.py)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -245,7 +247,8 @@ _LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_t
                    "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth",
                             "line_search": 0, "line_search_paths": "batch",
                             "line_search_keep_inside": False, "data_seed": None,
-                            "clip_norm": None, "tail_fraction": 0.0, "tail_target": 1.0},
+                            "clip_norm": None, "tail_fraction": 0.0, "tail_target": 1.0,
+                            "descent": "joint"},
                    **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
 
 
@@ -265,7 +268,8 @@ def config_hash(cfg, extra: str = "") -> str:
     study.jerk_time 0.05 s, tune.tracking "ratio",
     tune.schedule "constant", tune.gradient_saturation "smooth", tune.line_search 0,
     tune.line_search_paths "batch", tune.line_search_keep_inside false, tune.data_seed and
-    tune.clip_norm None, tune.tail_fraction 0, tune.tail_target 1, no payload_kg of train or holdout).
+    tune.clip_norm None, tune.tail_fraction 0, tune.tail_target 1, tune.descent "joint", no payload_kg of
+    train or holdout).
 
     Args:
       cfg: a study config dataclass.

@@ -11,7 +11,7 @@ from fdc_jax.control.config import DT, GOVERNORS, JERK_TIME, MODES, SATURATIONS
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, LINE_SEARCH_PATHS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.config import AGGREGATES, Axis, BUILTIN_PATHS, BaseGains, CONSTRAINTS, DESCENTS, DESIGNS, DTYPES, GRADIENT_SATURATIONS, LINE_SEARCH_PATHS, SCHEDULES, Design, LimitSpec, ModelVariants, SCALES, Study, SweepConfig, TRACKINGS, TUNABLE, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
 from fdc_jax.studies.table_reader import TableReader
 
 
@@ -252,6 +252,7 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         clip_norm=r.number(t, "tune", "clip_norm", None, positive=True),
         tail_fraction=r.number(t, "tune", "tail_fraction", d.tail_fraction, nonnegative=True),
         tail_target=r.number(t, "tune", "tail_target", d.tail_target, positive=True),
+        descent=r.string(t, "tune", "descent", d.descent, DESCENTS),
         checkpoint_every=r.number(t, "tune", "checkpoint_every", d.checkpoint_every, integer=True, positive=True))
     for key, low in (("rho_growth", 1), ("sharpness", 1)):
         if getattr(s, key) < low:
@@ -262,6 +263,8 @@ def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
         r.fail("tune.line_search_keep_inside", "needs tune.line_search >= 1 (trials to judge)")
     if s.tail_fraction > 1:
         r.fail("tune.tail_fraction", f"must be in [0, 1] (the share of paths in the tail), got {s.tail_fraction}")
+    if s.descent == "common" and not s.tail_fraction > 0:
+        r.fail("tune.descent", '"common" descends the tracking term and the tail together: it needs tune.tail_fraction > 0')
     if s.margin >= 1:
         r.fail("tune.margin", f"must be < 1 (limits shrink to (1 - margin) x eq. (3)), got {s.margin}")
     return s

@@ -65,6 +65,15 @@ run 10-20 % past that tail (studies/results/peak_tails/). The tail term sees how
 from below: it is the mean of the tail, smoother in the gains than its maximum, and for alpha =
 1 / n it is the worst member. It is differentiable almost everywhere (through the members that
 make the tail).
+``descent = "common"`` treats the tail as a second objective instead of a penalty: L is the
+tracking term and the excesses alone, and each step follows `common_direction`, the mean of the
+unit gradients of L and of CVaR_alpha (one backward pass with both cotangents), with plain
+(cosine-scheduled) steps rather than adam's. A line search then takes a trial only if it lowers L
+and does not raise the tail CVaR on the paths that judge it (with "next": paths the gradient did
+not see). With the tail as a penalty against a fixed target, a start whose tail sits above the
+target on a minibatch is pushed back along the tail's gradient alone, at the cost of its
+tracking; the common direction moves only where neither gets worse, which is what the issue's
+bar asks of a pick against its start (lower error at no fewer paths inside).
 The result is judged on held-out trajectories the optimiser never sees, with the study's own
 saturation ("continuous" for JD+CFS; "smooth" is
 replaced by "continuous"), the limits of eq. (3) without margin, and the hard metrics (peak
@@ -74,7 +83,7 @@ ratios <= 1, time outside the limits). The tuned gains are the last iterate.
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping, NamedTuple
+from typing import Mapping
 
 import jax
 import jax.numpy as jnp
@@ -92,23 +101,7 @@ from fdc_jax.sim.rollout import simulate
 from fdc_jax.studies.config import TuneConfig
 from fdc_jax.studies.designs import load_trajectories, path_payloads, stack_trajectories, study_robot
 from fdc_jax.control.targets import Trajectory
-
-
-class Multipliers(NamedTuple):
-    """Constraint weights of the objective (traced, so updating them does not recompile)."""
-
-    lam: jax.Array  # (2,) on the aggregated peak excesses (r_qd - 1)+, (r_qdd - 1)+; (n, 2) per member
-    rho: jax.Array  # () [1/s^2] quadratic weight (0 for a fixed penalty)
-
-
-class StepAux(NamedTuple):
-    """What one evaluation of the objective reports."""
-
-    tracking: jax.Array  # () f, normalised tracking error
-    violation: jax.Array  # (2,) g, the aggregated peak excesses (per_path: the worst member's)
-    n_diverged: jax.Array  # () members masked out
-    member_violation: jax.Array  # (n, 2) each member's peak excesses (0 where masked)
-    step_taken: jax.Array | None = None  # () make_step: the fraction of adam's update taken (0: none)
+from fdc_jax.studies.tune_objective import Multipliers, combine_terms, common_direction
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,16 +117,23 @@ class TuneProblem:
     chunk: int = 100  # [steps] checkpointed segment
     checkpoint: bool = True
     base_ratio: float = 30.0  # D = r dt K of the base gains (for damping_ratio)
-    aggregate: str = "mean"  # how members' constraints combine: "mean", "max", "per_path" (`_combine`)
+    aggregate: str = "mean"  # how members' constraints combine: "mean", "max", "per_path" (`combine_terms`)
     temperature: float = 20.0  # of the smooth maximum
     tracking: str = "ratio"  # "ratio": e / ref; "log": log(e / ref) (`member_terms`)
     line_search: int = 0  # k trial fractions 1, 1/2, ... of adam's update per step (`make_step`); 0: none
     line_search_paths: str = "batch"  # the trials judged on the step's batch, or "next": on the `check` batch
     line_search_keep_inside: bool = False  # a trial may not have more members outside the limits than theta
     control_limits: Limits | None = None  # what the governor and constraint saturations keep (None: `limits`)
-    tail_fraction: float = 0.0  # alpha of the tail term on the peak ratios (`_combine`); 0: none
+    tail_fraction: float = 0.0  # alpha of the tail term on the peak ratios (`combine_terms`); 0: none
     tail_target: float = 1.0  # the CVaR of the peak ratios it may reach without cost
     tail_weight: float = 0.0  # [1/s] w of the tail term
+    descent: str = "joint"  # "common": steps down the tracking term and the tail together (`common_direction`)
+
+    def __post_init__(self):
+        if self.descent not in ("joint", "common"):
+            raise ValueError(f'descent must be "joint" or "common", got {self.descent!r}')
+        if self.descent == "common" and not self.tail_fraction > 0:
+            raise ValueError('descent "common" needs tail_fraction > 0 (the tail is its second objective)')
 
     @property
     def checks_on_next(self) -> bool:
@@ -198,12 +198,13 @@ class TuneProblem:
                   payload: jax.Array | None = None):
         """(L, StepAux) of the module docstring; refs = (pos_ref_mm, rot_ref_deg); payload (n,) [kg]."""
         terms, ok = _per_path(lambda tr, kg: self.member_terms(theta, tr, refs, kg), trajs, payload)
-        return _combine(terms, ok, mult, self.aggregate, self.temperature, self.tail)[:2]
+        return combine_terms(terms, ok, mult, self.aggregate, self.temperature, self.tail)[:2]
 
     @property
     def tail(self) -> tuple[float, float, float]:
-        """(alpha, target, weight) of the tail term (`_combine`)."""
-        return self.tail_fraction, self.tail_target, self.tail_weight
+        """(alpha, target, weight) of the tail term (`combine_terms`); descent "common" keeps the tail out of
+        L (weight 0: it is the second objective, reported in StepAux.tail)."""
+        return self.tail_fraction, self.tail_target, 0.0 if self.descent == "common" else self.tail_weight
 
     def value_and_grad(self, theta, trajs: Trajectory, mult: Multipliers, refs: jax.Array,
                        payload: jax.Array | None = None):
@@ -219,11 +220,19 @@ class TuneProblem:
         (terms, vjp, ok) = jax.vjp(
             lambda th: _per_path(lambda tr, kg, t: self.member_terms(t, tr, refs, kg), trajs, payload, th),
             theta_b, has_aux=True)
-        loss, aux, cot = _combine(terms, ok, mult, self.aggregate, self.temperature, self.tail)
-        (g_b,) = vjp(cot)
-        grads = jax.tree_util.tree_map(
-            lambda g: jnp.sum(jnp.where(ok.reshape((n,) + (1,) * (g.ndim - 1)), g, 0.0), axis=0), g_b)
-        return (loss, aux), grads
+        loss, aux, cot = combine_terms(terms, ok, mult, self.aggregate, self.temperature, self.tail)
+        mask = lambda g: jnp.sum(jnp.where(ok.reshape((n,) + (1,) * (g.ndim - 1)), g, 0.0), axis=0)
+        if self.descent != "common":
+            (g_b,) = vjp(cot)
+            return (loss, aux), jax.tree_util.tree_map(mask, g_b)
+        # the tail's own cotangent: d CVaR / d r_k on the members that count (the others rank last, at 0)
+        r = jnp.where(ok, terms[:, 3], 0.0)
+        cot_tail = jnp.zeros_like(cot).at[:, 3].set(jnp.where(ok, jax.grad(lambda x: cvar(x, self.tail_fraction))(r), 0.0))
+        # one backward pass for both: the recomputed forward does not depend on the cotangent
+        (g_b,) = jax.vmap(vjp)(jnp.stack([cot, cot_tail]))
+        g = jax.tree_util.tree_map(jax.vmap(mask), g_b)
+        g_f, g_tail = (jax.tree_util.tree_map(lambda x: x[i], g) for i in (0, 1))
+        return (loss, aux), common_direction(g_f, g_tail)
 
 
 def _per_path(f, trajs: Trajectory, payload: jax.Array | None, *more):
@@ -231,52 +240,6 @@ def _per_path(f, trajs: Trajectory, payload: jax.Array | None, *more):
     if payload is None:
         return jax.vmap(lambda tr, *x: f(tr, None, *x))(trajs, *more)
     return jax.vmap(f)(trajs, payload, *more)
-
-
-def _combine(terms: jax.Array, ok: jax.Array, mult: Multipliers, aggregate: str = "mean",
-             temperature: float = 20.0, tail: tuple[float, float, float] = (0.0, 1.0, 0.0)):
-    """L, StepAux and the per-member cotangent dL/dterms (n, 4) from member terms (n, 4) (f_k, g_k1,
-    g_k2, r_k; a (n, 3) array without r_k has no tail term).
-
-    aggregate "mean": g = the members' mean excess; "max": g = (1/T) log sum_k w_k exp(T g_k), a
-    smooth maximum over the members (T = `temperature`; between the mean and the max, within
-    log(n)/T of the max); "per_path": each member k keeps its own constraint and multiplier row,
-    sum_k w_k (lam_k . g_k + rho |g_k|^2 / 2), so every training path must end inside.
-    tail = (alpha, target, w), alpha > 0: L += w (CVaR_alpha(r) - target)+, the mean of the worst
-    ceil(alpha n) r_k of the members that count (those masked out rank last, at 0).
-    """
-    alpha, target, weight = tail
-    w = ok.astype(terms.dtype) / jnp.maximum(jnp.sum(ok), 1).astype(terms.dtype)  # float32 stays float32
-    safe = jnp.where(ok[:, None], terms, 0.0)
-
-    def loss_of(t):
-        f, g_k = jnp.sum(w * t[:, 0]), t[:, 1:3]
-        if alpha > 0:
-            f_pen = weight * jax.nn.relu(cvar(t[:, 3], alpha) - target)
-        else:
-            f_pen = 0.0
-        if aggregate == "per_path":
-            pen = jnp.sum(w * (jnp.sum(mult.lam * g_k, axis=1) + 0.5 * mult.rho * jnp.sum(g_k * g_k, axis=1)))
-            return f + pen + f_pen, (f, jnp.max(g_k, axis=0))  # reported: the worst member
-        if aggregate == "max":
-            lw = jnp.where(ok, jnp.log(jnp.maximum(w, jnp.finfo(w.dtype).tiny)), -jnp.inf)[:, None]
-            g = jnp.where(jnp.any(ok), jax.nn.logsumexp(temperature * g_k + lw, axis=0) / temperature, 0.0)
-        else:
-            g = jnp.sum(w[:, None] * g_k, axis=0)
-        return f + f_pen + jnp.sum(mult.lam * g) + 0.5 * mult.rho * jnp.sum(g * g), (f, g)
-
-    (loss, (f, g)), cot = jax.value_and_grad(loss_of, has_aux=True)(safe)
-    return loss, StepAux(f, g, jnp.sum(~ok), safe[:, 1:3]), jnp.where(ok[:, None], cot, 0.0)
-
-
-def initial_multipliers(cfg: TuneConfig, n_train: int | None = None) -> Multipliers:
-    """lambda = 0, rho = penalty for the augmented Lagrangian; lambda = penalty, rho = 0 for a fixed
-    penalty. lambda is (n_train, 2) for tune.aggregate = "per_path", else (2,)."""
-    ts, dtype = cfg.tune, np.dtype(cfg.study.dtype)
-    shape = (n_train or 1, 2) if ts.aggregate == "per_path" else (2,)
-    if ts.constraint == "augmented_lagrangian":
-        return Multipliers(jnp.zeros(shape, dtype), jnp.asarray(ts.penalty, dtype))
-    return Multipliers(jnp.full(shape, ts.penalty, dtype), jnp.asarray(0.0, dtype))
 
 
 def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
@@ -312,6 +275,8 @@ def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
             trial, trial_aux = jax.vmap(lambda th: problem.objective(th, c_trajs, c_mult, refs, c_kg))(cands)
             ref, ref_div = (trial[0], trial_aux.n_diverged[0]) if held else (loss, aux.n_diverged)
             fair = jnp.isfinite(trial) & (trial_aux.n_diverged <= ref_div)
+            if problem.descent == "common":  # the tail on the judging paths no worse than theta's there
+                fair &= trial_aux.tail <= (trial_aux.tail[0] if held else aux.tail)
             if problem.line_search_keep_inside:  # members outside the (training) limits: no more than theta's
                 n_out = lambda a: jnp.sum(jnp.any(a.member_violation > 0, axis=-1), axis=-1)
                 fair &= n_out(trial_aux) <= (n_out(trial_aux)[0] if held else n_out(aux))
@@ -353,7 +318,7 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        temperature=ts.temperature, tracking=ts.tracking, line_search=ts.line_search,
                        line_search_paths=ts.line_search_paths, line_search_keep_inside=ts.line_search_keep_inside,
                        control_limits=cast(full), tail_fraction=ts.tail_fraction, tail_target=ts.tail_target,
-                       tail_weight=ts.penalty if ts.tail_fraction > 0 else 0.0)
+                       tail_weight=ts.penalty if ts.tail_fraction > 0 else 0.0, descent=ts.descent)
 
 
 def _trajectories(spec, given, st, dtype):
@@ -384,11 +349,14 @@ def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformatio
     ordinary steps.
     """
     ts, n = cfg.tune, max(n_steps, 1)
+    # descent "common": plain steps along `common_direction`, whose signs and length carry the two
+    # objectives' agreement; adam would rescale each coordinate and could lose the common descent
+    method = optax.sgd if ts.descent == "common" else optax.adam
     if ts.schedule == "cosine":
-        opt = optax.adam(optax.cosine_decay_schedule(ts.learning_rate, n))
+        opt = method(optax.cosine_decay_schedule(ts.learning_rate, n))
     elif ts.schedule == "warmup_cosine":
         warm = max(1, round(WARMUP_FRACTION * n))
-        opt = optax.adam(optax.warmup_cosine_decay_schedule(0.0, ts.learning_rate, warm, max(n, warm + 1)))
+        opt = method(optax.warmup_cosine_decay_schedule(0.0, ts.learning_rate, warm, max(n, warm + 1)))
     else:
-        opt = optax.adam(ts.learning_rate)
+        opt = method(ts.learning_rate)
     return opt if ts.clip_norm is None else optax.chain(optax.clip_by_global_norm(ts.clip_norm), opt)

@@ -181,7 +181,9 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
                       (loaded + "line_search_keep_inside = 1\n", "line_search_keep_inside must be true or false"),
                       (loaded + "tail_fraction = 1.5\n", "tail_fraction must be a number in \\[0, 1\\]"),
                       (loaded + "tail_target = 0\n", "tail_target must be a number > 0"),
-                      (loaded + 'tail_target = "reference"\n', "needs tail_fraction > 0")]:
+                      (loaded + 'tail_target = "reference"\n', "needs tail_fraction > 0"),
+                      (loaded + 'descent = "common"\n', "descent must be"),
+                      (loaded + 'tail_fraction = 0.5\ndescent = "both"\n', "descent must be")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=msg):
             ct.load_config(bad)
@@ -204,12 +206,13 @@ def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monke
     that finds no checkpoint (killed before the first save), starts from an empty folder. The
     gradient's budget never exceeds the sweep's (run_tune itself is tested with kill -9 in
     test_tune_checkpoint.py)."""
-    seen = []
+    seen, given = [], []
 
     def fake_run_tune(tune_cfg, run_dir, *, progress, train, holdout, resume):
         seen.append((resume, sorted(p.name for p in run_dir.iterdir()) if run_dir.exists() else None,
                      tune_cfg["tune"]["epochs"], tune_cfg["tune"].get("line_search_paths", "batch"),
                      tune_cfg["tune"].get("line_search_keep_inside", False)))
+        given.append(tune_cfg["tune"])
         run_dir.mkdir(parents=True, exist_ok=True)
         return run_dir / "gains.json"
 
@@ -242,6 +245,11 @@ def test_resume_continues_the_checkpoint_a_killed_study_left(ct, tmp_path, monke
     ct.run_gradient(train, 0.5, {**cfg, "n_trials": 12, "line_search": 2, "line_search_keep_inside": True},
                     tmp_path, (1.0, 1.0), T)
     assert seen[-1][3:] == ("batch", True)  # no rollout more: the trials' own paths are counted
+    # descent = "common": a second backward pass per step (the tail's cotangent), one rollout more
+    info = ct.run_gradient(train, 0.5, {**cfg, "n_trials": 14, "line_search": 2, "line_search_paths": "next",
+                                        "tail_fraction": 0.5, "descent": "common"}, tmp_path, (1.0, 1.0), T)
+    assert info["steps"] == 4 and info["row_steps"] == 7 * 4 * T  # 280 rows buy 4 steps of 70
+    assert given[-1]["descent"] == "common" and "descent" not in given[-2]
 
 
 TINY = """seed = 0

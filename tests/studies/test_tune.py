@@ -20,7 +20,8 @@ from fdc_jax.studies.config_reader import parse_study_config
 from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
-from fdc_jax.studies.tune import initial_multipliers, make_problem, make_step, Multipliers, StepAux, TuneProblem
+from fdc_jax.studies.tune import make_problem, make_step, TuneProblem
+from fdc_jax.studies.tune_objective import Multipliers, StepAux, common_direction, initial_multipliers
 from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer
 from fdc_jax.studies.config import config_hash
 from fdc_jax.studies.tune_run import data_order, gradient_step_cost, run_tune
@@ -585,3 +586,94 @@ def test_tune_margin_tightens_the_measure_not_the_controller():
     # a governor held to the tightened limits moves the arm otherwise: the check above can fail
     tight = dataclasses.replace(problems[0.2], control_limits=problems[0.2].limits)
     assert abs(float(run(tight, theta).pos_err_rms_mm) - float(m0.pos_err_rms_mm)) > 1e-6
+
+
+def test_common_direction_descends_both_or_neither():
+    d = common_direction({"a": jnp.array(3.0), "b": jnp.array(3.0)}, {"a": jnp.array(0.1), "b": jnp.array(-0.1)})
+    np.testing.assert_allclose([float(d["a"]), float(d["b"])], [2 ** -0.5, 0.0], atol=1e-15)  # scale-free
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # -d is a descent direction of both whenever they are not opposite
+        gf, gt = rng.normal(size=3), rng.normal(size=3)
+        v = np.asarray(jax.flatten_util.ravel_pytree(common_direction({"x": jnp.asarray(gf)}, {"x": jnp.asarray(gt)}))[0])
+        assert gf @ v > 0 and gt @ v > 0
+        cos = gf @ gt / np.linalg.norm(gf) / np.linalg.norm(gt)
+        np.testing.assert_allclose(np.linalg.norm(v), np.sqrt((1 + cos) / 2), rtol=1e-12)  # cos(phi / 2)
+    opposite = common_direction({"x": jnp.array([1.0, 2.0])}, {"x": jnp.array([-2.0, -4.0])})
+    np.testing.assert_allclose(np.asarray(opposite["x"]), 0.0, atol=1e-15)
+    alone = common_direction({"x": jnp.array([3.0, 4.0])}, {"x": jnp.zeros(2)})  # a tail that does not move
+    np.testing.assert_allclose(np.asarray(alone["x"]), [0.6, 0.8])
+
+
+class _TwoGains(TuneProblem):
+    """Closed form in x = f_cut, y = b0: tracking pos = x, rot = y; peak qd ratio 0.5 x / y on the
+    members with t < 0.5 and 0.5 y / x^2 on the others (below the limits: no excess)."""
+
+    def member_metrics(self, theta, traj, *args, **kw):
+        x, y = jnp.exp(theta["f_cut"]), jnp.exp(theta["b0"])
+        zero, six = jnp.zeros(()), jnp.zeros(6)
+        fields = {f: zero for f in Metrics._fields}
+        r = jnp.where(traj.t < 0.5, 0.5 * x / y, 0.5 * y / x ** 2)
+        return Metrics(**{**fields, "pos_err_rms_mm": x, "rot_err_rms_deg": y, "qd_ratio": six, "qdd_ratio": six,
+                          "qd_ratio_max": r, "diverged": jnp.zeros((), bool)})
+
+
+@pytest.mark.parametrize("check_t, taken", [
+    (0.0, 1.0),  # the check paths are the batch's kind: tracking and tail both fall, the step is taken
+    (1.0, 0.0),  # on them a lower x raises the tail (0.5 y / x^2): refused, though L falls there too
+])
+def test_common_descent_steps_only_where_tracking_and_tail_both_fall(setup, check_t, taken):
+    """tune.descent = "common" at x = y = 1: dL/dlog(x, y) = (1, 1), dCVaR/dlog(x, y) = (0.5, -0.5);
+    the direction is the mean of their unit vectors, (1/sqrt 2, 0), the tail is no penalty in L, and a
+    trial must lower L and not raise the tail CVaR on the paths that judge it."""
+    fields = {f: getattr(setup[0], f) for f in setup[0].__dataclass_fields__}
+    two = _TwoGains(**{**fields, "params": ("f_cut", "b0"), "tail_fraction": 0.5, "tail_target": 0.1,
+                       "tail_weight": 10.0, "descent": "common", "line_search": 1, "line_search_paths": "next"})
+    assert two.tail == (0.5, 0.1, 0.0)
+    theta = {"f_cut": jnp.zeros(()), "b0": jnp.zeros(())}
+    mult = Multipliers(jnp.zeros(2), jnp.asarray(0.0))
+    batch, check = Trajectory(*(jnp.zeros(2),) * 8), Trajectory(*(jnp.full(2, check_t),) * 8)
+    (loss, aux), d = two.value_and_grad(theta, batch, mult, jnp.ones(2))
+    assert float(loss) == pytest.approx(2.0) and float(aux.tail) == pytest.approx(0.5)  # no tail penalty
+    np.testing.assert_allclose([float(d["f_cut"]), float(d["b0"])], [2 ** -0.5, 0.0], atol=1e-12)
+    opt = optax.sgd(0.2)
+    new, _, _, aux, _, ok = make_step(two, opt)(theta, opt.init(theta), mult, batch, jnp.ones(2), None,
+                                                (check, mult, None))
+    assert bool(ok) and float(aux.step_taken) == taken
+    np.testing.assert_allclose(float(new["f_cut"]), -taken * 0.2 * 2 ** -0.5, rtol=1e-12)
+    with pytest.raises(ValueError, match="tail_fraction > 0"):
+        _TwoGains(**{**fields, "descent": "common"})
+
+
+def test_common_descent_through_real_rollouts_and_the_config(setup):
+    """tune.descent = "common" on the tiny problem: read, checked and hashed only when set; sgd, not
+    adam; its direction is the mean of the unit gradients of L and of the tail CVaR, each as jax.grad
+    gives it through the rollouts (the two cotangents share one backward pass)."""
+    from fdc_jax.sim.metrics import cvar
+    from fdc_jax.studies.tune import _per_path
+    spec = {**TUNE, "tune": {**TUNE["tune"], "tail_fraction": 0.5, "descent": "common"}}
+    cfg = parse_study_config(spec)
+    with pytest.raises(ValueError, match="tune.descent"):
+        parse_study_config({**TUNE, "tune": {**TUNE["tune"], "descent": "common"}})
+    with pytest.raises(ValueError, match="tune.descent"):
+        parse_study_config({**spec, "tune": {**spec["tune"], "descent": "both"}})
+    tail_only = parse_study_config({**TUNE, "tune": {**TUNE["tune"], "tail_fraction": 0.5}})
+    assert "descent" not in tail_only.to_dict()["tune"] and config_hash(cfg) != config_hash(tail_only)
+    first = lambda c: float(_optimizer(c).update({"x": jnp.array(0.1)}, _optimizer(c).init({"x": jnp.zeros(())}))[0]["x"])
+    assert first(cfg) == pytest.approx(-0.05 * 0.1) and first(tail_only) == pytest.approx(-0.05, rel=1e-6)  # sgd, adam
+    problem = make_problem(cfg)
+    _, _, _, trajs, mult, refs = setup
+    theta = problem.theta0()
+    (loss, aux), d = jax.jit(problem.value_and_grad)(theta, trajs, mult, refs)
+    joint = dataclasses.replace(problem, descent="joint", tail_weight=0.0)  # L alone, as "common" has it
+
+    @jax.jit
+    def both(th):
+        g_f = jax.grad(lambda t: joint.objective(t, trajs, mult, refs)[0])(th)
+        r = lambda t: _per_path(lambda tr, kg: problem.member_terms(t, tr, refs, kg), trajs, None)[0][:, 3]
+        return g_f, jax.grad(lambda t: cvar(r(t), 0.5))(th)
+
+    g_f, g_t = both(theta)
+    want = common_direction(g_f, g_t)
+    for k in theta:
+        np.testing.assert_allclose(float(d[k]), float(want[k]), rtol=1e-9, atol=1e-12, err_msg=k)
+    assert float(aux.tail) > 0 and np.isfinite(float(loss))

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fdc_jax.studies.tune import Multipliers, _combine
+from fdc_jax.studies.tune_objective import Multipliers, combine_terms
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, checkpoint_step
 from fdc_jax.studies.tune_run import run_tune
 
@@ -116,7 +116,7 @@ def test_per_path_penalty_and_cotangent():
     t, ok = _terms()
     lam = jnp.asarray(np.random.default_rng(1).uniform(0, 2, (5, 2)))
     mult = Multipliers(lam, jnp.asarray(3.0))
-    loss, aux, cot = _combine(t, ok, mult, "per_path")
+    loss, aux, cot = combine_terms(t, ok, mult, "per_path")
     w = np.asarray(ok) / 4.0
     tt = np.asarray(t)
     expect = np.sum(w * (tt[:, 0] + np.sum(np.asarray(lam) * tt[:, 1:], 1) + 1.5 * np.sum(tt[:, 1:] ** 2, 1)))
@@ -127,7 +127,7 @@ def test_per_path_penalty_and_cotangent():
         for j in range(3):
             h = np.zeros_like(tt)
             h[i, j] = 1e-6
-            fd[i, j] = (float(_combine(t + h, ok, mult, "per_path")[0]) - float(_combine(t - h, ok, mult, "per_path")[0])) / 2e-6
+            fd[i, j] = (float(combine_terms(t + h, ok, mult, "per_path")[0]) - float(combine_terms(t - h, ok, mult, "per_path")[0])) / 2e-6
     np.testing.assert_allclose(np.asarray(cot), fd, rtol=1e-6, atol=1e-9)
     assert np.all(np.asarray(cot)[2] == 0)  # the masked member gets no gradient
 
@@ -135,10 +135,10 @@ def test_per_path_penalty_and_cotangent():
 def test_smooth_max_is_near_the_max():
     t, ok = _terms()
     mult = Multipliers(jnp.zeros(2), jnp.asarray(0.0))
-    g = np.asarray(_combine(t, ok, mult, "max", temperature=1e4)[1].violation)
+    g = np.asarray(combine_terms(t, ok, mult, "max", temperature=1e4)[1].violation)
     np.testing.assert_allclose(g, np.asarray(t)[np.asarray(ok), 1:].max(axis=0), atol=1e-3)
-    g_mean = np.asarray(_combine(t, ok, mult, "mean")[1].violation)
-    assert np.all(np.asarray(_combine(t, ok, mult, "max", temperature=1.0)[1].violation) >= g_mean - 1e-12)
+    g_mean = np.asarray(combine_terms(t, ok, mult, "mean")[1].violation)
+    assert np.all(np.asarray(combine_terms(t, ok, mult, "max", temperature=1.0)[1].violation) >= g_mean - 1e-12)
 
 
 def test_tail_term_is_the_cvar_of_the_peak_ratios():
@@ -149,10 +149,10 @@ def test_tail_term_is_the_cvar_of_the_peak_ratios():
     r = jnp.asarray([0.97, 0.90, 5.0, 0.99, 0.80])  # member 2 is masked out: its 5.0 does not count
     t = jnp.concatenate([t3, r[:, None]], axis=1)
     mult = Multipliers(jnp.full((5, 2), 2.0), jnp.asarray(0.0))
-    base = float(_combine(t3, ok, mult, "per_path")[0])
-    loss, _, cot = _combine(t, ok, mult, "per_path", tail=(0.4, 0.95, 10.0))  # ceil(0.4 x 5) = 2: 0.99, 0.97
+    base = float(combine_terms(t3, ok, mult, "per_path")[0])
+    loss, _, cot = combine_terms(t, ok, mult, "per_path", tail=(0.4, 0.95, 10.0))  # ceil(0.4 x 5) = 2: 0.99, 0.97
     assert float(loss) == pytest.approx(base + 10.0 * ((0.99 + 0.97) / 2 - 0.95), rel=1e-12)
     np.testing.assert_allclose(np.asarray(cot)[:, 3], [5.0, 0.0, 0.0, 5.0, 0.0], atol=1e-12)
-    loss, _, cot = _combine(t, ok, mult, "mean", tail=(0.4, 1.0, 10.0))  # under the target: no cost
-    assert float(loss) == pytest.approx(float(_combine(t3, ok, mult, "mean")[0]), rel=1e-12)
+    loss, _, cot = combine_terms(t, ok, mult, "mean", tail=(0.4, 1.0, 10.0))  # under the target: no cost
+    assert float(loss) == pytest.approx(float(combine_terms(t3, ok, mult, "mean")[0]), rel=1e-12)
     assert np.all(np.asarray(cot)[:, 3] == 0)
