@@ -50,8 +50,11 @@ def find_studies(roots: list[Path]) -> list[Path]:
 
 
 def j_kind(cfg: dict) -> str:
-    """What the study's tuners minimised: "tail J" with the tail term (compare_tuners tail_fraction), else "J"."""
-    return "tail J" if float(cfg.get("tail_fraction", 0.0) or 0.0) > 0 else "J"
+    """What the study's tuners minimised: "tail J" with the tail term (compare_tuners tail_fraction),
+    else "J"; "tail J, common descent" where the gradient tuner descends tracking and tail together."""
+    tail = float(cfg.get("tail_fraction", 0.0) or 0.0) > 0
+    common = cfg.get("descent", "joint") == "common"
+    return ("tail J, common descent" if common else "tail J") if tail else "J"
 
 
 def read_picks(folders: list[Path], scale: float) -> tuple[pd.DataFrame, pd.Series]:
@@ -133,35 +136,46 @@ def summary_md(sets: pd.DataFrame, picks: pd.DataFrame, ref: pd.Series, scale: f
 
 
 def plot(sets: pd.DataFrame, ref: pd.Series, path: Path, scale: float) -> None:
+    """Error against fraction inside of every distinct set; right: the neighbourhood of the reference."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from fdc_jax.common.figures import save_figure
-    fig, ax = plt.subplots(figsize=(7.5, 5))
-    lo_x = min(sets.err_mm_all.min(), ref.err_mm_all) - 0.3
-    ax.fill_between([lo_x, ref.err_mm_all], ref.inside_all, 1.002, color="tab:green", alpha=0.12,
-                    label="beats the reference (the bar)")
     kinds = {"gradient": ("o", "tab:red"), "sobol": ("s", "tab:blue"), "optuna_tpe": ("^", "tab:orange"),
              "optuna_cmaes": ("D", "tab:purple")}
-    for _, r in sets.iterrows():
-        first = r.returned_by.split(" (")[0].split()[-1]
-        marker, colour = kinds.get(first, ("x", "tab:gray"))
-        tail = "tail J" in r.returned_by
-        face = colour if tail or marker == "x" else "none"
-        ax.scatter(r.err_mm_all, r.inside_all, marker=marker, s=46, facecolors=face,
-                   edgecolors=colour if marker != "x" else None, linewidths=1.3, zorder=3)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    near = (abs(sets.err_mm_all - ref.err_mm_all) <= 1.0) & (sets.inside_all >= ref.inside_all - 0.01)
+    views = [(min(sets.err_mm_all.min(), ref.err_mm_all) - 0.3, sets.err_mm_all.max() + 0.3,
+              max(0.0, sets.inside_all.min() - 0.01)),
+             (ref.err_mm_all - 1.0, ref.err_mm_all + 1.0, ref.inside_all - 0.01)]
+    for ax, (x0, x1, y0), title in zip(axes, views, ("every pick", f"within 1 mm and 1 point of the reference "
+                                                                 f"({int(near.sum())} sets)")):
+        ax.fill_between([x0, ref.err_mm_all], ref.inside_all, 1.002, color="tab:green", alpha=0.12,
+                        label="beats the reference (the bar)")
+        for _, r in sets.iterrows():
+            first = r.returned_by.split(" (")[0].split()[-1]
+            marker, colour = kinds.get(first, ("x", "tab:gray"))
+            if "common descent" in r.returned_by:
+                marker = "P"
+            tail = "tail J" in r.returned_by
+            face = colour if tail or marker == "x" else "none"
+            ax.scatter(r.err_mm_all, r.inside_all, marker=marker, s=46, facecolors=face,
+                       edgecolors=colour if marker != "x" else None, linewidths=1.3, zorder=3)
+        ax.scatter(ref.err_mm_all, ref.inside_all, marker="*", s=260, color="k", zorder=4,
+                   label="paper's gains + governor")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, 1.002)
+        ax.set_xlabel("held-out crossings: mean position error [mm]")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
     for name, (marker, colour) in kinds.items():
-        ax.scatter([], [], marker=marker, color=colour, label=name)
-    ax.scatter([], [], marker="o", color="none", edgecolors="k", label="open: plain J; filled: tail J")
-    ax.scatter(ref.err_mm_all, ref.inside_all, marker="*", s=260, color="k", zorder=4, label="paper's gains + governor")
-    ax.set_xlim(lo_x, sets.err_mm_all.max() + 0.3)
-    ax.set_ylim(max(0.0, sets.inside_all.min() - 0.01), 1.002)
-    ax.set_xlabel("held-out crossings: mean position error [mm]")
-    ax.set_ylabel("held-out crossings inside the limits (fraction)")
-    ax.set_title(f"Every tuner's pick on one held-out set, {scale}x eq. (24)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+        axes[0].scatter([], [], marker=marker, color=colour, label=name)
+    axes[0].scatter([], [], marker="P", color="tab:red", label="gradient, common descent")
+    axes[0].scatter([], [], marker="o", color="none", edgecolors="k", label="open: plain J; filled: tail J")
+    axes[0].set_ylabel("held-out crossings inside the limits (fraction)")
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"Every tuner's pick on one held-out set, {scale}x eq. (24)")
     save_figure(fig, path)
     plt.close(fig)
 

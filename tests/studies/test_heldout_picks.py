@@ -59,3 +59,8 @@ def test_another_held_out_set_is_refused(hp, tmp_path, capsys):
     assert hp.main([str(tmp_path / "a"), str(tmp_path / "c"), "--out", str(tmp_path / "o")]) == 2
     assert "not the same held-out set" in capsys.readouterr().err
     assert hp.main([str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_the_objective_kinds(hp):
+    assert hp.j_kind({}) == "J" and hp.j_kind({"tail_fraction": 0.5}) == "tail J"
+    assert hp.j_kind({"tail_fraction": 0.5, "descent": "common"}) == "tail J, common descent"
