@@ -214,6 +214,9 @@ class TuneProblem:
         w_k (1, lambda + rho g_bar): dL/dtheta = sum_k w_k (df_k + (lambda + rho g_bar) . dg_k), the
         exact gradient of L. Per-member gradients are masked after the backward pass, so a member
         whose rollout blew up (whose gradient may be NaN) cannot poison the others.
+        With descent "common" the second value is `common_direction` of dL/dtheta and of
+        dCVaR/dtheta instead (the backward pass vmapped over the two cotangents), the pytree that
+        the optimiser steps along (and that run_tune's history logs as the gradient).
         """
         n = trajs.t.shape[0]
         theta_b = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), theta)
