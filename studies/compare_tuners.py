@@ -155,8 +155,9 @@ def load_config(path: Path) -> dict:
         raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
     if tt != "reference" and not (number(tt) and tt > 0):
         raise ValueError(f'compare config {path}: tail_target must be a number > 0 or "reference", got {tt!r}')
+    from fdc_jax.studies.config import DESCENTS
     de = cfg.get("descent", "joint")
-    if de not in ("joint", "common") or (de == "common" and not tf):
+    if de not in DESCENTS or (de == "common" and not tf):
         raise ValueError(f'compare config {path}: descent must be "joint" or "common" (with tail_fraction > 0), '
                          f'got {de!r}')
     return cfg

@@ -27,14 +27,14 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tuner_seeds import PAPER_ROWS, beats  # noqa: E402
+from compare_tuners import PARAMS as GAINS  # noqa: E402
+from tuner_seeds import PAPER_ROWS, beats, gain_key  # noqa: E402
 
 from fdc_jax.common.files import markdown_table  # noqa: E402
 
 REFERENCE = PAPER_ROWS[1]  # the paper's gains under the study's controller (governor and all)
 HELDOUT_KEYS = ("seed", "nric", "payload_kg", "duration", "n_train", "nonsingular_train", "holdout_per_kind",
                 "holdout_nonsingular", "nonsingular_duration", "saturation", "governor", "margin")
-GAINS = ("f_cut", "b0", "a")
 
 
 def find_studies(roots: list[Path]) -> list[Path]:
@@ -94,13 +94,13 @@ def read_picks(folders: list[Path], scale: float) -> tuple[pd.DataFrame, pd.Seri
 
 
 def distinct(picks: pd.DataFrame, ref: pd.Series) -> pd.DataFrame:
-    """One row per gain set (equal to 1e-9 relative: the paper's gains returned by several tuners
+    """One row per gain set (equal to 9 significant digits, `tuner_seeds.gain_key`: the paper's gains returned by several tuners
     are one set), with who returned it and whether it beats the reference (`tuner_seeds.beats`)."""
-    key = picks[list(GAINS)].apply(lambda r: tuple(float(f"{x:.9g}") for x in r), axis=1)
+    ref_key = gain_key(ref.to_frame().T).iloc[0]
     out = []
-    for _, g in picks.assign(key=key).groupby("key", sort=False):
+    for key, g in picks.assign(key=gain_key(picks)).groupby("key", sort=False):
         first = g.iloc[0]
-        is_ref = np.allclose([first[k] for k in GAINS], [ref[k] for k in GAINS], rtol=1e-9)
+        is_ref = key == ref_key
         out.append({**{k: first[k] for k in GAINS}, "inside_all": first.inside_all, "err_mm_all": first.err_mm_all,
                     "beats_reference": beats(first, ref), "is_reference": bool(is_ref),
                     "returned_by": "; ".join(sorted({f"{m} ({j}, seed {s})" for m, j, s in
@@ -118,11 +118,9 @@ def summary_md(sets: pd.DataFrame, picks: pd.DataFrame, ref: pd.Series, scale: f
              f"fraction inside); {int(sets.is_reference.sum())} of the sets is the reference itself "
              f"(returned by {int(sets[sets.is_reference].tuners.sum()) if sets.is_reference.any() else 0} picks).", ""]
     # one row per tuner, objective, seed and gain set: the samplers' rows reappear in the folders that reuse them
-    picks = picks.assign(key=picks[list(GAINS)].apply(lambda r: tuple(float(f"{x:.9g}") for x in r), axis=1))
-    picks = picks.drop_duplicates(["method", "j", "tuner_seed", "key"]).drop(columns="key")
+    picks = picks.assign(key=gain_key(picks)).drop_duplicates(["method", "j", "tuner_seed", "key"])
     by = picks.assign(beats=[beats(r, ref) for _, r in picks.iterrows()],
-                      same=[np.allclose([r[k] for k in GAINS], [ref[k] for k in GAINS], rtol=1e-9)
-                            for _, r in picks.iterrows()])
+                      same=picks.key == gain_key(ref.to_frame().T).iloc[0])
     tab = by.groupby(["method", "j"]).agg(picks=("beats", "size"), beat_reference=("beats", "sum"),
                                           returned_reference=("same", "sum"),
                                           inside_mean=("inside_all", "mean"), err_mm_mean=("err_mm_all", "mean"))

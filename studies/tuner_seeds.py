@@ -121,7 +121,7 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 TAIL_COLUMNS = ("train_q50", "train_cvar10", "train_cvar50")  # from peak_tails.py on the training paths (`with_tails`)
 
 
-def _gain_key(df: pd.DataFrame) -> pd.Series:
+def gain_key(df: pd.DataFrame) -> pd.Series:
     """Each row's gains, to 9 significant digits: one key per gain set."""
     return df[list(PARAMS)].apply(lambda r: tuple(float(f"{v:.9g}") for v in r), axis=1)
 
@@ -133,7 +133,7 @@ def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:
     rows are copies: counting them again would make a rank correlation look surer than it is."""
     picks = pd.concat([rows[~rows.method.isin(PAPER_ROWS)],
                        rows[rows.method == PAPER_ROWS[1]].drop_duplicates("method")], ignore_index=True)
-    return picks[~_gain_key(picks).duplicated()].reset_index(drop=True)
+    return picks[~gain_key(picks).duplicated()].reset_index(drop=True)
 
 
 def alignment(rows: pd.DataFrame) -> pd.DataFrame:
@@ -159,10 +159,10 @@ def with_tails(rows: pd.DataFrame, tails: pd.DataFrame) -> pd.DataFrame:
     on the gains; NaN for a pick it did not judge). The tail the training paths show, beside
     what the held-out paths did: does it rank the bar where J does not?"""
     t = tails[tails["paths"] == "training"].copy()
-    t["key"] = _gain_key(t)
+    t["key"] = gain_key(t)
     t = t.drop_duplicates("key").set_index("key")[["q50", "cvar10", "cvar50"]]
     t.columns = list(TAIL_COLUMNS)
-    return pd.concat([rows.reset_index(drop=True), t.reindex(_gain_key(rows)).reset_index(drop=True)], axis=1)
+    return pd.concat([rows.reset_index(drop=True), t.reindex(gain_key(rows)).reset_index(drop=True)], axis=1)
 
 
 GRADIENT_RUNS = {"gradient": "gradient", "sobol+gradient": "warm_gradient"}  # method -> its run folder's tag

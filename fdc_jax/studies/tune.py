@@ -98,7 +98,7 @@ from fdc_jax.sim.metrics import Metrics, cvar, peak_ratio
 from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import Robot, with_payload
 from fdc_jax.sim.rollout import simulate
-from fdc_jax.studies.config import TuneConfig
+from fdc_jax.studies.config import DESCENTS, TuneConfig
 from fdc_jax.studies.designs import load_trajectories, path_payloads, stack_trajectories, study_robot
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.tune_objective import Multipliers, combine_terms, common_direction
@@ -130,7 +130,7 @@ class TuneProblem:
     descent: str = "joint"  # "common": steps down the tracking term and the tail together (`common_direction`)
 
     def __post_init__(self):
-        if self.descent not in ("joint", "common"):
+        if self.descent not in DESCENTS:
             raise ValueError(f'descent must be "joint" or "common", got {self.descent!r}')
         if self.descent == "common" and not self.tail_fraction > 0:
             raise ValueError('descent "common" needs tail_fraction > 0 (the tail is its second objective)')
