@@ -1,11 +1,13 @@
 """Steps/s of the rolled-out FDC step on one GPU: backends x variants x batches, one dtype per process.
 
     python benchmarks/gpu/throughput.py --dtype float32 [--backend chain mjx] [--variant nominal nric]
-        [--batch 32768 131072 8192] [--target 33554432] [--repeats 3] [--workers 8] [--reserve 0]
+        [--batch 32768 131072 8192] [--unroll 1] [--target 33554432] [--repeats 3] [--workers 8] [--reserve 0]
 
 Same program as benchmarks/bench_rollout.py (circle from home, JD+CFS, vmapped over f_cut), with
 steps = clip(target / batch, 256, 4096) a power of two and decimation 128 (no padded steps).
-Every program is compiled first, in parallel threads; the timed runs hold the GPU lock.
+`--unroll` lists the scan unroll factors to time (`fdc_jax.sim.rollout.rollout`): each factor's metrics
+are compared with unroll 1's (max relative difference printed). Every program is compiled first, in
+parallel threads; the timed runs hold the GPU lock.
 """
 import argparse
 import time
@@ -28,6 +30,7 @@ ap.add_argument("--dtype", required=True)
 ap.add_argument("--backend", nargs="+", default=["chain", "mjx"])
 ap.add_argument("--variant", nargs="+", default=["nominal", "nric"])
 ap.add_argument("--batch", type=int, nargs="+", default=[32768, 131072, 8192])
+ap.add_argument("--unroll", type=int, nargs="+", default=[1])
 ap.add_argument("--target", type=int, default=2 ** 25)
 ap.add_argument("--repeats", type=int, default=3)
 ap.add_argument("--workers", type=int, default=8)
@@ -38,25 +41,27 @@ dt_ = jnp.dtype(a.dtype)
 nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
 lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
 trajs = {}
-order = [(be, var, B) for B in a.batch for be in a.backend for var in a.variant]
+order = [(be, var, B, u) for B in a.batch for be in a.backend for var in a.variant for u in a.unroll]
 builders, meta = {}, {}
-for be, var, B in order:
+for be, var, B, u in order:
     steps = int(min(4096, max(256, a.target // B)))
     if steps not in trajs:
         trajs[steps] = br.circle(nom, steps)
     traj = trajs[steps]
     cfg = mode("JD+CFS", nric=(var == "nric"), backend=be)
-    f = jax.jit(jax.vmap(lambda g, traj=traj, cfg=cfg: simulate(nom, g, traj, cfg, lim, real=real, decimation=128)[0]))
+    f = jax.jit(jax.vmap(lambda g, traj=traj, cfg=cfg, u=u: simulate(nom, g, traj, cfg, lim, real=real, decimation=128,
+                                                                   unroll=u)[0]))
     gb = br.batch_gains(paper(), B, dt_)
-    builders[(be, var, B)] = (lambda f=f, gb=gb: f.lower(gb))
-    meta[(be, var, B)] = (steps, gb)
+    builders[(be, var, B, u)] = (lambda f=f, gb=gb: f.lower(gb))
+    meta[(be, var, B, u)] = (steps, gb)
 rows = []
-print(f"{'backend':7s} {'variant':8s} {'dtype':8s} {'batch':>7s} {'steps':>5s} {'compile_s*':>10s} "
+print(f"{'backend':7s} {'variant':8s} {'dtype':8s} {'batch':>7s} {'steps':>5s} {'unroll':>6s} {'compile_s*':>10s} "
       f"{'median_s':>9s} {'steps/s':>14s}  runs", flush=True)
+first = {}  # (backend, variant, batch) -> metrics of the first unroll factor timed
 for key, c, csec in compile_iter(builders, workers=a.workers):
-    be, var, B = key
+    be, var, B, u = key
     steps, gb = meta[key]
-    head = f"{be:7s} {var:8s} {a.dtype:8s} {B:7d} {steps:5d}"
+    head = f"{be:7s} {var:8s} {a.dtype:8s} {B:7d} {steps:5d} {u:6d}"
     if c is None:
         print(f"{head}  not compiled", flush=True)
         continue
@@ -72,9 +77,13 @@ for key, c, csec in compile_iter(builders, workers=a.workers):
             med, ts = median_time(lambda c=c, gb=gb: jax.block_until_ready(c(gb)), n)
         sps = B * steps / med
         div = int(jnp.sum(out.diverged))
+        ref = first.setdefault((be, var, B), out)
+        rel = max(float(jnp.max(jnp.abs(x - y) / jnp.maximum(jnp.abs(y), 1e-30)))
+                  for x, y in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref))
+                  if jnp.issubdtype(jnp.asarray(y).dtype, jnp.floating))
         print(f"{head} {csec:10.1f} {med:9.4f} {sps:14,.0f}  {[round(t, 4) for t in ts]} warm {warm:.3f} "
-              f"diverged {div}", flush=True)
-        rows.append((be, var, a.dtype, B, sps))
+              f"diverged {div} rel_diff_vs_first_unroll {rel:.1e}", flush=True)
+        rows.append((be, var, a.dtype, B, sps, u))
     except Exception as e:
         print(f"{head}  FAILED {type(e).__name__}: {str(e)[:300]}", flush=True)
     del c
@@ -84,5 +93,5 @@ for be in a.backend:
         r = [x for x in rows if x[0] == be and x[1] == var]
         if r:
             b = max(r, key=lambda x: x[4])
-            print(f"  {be:7s} {var:8s} {a.dtype}: {b[4]:,.0f} steps/s at batch {b[3]}")
+            print(f"  {be:7s} {var:8s} {a.dtype}: {b[4]:,.0f} steps/s at batch {b[3]}, unroll {b[5]}")
 print("* compile_s: wall seconds to lower and compile one program, while others did the same in parallel threads")
