@@ -24,8 +24,10 @@ IFS=';' read -ra variants <<< "${XLA_VARIANTS:-default;--xla_gpu_enable_command_
 for dtype in float32 float64; do
   for v in "${variants[@]}"; do
     echo "== $dtype XLA_FLAGS=$v" | tee -a "$log"
+    left=$(( SUITE_END - $(date +%s) ))
+    if [ "$left" -lt 30 ]; then echo "skipped: $left s of the budget left" | tee -a "$log"; continue; fi
     if [ "$v" = default ]; then flags=""; else flags="$v"; fi
-    XLA_FLAGS="$flags" timeout $(( SUITE_END - $(date +%s) )) python3 benchmarks/gpu/throughput.py --dtype $dtype \
+    XLA_FLAGS="$flags" timeout "$left" python3 benchmarks/gpu/throughput.py --dtype $dtype \
       --backend chain --variant nominal nric --batch $BATCH --unroll $UNROLL 2>&1 | grep -v "^WARNING" | tee -a "$log"
   done
 done
