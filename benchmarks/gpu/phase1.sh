@@ -3,8 +3,9 @@
 # Run from the repository root on the GPU machine:
 #   bash benchmarks/gpu/phase1.sh [budget_s]      results: $OUT/suite.log and $OUT/results.tgz
 # budget_s (default 540) is the deadline of the whole run: every part gets what is left of it.
-# PARTS selects parts (default: terms fig8 throughput grad sweep_chain sweep_mjx); TP_ARGS and
-# GRAD_ARGS pass options to throughput.py and grad.py.
+# PARTS selects parts (default: terms fig8 throughput grad sweep_chain sweep_mjx; also terms_speed,
+# precision: the CPU benchmark scripts bench_terms.py and precision.py --quick run on the GPU);
+# TP_ARGS and GRAD_ARGS pass options to throughput.py and grad.py.
 set -uo pipefail
 S=$(date +%s)
 BUDGET=${1:-540}
@@ -46,6 +47,13 @@ has grad && timeout $(left) $PY benchmarks/gpu/grad.py --dtype float32 ${GRAD_AR
 has grad && timeout $(left) $PY benchmarks/gpu/grad.py --dtype float64 ${GRAD_ARGS:-} > $R/grad_f64.txt 2>&1 &
 has terms && echo "$(el) terms_check" && timeout $(left) $PY benchmarks/gpu/terms_check.py 2>&1 | grep --line-buffered -v "Failed to import" | tee $R/terms_check.txt
 has fig8 && echo "$(el) fig8 gpu" && timeout $(left) $PY benchmarks/gpu/fig8.py gpu /tmp/fig8_$S 2>&1 | tee $R/fig8_gpu.txt
+if has terms_speed; then
+  echo "$(el) terms_speed (under the GPU lock)"
+  for dt in float32 float64; do
+    flock /tmp/gpu.lock timeout $(left) $PY benchmarks/bench_terms.py --steps 200 --batch 1024 32768 --backend chain mjx --dtype $dt --repeats 3
+  done 2>&1 | grep --line-buffered -v "Failed to import" | tee $R/terms_speed.txt
+fi
+has precision && echo "$(el) precision (under the GPU lock)" && flock /tmp/gpu.lock timeout $(left) $PY benchmarks/precision.py --quick 2>&1 | grep --line-buffered -v "Failed to import" | tee $R/precision.txt
 sweep() {  # backend
   local be=$1 t0; t0=$(date +%s.%N)
   echo "sweep $be: start $(date -u +%T)"
@@ -74,7 +82,7 @@ if has sweep_mjx && [ "$(left)" -gt 90 ]; then
 fi
 wait
 echo "$(el) done"
-for f in machine terms_check fig8_cpu fig8_gpu throughput_f32 throughput_f64 grad_f32 grad_f64 sweep_chain sweep_mjx; do
+for f in machine terms_check fig8_cpu fig8_gpu terms_speed precision throughput_f32 throughput_f64 grad_f32 grad_f64 sweep_chain sweep_mjx; do
   [ -f $R/$f.txt ] && { echo; echo "=================== $f"; grep --line-buffered -v "Failed to import" $R/$f.txt; }
 done > $OUT/suite.log
 cp /tmp/sweep_${S}_chain/manifest.json $R/sweep_chain_manifest.json 2>/dev/null
