@@ -127,7 +127,7 @@ def path_payloads(payload_kg: tuple[float, float] | None, n: int, seed: int) -> 
     tuner and the sweeps it is compared with see the same payload on each training path.
 
     Args:
-      payload_kg: [lo, hi] [kg], or None for no payload change.
+      payload_kg: (lo, hi) in kg, or None for no payload change.
       n: number of paths.
       seed: the spec's seed (`TrajectorySpec.random_seed`).
 
@@ -141,7 +141,7 @@ def path_payloads(payload_kg: tuple[float, float] | None, n: int, seed: int) -> 
 
 
 def payload_bands(kg, inside, kg_range, n: int = 3) -> dict:
-    """Fraction of paths inside per payload band: [lo, hi] [kg] split in n equal parts (the last one
+    """Fraction of paths inside per payload band: (lo, hi) in kg split in n equal parts (the last one
     closed), keyed inside_A-Bkg; NaN for a band without paths. kg and inside are (paths,)."""
     edges = np.linspace(kg_range[0], kg_range[1], n + 1)
     out = {}
