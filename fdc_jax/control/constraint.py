@@ -63,11 +63,10 @@ eq. (17) does: high far from singularities (accuracy), low near them (energy). I
 spring energy (eq. 19) but gives no guarantee on eq. (3) by itself; with the constraint
 saturation it is the upper end s_cap = min(1, f_cut(|J|) / ||Ke||) of the interval.
 
-Measured (Indy7, nominal plant, paper's gains with f_cut = 300 N, 3 s paths, limits 0.5 x eq. (24),
-m = 0.98): the interval was non-empty at 89 % of the steps of the Fig. 8 wrist line, 77 % of the
-elbow line and 100 % of the shoulder line; where it was empty, q_0 (task and joint damping near
-the singularity, with D = 30 dt K and b ~ b0) asked for up to 21 x qddot_max on its own and the
-spring could not cancel it on every joint at once. studies/constraint_saturation.py measures it.
+Where the interval is empty the guarantee lapses for that step: q_0 (task and joint damping near
+a singularity) can break a limit on its own, and no spring scale cancels it on every joint at
+once. `studies/constraint_saturation.py` measures how often that happens; docs/studies.md has
+what it found.
 """
 
 from __future__ import annotations

@@ -15,8 +15,8 @@ limits (1 - margin) x eq. (3): the very measure the held-out judgement uses, tig
 margin (the controller itself, its governor and constraint saturations, keeps eq. (3): it is the
 controller the gains are judged and deployed with). A peak is
 differentiable almost everywhere (its gradient flows through the step and joint where it occurs);
-the time integrals of the exceedance (`Metrics.qd_violation`) were tried first and pushed too
-weakly near the limit, so tuned gains left the limits on held-out paths.
+the time integral of the exceedance (`Metrics.qd_violation`) is not used: it is small near the
+limit, where the peak already decides whether a path is inside.
 
 - ``constraint = "penalty"``: lambda_i = mu fixed (the config's `penalty` [1/s]), rho = 0.
 - ``constraint = "augmented_lagrangian"`` (PHR): for g <= 0 with g >= 0 by construction the PHR
@@ -34,11 +34,9 @@ spring-force saturation. ``gradient_saturation = "exact"`` trains through the st
 saturation instead: "continuous", s = min(1, f_cut / ||K e||), is differentiable almost everywhere
 (d s / d f_cut = 1 / ||K e|| where it bites, 0 where it does not), so the optimiser sees the
 controller it is judged on; the smooth form (n = 8) is 8 % softer at the knee ||K e|| = f_cut.
-On the real plant (study.nric) the peak excesses are rough in the gains, and there the exact form
-predicts the judged objective better: where a training path leaves the limits, its derivative had
-the sign of the 10 % secant in 72 % of the cases measured, the smooth one's in 44 %; a smooth
-governor or a 10x wider Coulomb friction in the differentiated rollout did not help
-(studies/results/gradient_check*/).
+On the real plant (study.nric) the peak excesses are rough in the gains; how well each form's
+derivative predicts the judged objective there is measured by `studies/gradient_check.py`
+(docs/studies.md).
 The step size is adam's `learning_rate`, constant, or with ``schedule = "cosine"`` decayed to 0
 over the run's steps, so that minibatch noise does not leave the last iterate wherever its
 last few steps threw it. With ``line_search = k > 0`` each step is a backtracking line search
@@ -60,8 +58,8 @@ paths inside first, and J's mean excess lets a tracking gain outweigh a path tha
 r_k = max(r_qd,k, r_qdd,k) of each member (against the training limits), CVaR_alpha the mean of
 its worst ceil(alpha n) members, target `tail_target`, w the fixed weight `penalty`. The excess
 terms g see a path only once it has left the limits, so every pick that keeps its training paths
-inside scores the same there, however close to the limits their tail runs; the paths it never saw
-run 10-20 % past that tail (studies/results/peak_tails/). The tail term sees how close they come,
+inside scores the same there, however close to the limits their tail runs, and held-out paths can
+run past that tail (`studies/peak_tails.py`, docs/studies.md). The tail term sees how close they come,
 from below: it is the mean of the tail, smoother in the gains than its maximum, and for alpha =
 1 / n it is the worst member. It is differentiable almost everywhere (through the members that
 make the tail).
