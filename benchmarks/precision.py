@@ -5,7 +5,7 @@
 Runs the Fig. 6 designs on the Fig. 5 path, FDC+SPD with NRIC on the non-singular path (Table I)
 and JD+CFS with NRIC on the three Fig. 8 paths, once with every array in float64 and once in
 float32 (same process, x64 enabled, inputs cast), and prints both and the differences. The
-tolerances the library states for float32 (README) come from this table.
+tolerances the library states for float32 (docs/design.md, Precision) come from this table.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Fidelity study: where Table I's error comes from, NRIC gains by the H-infinity PID rule, and
-eq. (16)'s joint damping taken explicitly. The README's "Design notes" and Table I budget cite it.
+eq. (16)'s joint damping taken explicitly. docs/design.md and the Table I budget of docs/paper.md cite it.
 
     python studies/fidelity.py [--out studies/results/fidelity] [--quick]
 

@@ -1,5 +1,5 @@
 """The documentation: README.md stays a user's document of at most 250 lines, every relative link
-and repository path that README.md and docs/ name exists, and the API reference builds from the
+and repository path that README.md, docs/ and the studies' and benchmarks' indexes name exists, and the API reference builds from the
 docstrings with `mkdocs build --strict` (a broken docstring or link fails it)."""
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 README_MAX_LINES = 250
-PAGES = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md")), REPO / "studies" / "README.md",
+         REPO / "benchmarks" / "RESULTS.md", REPO / "benchmarks" / "gpu" / "README.md"]
 # Top-level folders of the repository: a path in code that starts with one of them names a file.
 TOP = ("fdc_jax/", "studies/", "models/", "benchmarks/", "notebooks/", "tests/", "docs/", ".ci/")
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")          # [text](target) and ![alt](target)
@@ -35,11 +36,11 @@ def links(text: str) -> list[str]:
 
 def code_paths(text: str) -> list[str]:
     """Repository paths named in code: tokens that start with a top-level folder, without
-    placeholders (`{a,b}`, `*`, `<name>`, `$VAR`, `...`)."""
+    placeholders (`{a,b}`, `*`, `<name>`, `$VAR`, `...`) and without a `:suffix` (`CONFIG:methods`)."""
     out = []
     for span in CODE.findall(text):
         for token in re.split(r"[\s=]+", span):
-            token = token.strip(TOKEN_STRIP).rstrip(".")
+            token = token.strip(TOKEN_STRIP).split(":", 1)[0].rstrip(".")
             if token.startswith(TOP) and not re.search(r"[{}*<>$]|\.\.\.", token):
                 out.append(token)
     return out
@@ -52,7 +53,7 @@ def test_readme_is_short():
 
 def test_link_and_path_extractors():
     text = "see [a](docs/x.md#top), [web](https://a.b), ![f](../img.png), [here](#h)\n" \
-           "`python studies/holdout.py --config studies/configs/{a,b}.toml` and `models/panda.xml`."
+           "`python studies/holdout.py --config studies/configs/{a,b}.toml` and `models/panda.xml:tcp`."
     assert links(text) == ["docs/x.md", "../img.png"]
     assert code_paths(text) == ["studies/holdout.py", "models/panda.xml"]
 

@@ -1,4 +1,4 @@
-"""The checks behind the README's claims that go beyond the paper's figures.
+"""The checks behind the claims of docs/paper.md and docs/design.md that go beyond the paper's figures.
 
 `fdc-jax reproduce` runs these beside Fig. 4-8 and writes them into `summary.json`:
 

@@ -1,4 +1,4 @@
-"""float32 in the closed loop: the paper's cases give the float64 metrics to the README's 1e-3
+"""float32 in the closed loop: the paper's cases give the float64 metrics to the 1e-3 of docs/design.md
 relative; a float32 sweep gives the float64 rows; a float32 gradient the float64 gradient."""
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from fdc_jax.studies.tune_objective import initial_multipliers
 from test_sweep import SWEEP, trajectories as sweep_paths
 from test_tune import TUNE, train_set
 
-# float32 vs float64, relative: the README's 1e-3 on tracking errors and peak velocity ratios
+# float32 vs float64, relative: the 1e-3 of docs/design.md on tracking errors and peak velocity ratios
 # (observed <= 1.2e-4 by benchmarks/precision.py), 2e-3 on the peak acceleration ratio, a
 # difference of accelerations over one step (observed 1.0e-3 on the Fig. 8 wrist line).
 REL = {"pos_err_max_mm": 1e-3, "pos_err_mean_mm": 1e-3, "rot_err_max_deg": 1e-3, "rot_err_mean_deg": 1e-3,

@@ -506,7 +506,7 @@ def test_run_tune_reruns_are_bit_identical(tmp_path):
 def test_gradient_step_cost_reports_memory_and_time():
     cost = gradient_step_cost(TUNE, repeats=1, train=train_set())
     assert cost["batch"] == 2 and cost["steps_per_trajectory"] == 200 and cost["step_s"] > 0
-    assert "temp_size_in_bytes" in cost, sorted(cost)  # the memory the README's tuning section cites
+    assert "temp_size_in_bytes" in cost, sorted(cost)  # the memory a tuning run reports
     assert cost["temp_size_in_bytes"] > 0
 
 
