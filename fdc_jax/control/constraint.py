@@ -1,4 +1,4 @@
-"""Constraint-aware spring-force saturation: the largest spring scale that keeps eq. (3) (issue 14).
+"""Constraint-aware spring-force saturation: the largest spring scale that keeps eq. (3) (ours, not the paper's).
 
 The spring of the stable PD enters eq. (12) linearly. With the spring force scaled by s (f_s = s K e
 and the implicit -dt s K pdot of eq. (10), as in the continuous saturation), the joint damping of

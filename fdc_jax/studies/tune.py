@@ -52,7 +52,7 @@ minibatch. ``line_search_paths = "next"`` judges theta itself and its k trials o
 minibatch (the last step: the first's), paths the gradient did not see, so a step is taken only
 where it lowers L on other paths too (paired on the same paths: low noise). It costs k + 1 forward
 rollouts per step. ``line_search_keep_inside`` also refuses a trial with more paths outside the
-training limits than theta has on the paths that judge it, whatever its L: the issue's bar counts
+training limits than theta has on the paths that judge it, whatever its L: the bar of docs/studies.md counts
 paths inside first, and J's mean excess lets a tracking gain outweigh a path that left them.
 ``tail_fraction = alpha > 0`` adds a tail term on the peak ratios, w (CVaR_alpha(r) - target)+:
 r_k = max(r_qd,k, r_qdd,k) of each member (against the training limits), CVaR_alpha the mean of
@@ -70,7 +70,7 @@ unit gradients of L and of CVaR_alpha (one backward pass with both cotangents), 
 and does not raise the tail CVaR on the paths that judge it (with "next": paths the gradient did
 not see). With the tail as a penalty against a fixed target, a start whose tail sits above the
 target on a minibatch is pushed back along the tail's gradient alone, at the cost of its
-tracking; the common direction moves only where neither gets worse, which is what the issue's
+tracking; the common direction moves only where neither gets worse, which is what the
 bar asks of a pick against its start (lower error at no fewer paths inside).
 The result is judged on held-out trajectories the optimiser never sees, with the study's own
 saturation ("continuous" for JD+CFS; "smooth" is

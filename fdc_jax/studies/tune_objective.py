@@ -47,7 +47,7 @@ def common_direction(g_f, g_tail):
     d = (g_f / |g_f| + g_tail / |g_tail|) / 2 (the multiple-gradient descent of Desideri, 2012).
     A step along -d lowers both to first order unless they point opposite ways (then d = 0 and
     no step moves), and |d| = cos(phi / 2) shrinks as they disagree (phi, their angle): the
-    tracking term may then improve only where the tail does not get worse, the issue's bar in
+    tracking term may then improve only where the tail does not get worse, the bar of docs/studies.md in
     the small. A zero gradient (no member counted, or a tail that does not move) leaves the other's.
     """
     vf, unravel = jax.flatten_util.ravel_pytree(g_f)
