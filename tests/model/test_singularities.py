@@ -1,0 +1,121 @@
+"""The singularity finder: the Indy7's known kinds, a 7-DOF arm against NumPy's SVD of MuJoCo C's
+Jacobian, the gradient against finite differences, determinism."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from fdc_jax.model import singularities as sg
+from fdc_jax.model.robot import MODELS_DIR, load_robot
+from fdc_jax.sim.trajectories.singular import ELBOW_SPEC, WRIST_SPEC
+from fdc_jax.sim.trajectories.timing import A2, A3
+
+N_STARTS = 128  # small: a test, not a survey
+SINGULAR = 1e-6  # sigma_min at a found q*
+LOST_TOL = 1e-6  # 1 - |u . u_numpy|
+FD_STEP = 1e-6  # [rad] central differences of sigma_min
+FD_TOL = 1e-6  # relative to |g|
+
+
+def _mj_jacobian(robot, q):
+    """The (6, nv) site Jacobian from MuJoCo C (world frame, linear rows first)."""
+    m = robot.mj_model()
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jp, jr, robot.site_id)
+    return np.vstack([jp, jr])
+
+
+def _svd_min(robot, q):
+    return np.linalg.svd(_mj_jacobian(robot, q), compute_uv=False)[-1]
+
+
+@pytest.fixture(scope="module")
+def indy_kinds(nominal):
+    return sg.find_singularities(nominal, N_STARTS, seed=0)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot(MODELS_DIR / "panda.xml")
+
+
+@pytest.fixture(scope="module")
+def panda_kinds(panda):
+    return sg.find_singularities(panda, N_STARTS, seed=0)
+
+
+def test_indy7_wrist_kind(nominal, indy_kinds):
+    k = indy_kinds[sg.classify(nominal, indy_kinds, WRIST_SPEC.q_singular)]
+    assert abs(k.q[4]) < 1e-6, np.degrees(k.q)
+    assert (3, 5) in k.aligned and "joints 4 and 6 parallel" in k.note
+    assert _svd_min(nominal, k.q) < SINGULAR
+
+
+def test_indy7_elbow_kind(nominal, indy_kinds):
+    i = sg.classify(nominal, indy_kinds, ELBOW_SPEC.q_singular)
+    assert i is not None
+    k = indy_kinds[i]
+    assert "3" in k.note.split("leaves along ")[1].split(";")[0], k.note
+    assert _svd_min(nominal, k.q) < SINGULAR
+    q = np.concatenate([k.members for k in indy_kinds])
+    stretched = q[(np.abs(q[:, 2]) < 1e-6) & (np.abs(q[:, 3]) < 1e-6) & (np.abs(q[:, 4]) > 0.1)]
+    assert len(stretched), "no q3 = 0 (arm stretched) posture found"  # the elbow of SOURCE.md
+    assert max(_svd_min(nominal, x) for x in stretched) < SINGULAR
+
+
+def test_indy7_shoulder_kind(nominal, indy_kinds):
+    """A kind whose q* puts the wrist point above the base axis, a2 s2 + a3 s23 = 0, away from q3 = 0 and q5 = 0."""
+    q = np.concatenate([k.members for k in indy_kinds])
+    shoulder = q[(np.abs(A2 * np.sin(q[:, 1]) + A3 * np.sin(q[:, 1] + q[:, 2])) < 1e-6)
+                 & (np.abs(q[:, 2]) > 0.1) & (np.abs(q[:, 4]) > 0.1) & (np.abs(q[:, 3]) < 1e-9)]
+    assert len(shoulder), "no shoulder posture found"
+    assert max(_svd_min(nominal, x) for x in shoulder) < SINGULAR
+    assert sg.classify(nominal, indy_kinds, np.zeros(6) + 0.3) is None  # not singular
+
+
+def test_panda_rank_deficient_against_numpy(panda, panda_kinds):
+    assert len(panda_kinds) >= 2
+    for k in panda_kinds:
+        J = _mj_jacobian(panda, k.q)
+        U, S, _ = np.linalg.svd(J)
+        assert S[-1] < SINGULAR and k.rank_deficiency == int(np.sum(S < sg.RANK_TOL))
+        assert 1 - abs(float(U[:, -1] @ k.lost_world)) < LOST_TOL, k.name
+        assert k.normal.shape == (2, 7)  # codimension 2 for a 6 x 7 Jacobian losing one rank
+
+
+def test_panda_elbow_of_its_model_file(panda, panda_kinds):
+    """The stretched elbow the model file documents: q4 = -26.757 deg with q5 = 0."""
+    q = np.concatenate([k.members for k in panda_kinds])
+    assert np.any((np.abs(np.degrees(q[:, 3]) + 26.757) < 0.01) & (np.abs(q[:, 4]) < 1e-6))
+
+
+def test_gradient_against_finite_differences(panda):
+    import jax
+    import jax.numpy as jnp
+    rng = np.random.default_rng(3)
+    lo, hi = sg.joint_ranges(panda)
+    with jax.enable_x64(True):
+        from fdc_jax.model import ik
+        r64 = ik.as_float64(panda)
+        for q in rng.uniform(lo, hi, (3, 7)):
+            s, g = (np.asarray(x) for x in jax.jit(sg.sigma_min_and_gradient)(r64, jnp.asarray(q)))
+            fd = np.array([(_svd_min(panda, q + FD_STEP * e) - _svd_min(panda, q - FD_STEP * e)) / (2 * FD_STEP)
+                           for e in np.eye(7)])
+            assert abs(s - _svd_min(panda, q)) < 1e-12
+            assert np.max(np.abs(g - fd)) < FD_TOL * np.linalg.norm(g) + 1e-9, (g, fd)
+
+
+def test_deterministic_and_bad_input(nominal, indy_kinds):
+    again = sg.find_singularities(nominal, N_STARTS, seed=0)
+    assert [k.name for k in again] == [k.name for k in indy_kinds]
+    assert all(np.array_equal(a.q, b.q) for a, b in zip(again, indy_kinds))
+    other = sg.seed_postures(nominal, N_STARTS, seed=1)[0]
+    assert not np.array_equal(other, sg.seed_postures(nominal, N_STARTS, seed=0)[0])
+    with pytest.raises(ValueError, match="n_starts"):
+        sg.find_singularities(nominal, 0)
