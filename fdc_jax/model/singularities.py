@@ -88,6 +88,14 @@ def joint_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     return np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
 
 
+def model_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The model's joint ranges, -+inf where a joint is unlimited. (lo, hi), each (nv,) [rad]."""
+    m = robot.mj_model()
+    limited = np.asarray(m.jnt_limited, bool)
+    return (np.where(limited, m.jnt_range[:, 0], -np.inf).astype(np.float64),
+            np.where(limited, m.jnt_range[:, 1], np.inf).astype(np.float64))
+
+
 def sigma_min_and_gradient(robot: Robot, q: jax.Array) -> tuple[jax.Array, jax.Array]:
     """sigma_min(J(q)) and its gradient g_k = u^T (dJ/dq_k) v (module docstring). Pure; vmappable.
 
@@ -169,7 +177,8 @@ def seed_postures(robot: Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarr
 
 
 def singular_postures(robot: Robot, n_starts: int = 256, seed: int = 0) -> np.ndarray:
-    """The singular postures (sigma_min < `SINGULAR_TOL`) reached from `seed_postures`, float64.
+    """The singular postures (sigma_min < `SINGULAR_TOL`) reached from `seed_postures` strictly
+    inside the model's joint ranges, float64.
 
     Args:
       robot: the arm.
@@ -180,7 +189,9 @@ def singular_postures(robot: Robot, n_starts: int = 256, seed: int = 0) -> np.nd
       (m, nv) postures [rad], m <= n_starts.
     """
     q = descend(robot, *seed_postures(robot, n_starts, seed))
-    return q[_sigma_min(robot, q) < SINGULAR_TOL]
+    lo, hi = model_ranges(robot)
+    inside = np.all((q > lo + 1e-9) & (q < hi - 1e-9), axis=1)  # a posture held by a range is not crossable
+    return q[(sigma_min(robot, q) < SINGULAR_TOL) & inside]
 
 
 def descend(robot: Robot, q0, free) -> np.ndarray:
@@ -201,8 +212,9 @@ def descend(robot: Robot, q0, free) -> np.ndarray:
                                    DESCEND_ROWS)[0] for k in range(0, len(q0), DESCEND_ROWS)])
 
 
-def _sigma_min(robot: Robot, q: np.ndarray) -> np.ndarray:
-    return np.linalg.svd(_jacobians(robot, q)[0], compute_uv=False)[:, -1]
+def sigma_min(robot: Robot, q) -> np.ndarray:
+    """sigma_min(J) at each posture (float64 NumPy). q: (n, nv) [rad]; returns (n,)."""
+    return np.linalg.svd(_jacobians(robot, np.asarray(q, np.float64))[0], compute_uv=False)[:, -1]
 
 
 def _padded(fn, robot: Robot, q: np.ndarray, rows: int = 64):
