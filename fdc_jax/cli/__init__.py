@@ -6,6 +6,7 @@
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
     fdc-jax terms                                 the Indy7's robot terms at home and singular poses
+    fdc-jax paths --model M --limits L --out DIR  an arm's singularity-crossing paths (.npz) and index
 
 Bad input ends with one line on stderr and exit code 2; no traceback.
 """
@@ -198,7 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("terms", help="print the robot terms at the home and singular poses")
     add_arm_options(m)
     m.set_defaults(fn=_cmd_terms)
+    _add_paths(sub)
     return p
+
+
+def _add_paths(sub) -> None:
+    from fdc_jax.cli.paths import add_paths_parser
+    add_paths_parser(sub)
 
 
 def main(argv=None) -> int:
