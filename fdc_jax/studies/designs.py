@@ -167,24 +167,64 @@ def study_robot(study, dtype=None) -> Robot:
     return load_robot(study.nominal_model or NOMINAL_MODEL, site=study.site, dtype=dtype, nv=study.nv)
 
 
+ARM_SPEED_FRACTION = 0.5  # peak joint rate of another arm's builtin and random paths / its limits
+ARM_KIND_STARTS = 256  # starts of another arm's singularity search
+_ARM_KINDS: dict = {}  # (model, site) -> its singular kinds, found once per process
+
+
+def is_paper_arm(robot: Robot | None) -> bool:
+    """True for the Indy7 of models/indy7.xml (or no robot): the arm of the paper's paths."""
+    return robot is None or Path(robot.path).resolve() == Path(NOMINAL_MODEL).resolve()
+
+
+def arm_kinds(robot: Robot):
+    """The arm's singular kinds (`find_singularities`, `ARM_KIND_STARTS` starts, seed 0), cached per model."""
+    from fdc_jax.model.singularities import find_singularities
+    key = (robot.path, robot.site)
+    if key not in _ARM_KINDS:
+        _ARM_KINDS[key] = find_singularities(robot, ARM_KIND_STARTS, 0)
+    return _ARM_KINDS[key]
+
+
+def _arm_limits(robot: Robot, limits):
+    if limits is not None:
+        return limits
+    from fdc_jax.control.limits import load_limits
+    beside = Path(robot.path).with_name(Path(robot.path).stem + "_limits.json")
+    if not beside.is_file():
+        raise ValueError(f"trajectories: the builtin and random paths of {Path(robot.path).name} are timed by "
+                         f"its limits: give them, or put {beside.name} beside the model")
+    return load_limits(beside, robot.nv)
+
+
 def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
-                      robot: Robot | None = None) -> dict[str, Trajectory]:
+                      robot: Robot | None = None, limits=None) -> dict[str, Trajectory]:
     """The trajectories a spec names, in order builtin, files, random (NumPy leaves).
+
+    On the Indy7 (models/indy7.xml, or no robot) builtin and random are the paper's paths
+    (`singular_paths`, `random_singular`). Any other arm gets its own (our addition): builtin entry i
+    is an out-and-back line through the arm's singular kind i (`kind_lines`, named '<kind>-line':
+    its kinds have no wrist/elbow/shoulder names), random its seeded `random_paths`; both peak at
+    `ARM_SPEED_FRACTION` of its limits.
 
     Args:
       spec: the `TrajectorySpec`.
       dt: sample period [s].
       duration: length of builtin and random trajectories [s].
       robot: files are read for it (default the Indy7: their q0 has its nv, a missing q0 is its IK
-        solution).
+        solution), and builtin and random paths are built for it.
+      limits: the arm's `Limits` for timing another arm's paths (default: <model>_limits.json beside
+        its model).
 
     Returns:
       {name: `Trajectory`}, names made unique with -1, -2, ...
 
     Raises:
-      ValueError: as `load_npz` for a bad file.
+      ValueError: as `load_npz` for a bad file; for another arm without limits, or with more builtin
+        entries than singular kinds.
     """
     out: dict[str, Trajectory] = {}
+    paper = is_paper_arm(robot)
 
     def add(name, traj):
         key, k = name, 1
@@ -192,16 +232,30 @@ def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
             key, k = f"{name}-{k}", k + 1
         out[key] = jax.tree_util.tree_map(np.asarray, traj)
 
-    if spec.builtin:
+    if spec.builtin and paper:
         from fdc_jax.sim.trajectories import singular_paths
         paths = singular_paths(duration=duration, dt=dt)
         for name in spec.builtin:
             add(name, paths[name])
+    elif spec.builtin:
+        from fdc_jax.sim.trajectories import kind_lines
+        kinds = arm_kinds(robot)
+        if len(spec.builtin) > len(kinds):
+            raise ValueError(f"trajectories.builtin: {len(spec.builtin)} paths asked, {Path(robot.path).name} has "
+                             f"{len(kinds)} singular kinds")
+        for p in kind_lines(robot, _arm_limits(robot, limits), kinds[:len(spec.builtin)], duration, dt,
+                            ARM_SPEED_FRACTION):
+            add(p.name, p.traj)
     if spec.files:
         from fdc_jax.sim.trajectories import load_npz
         for f in spec.files:
             add(Path(f).stem, load_npz(f, dt=dt, robot=robot))
-    if spec.random_n:
+    if spec.random_n and not paper:
+        from fdc_jax.sim.trajectories import random_paths
+        for i, p in enumerate(random_paths(robot, _arm_limits(robot, limits), spec.random_seed, spec.random_n,
+                                           duration, dt, arm_kinds(robot)[:4], ARM_SPEED_FRACTION)):
+            add(f"random-{spec.random_seed}-{i}", p.traj)
+    elif spec.random_n:
         from fdc_jax.sim.trajectories import random_singular
         batch = random_singular(spec.random_seed, spec.random_n, duration=duration, dt=dt)
         for i in range(spec.random_n):

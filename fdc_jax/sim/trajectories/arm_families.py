@@ -138,14 +138,14 @@ def _path(robot, spec, family, duration, dt):
     return singular_line(robot, spec, duration, dt, blend=0.0 if family == "nonsingular" else LOST_BLEND)
 
 
-def _kind_path(robot, limits, kind, family, rng, duration, fraction, dt, q=None, shift=0.0):
+def _kind_path(robot, limits, kind, family, rng, duration, fraction, dt, q=None, shift=0.0, passes=1):
     """One path of `family` about the kind (q: a member posture, default its representative)."""
     q = kind.q if q is None else q
     for _ in range(ATTEMPTS):
         e = crossing_direction(kind, rng)
         center = q + NEAR_OFFSET * e / np.linalg.norm(e) if family == "near" else q
         try:
-            spec = timed_spec(robot, limits, kind.name, center, e, duration, fraction, dt, shift=shift)
+            spec = timed_spec(robot, limits, kind.name, center, e, duration, fraction, dt, passes, shift)
             if _inside(robot, spec):
                 return center, _path(robot, spec, family, duration, dt)
         except ValueError:
@@ -270,5 +270,30 @@ def random_paths(robot: Robot, limits: Limits, seed: int, n: int, duration: floa
         q, traj = _kind_path(robot, limits, kind, family, rng, duration, speed_fraction, dt, q=q,
                              shift=float(rng.uniform(-1.0, 1.0)))
         out.append(ArmPath(f"{kind.name}-random-{i}", kind.name, "random", q, int(seed), float(duration),
+                           float(speed_fraction), traj))
+    return out
+
+
+def kind_lines(robot: Robot, limits: Limits, kinds, duration: float = 6.0, dt: float = DT,
+               speed_fraction: float = 0.5, seed: int = 0) -> list[ArmPath]:
+    """One out-and-back line through each kind's representative (two passes, as Fig. 8's paths).
+
+    Args:
+      robot: the arm.
+      limits: its `Limits`.
+      kinds: the `SingularKind`s, one line each.
+      duration: length [s].
+      dt: sample period [s].
+      speed_fraction: as `arm_families`.
+      seed: seed of the crossing directions.
+
+    Returns:
+      The `ArmPath`s (family 'line'), named '<kind>-line'.
+    """
+    out = []
+    for i, kind in enumerate(kinds):
+        rng = np.random.default_rng([int(seed), 0x11E, i])
+        q, traj = _kind_path(robot, limits, kind, "line", rng, duration, speed_fraction, dt, passes=2)
+        out.append(ArmPath(f"{kind.name}-line", kind.name, "line", q, int(seed), float(duration),
                            float(speed_fraction), traj))
     return out
