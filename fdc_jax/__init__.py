@@ -22,6 +22,8 @@ from fdc_jax.model.robot import Robot
 from fdc_jax.model.robot import RobotTerms
 from fdc_jax.model.robot import load_robot
 from fdc_jax.model.robot import with_payload
+from fdc_jax.model.singularities import SingularKind
+from fdc_jax.model.singularities import find_singularities
 from fdc_jax.model.terms import forward_dynamics
 from fdc_jax.model.terms import robot_terms
 
@@ -63,12 +65,15 @@ from fdc_jax.sim.rollout import rollout
 from fdc_jax.sim.rollout import simulate
 from fdc_jax.sim.rollout import simulate_baseline
 from fdc_jax.sim.rollout import simulate_jit
+from fdc_jax.sim.trajectories.arm_paths import ArmPath
+from fdc_jax.sim.trajectories.arm_paths import arm_families
 from fdc_jax.sim.trajectories.files import load_npz as load_trajectory
 
 # studies
 from fdc_jax.studies.recommended import recommended_gains
 
 __all__ = [
+    "ArmPath",
     "Controller",
     "ControllerConfig",
     "ControllerState",
@@ -79,14 +84,17 @@ __all__ = [
     "REAL_MODEL",
     "Robot",
     "RobotTerms",
+    "SingularKind",
     "StepLog",
     "TargetSample",
     "Trajectory",
+    "arm_families",
     "baselines",
     "dls",
     "explicit_pd_acceleration",
     "fdc",
     "fdc_step",
+    "find_singularities",
     "forward_dynamics",
     "hinf",
     "init_state",

@@ -42,6 +42,7 @@ from fdc_jax.model.robot import Robot
 
 ITERATIONS = 30  # Gauss-Newton steps per start (quadratic convergence: a few suffice)
 MAX_STEP = 0.2  # [rad] largest joint change per step
+CONVERGED = 1e-13  # sigma_min at which a start stops moving
 SINGULAR_TOL = 1e-9  # sigma_min below which a start has reached a singular posture [m, rad units of J]
 RANK_TOL = 1e-6  # singular values below this count as lost (rank deficiency)
 SAME_KIND = 0.9  # least overlap of normal spaces within a kind
@@ -120,7 +121,7 @@ def _descend(robot: Robot, q0: jax.Array, free: jax.Array, lo: jax.Array, hi: ja
     def step(q, free):
         s, g = sigma_min_and_gradient(robot, q)
         g = g * free
-        dq = -s * g / (g @ g + 1e-300)
+        dq = jnp.where(s > CONVERGED, -s * g / (g @ g + 1e-300), 0.0)  # no step once there: g may vanish
         dq = dq * jnp.minimum(1.0, MAX_STEP / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
         return jnp.clip(q + dq, lo, hi)
 
@@ -306,7 +307,8 @@ def _polish(robot: Robot, leaders: list) -> list:
     out = []
     for i, p in enumerate(leaders):
         new = _analyse(J[i], dJ[i], q[i])
-        same = (moved[i] & held[i]).any() and new.sigma < SINGULAR_TOL and new.r == p.r and _overlap(new.normal, p.normal) >= SAME_KIND
+        same = ((moved[i] & held[i]).any() and new.sigma < SINGULAR_TOL and new.r == p.r
+                and new.purity >= p.purity - 1e-9 and _overlap(new.normal, p.normal) >= SAME_KIND)
         out.append(new if same else p)
     return out
 

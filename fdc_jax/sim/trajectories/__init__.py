@@ -39,7 +39,7 @@ optional ``v``, ``w`` (T, 3) [m/s, rad/s, world frame], ``a``, ``dw`` (T, 3), ``
 """
 
 from fdc_jax.sim.trajectories.along import PathIK, det_j_along
-from fdc_jax.sim.trajectories.arm_families import (ArmPath, arm_families, kind_lines, random_paths,
+from fdc_jax.sim.trajectories.arm_paths import (ArmPath, arm_families, kind_lines, random_paths,
                                                    timed_spec)
 from fdc_jax.sim.trajectories.files import (load_npz, mat_to_quat, rotation_vectors, save_npz, start_offset,
                                             starts_off_path)

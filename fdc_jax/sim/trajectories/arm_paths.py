@@ -143,7 +143,8 @@ def _kind_path(robot, limits, kind, family, rng, duration, fraction, dt, q=None,
     q = kind.q if q is None else q
     for _ in range(ATTEMPTS):
         e = crossing_direction(kind, rng)
-        center = q + NEAR_OFFSET * e / np.linalg.norm(e) if family == "near" else q
+        across = kind.normal.T @ (kind.normal @ e)  # the normal part of e
+        center = q + NEAR_OFFSET * across / np.linalg.norm(across) if family == "near" else q
         try:
             spec = timed_spec(robot, limits, kind.name, center, e, duration, fraction, dt, passes, shift)
             if _inside(robot, spec):

@@ -10,7 +10,7 @@ from fdc_jax.control.limits import load_limits
 from fdc_jax.model import ik
 from fdc_jax.model import singularities as sg
 from fdc_jax.model.robot import MODELS_DIR, load_robot
-from fdc_jax.sim.trajectories import arm_families as af
+from fdc_jax.sim.trajectories import arm_paths as af
 from fdc_jax.sim.trajectories.joint_paths import joint_path_kinematics
 
 DT = 0.002  # coarse sampling keeps the test short; the builders take any dt
@@ -29,7 +29,7 @@ def ur5e():
 def paths(ur5e):
     robot, limits, kinds = ur5e
     return af.arm_families(robot, limits, seed=3, kinds=kinds, duration=2.0, speed_fraction=FRACTION, dt=DT,
-                           families=("crossing", "line", "nonsingular"), max_kinds=2)
+                           families=("crossing", "line", "near", "nonsingular"), max_kinds=2)
 
 
 def test_paths_pass_through_q_star(ur5e, paths):
@@ -52,6 +52,17 @@ def test_crossing_keeps_speed_fraction_and_reaches_the_minimum(ur5e, paths):
         assert abs(rate - FRACTION) < PEAK_TOL * FRACTION or rate < FRACTION and acc > FRACTION * (1 - PEAK_TOL), (rate, acc)
         assert acc < FRACTION * (1 + PEAK_TOL) and rate < FRACTION * (1 + PEAK_TOL)
         assert np.min(sg.sigma_min(robot, q)) < 1e-6  # the path reaches the kind's minimum, sigma_min = 0
+
+
+def test_near_lines_miss_by_the_offset(ur5e, paths):
+    robot, _, kinds = ur5e
+    by_name = {k.name: k for k in kinds}
+    for p in (x for x in paths if x.family == "near"):
+        k = by_name[p.kind]
+        step = p.q_star - k.q
+        assert abs(np.linalg.norm(step) - af.NEAR_OFFSET) < 1e-12
+        assert np.linalg.norm(k.normal @ step) > (1 - 1e-9) * af.NEAR_OFFSET  # off along the normal
+        assert sg.sigma_min(robot, p.q_star[None])[0] > 1e-4
 
 
 def test_nonsingular_line_stays_away(ur5e, paths):
