@@ -12,7 +12,7 @@ differ in what the controller is asked to follow:
 - ``near``: the same line through a posture `NEAR_OFFSET` rad off q* along the normal of the
   singular set, leaning into its weakest direction: a near miss;
 - ``nonsingular``: a straight line (no lean) about a posture whose sigma_min stays above the median
-  of the arm's random postures;
+  of the arm's random postures (the lower quartile where no such line is found);
 - ``random``: a seeded draw of a kind, a member posture of it, a crossing direction, the family
   (crossing or line) and the start time.
 
@@ -33,6 +33,7 @@ follow; their exact inverse kinematics is unbounded at sigma = 0 by design.
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -157,9 +158,10 @@ def _kind_path(robot, limits, kind, family, rng, duration, fraction, dt, q=None,
 def _nonsingular_path(robot, limits, rng, duration, fraction, dt):
     lo, hi = sing.joint_ranges(robot)
     trial = rng.uniform(lo, hi, (64, robot.nv))
-    floor = float(np.median(sing.sigma_min(robot, trial)))
+    floors = np.quantile(sing.sigma_min(robot, trial), [0.5, 0.25])  # the median, later the lower quartile
     sig = np.linspace(-1.0, 1.0, 21)
-    for _ in range(ATTEMPTS):
+    for attempt in range(2 * ATTEMPTS):
+        floor = floors[attempt // ATTEMPTS]
         q = rng.uniform(lo, hi)
         try:
             spec = timed_spec(robot, limits, "", q, rng.normal(size=robot.nv), duration, fraction, dt)
@@ -171,7 +173,7 @@ def _nonsingular_path(robot, limits, rng, duration, fraction, dt):
                 return q, _path(robot, spec, "nonsingular", duration, dt)
             except ValueError:
                 continue
-    raise ValueError(f"arm_families: no non-singular line in reach after {ATTEMPTS} draws")
+    raise ValueError(f"arm_families: no non-singular line in reach after {2 * ATTEMPTS} draws")
 
 
 def arm_families(robot: Robot, limits: Limits, seed: int = 0, kinds=None, per_kind: int = 1,
@@ -200,7 +202,7 @@ def arm_families(robot: Robot, limits: Limits, seed: int = 0, kinds=None, per_ki
 
     Raises:
       ValueError: for bad families, per_kind < 1, a limits length other than nv, no singular kind,
-        or a path that stays out of reach.
+        or no path at all (a kind whose paths stay out of reach is skipped with a warning).
     """
     bad = [f for f in families if f not in FAMILIES]
     if bad or not families:
@@ -226,8 +228,12 @@ def arm_families(robot: Robot, limits: Limits, seed: int = 0, kinds=None, per_ki
             if family in families:
                 for i in range(per_kind):
                     s = [int(seed), ki, FAMILIES.index(family), i]
-                    q, traj = _kind_path(robot, limits, kind, family, np.random.default_rng(s), duration,
-                                         speed_fraction, dt)
+                    try:
+                        q, traj = _kind_path(robot, limits, kind, family, np.random.default_rng(s), duration,
+                                             speed_fraction, dt)
+                    except ValueError as exc:  # a kind whose paths leave the ranges or the workspace
+                        warnings.warn(f"{exc}: skipped", stacklevel=2)
+                        continue
                     add(kind.name, family, i, seed, q, traj)
     if "nonsingular" in families:
         for i in range(per_kind):
@@ -238,6 +244,8 @@ def arm_families(robot: Robot, limits: Limits, seed: int = 0, kinds=None, per_ki
         for i, p in enumerate(random_paths(robot, limits, seed, per_kind * len(kinds), duration, dt, kinds,
                                            speed_fraction)):
             out.append(p._replace(name=f"{p.kind}-random-{i}"))
+    if not out:
+        raise ValueError(f"arm_families: no path of {robot.name} could be built")
     return out
 
 
@@ -265,11 +273,17 @@ def random_paths(robot: Robot, limits: Limits, seed: int, n: int, duration: floa
     rng = np.random.default_rng([int(seed), 0x2A4D])
     out = []
     for i in range(int(n)):
-        kind = kinds[int(rng.integers(len(kinds)))]
-        q = kind.members[int(rng.integers(len(kind.members)))]
-        family = ("crossing", "line")[int(rng.integers(2))]
-        q, traj = _kind_path(robot, limits, kind, family, rng, duration, speed_fraction, dt, q=q,
-                             shift=float(rng.uniform(-1.0, 1.0)))
+        for attempt in range(ATTEMPTS):  # another kind, posture and family where one stays out of reach
+            kind = kinds[int(rng.integers(len(kinds)))]
+            q = kind.members[int(rng.integers(len(kind.members)))]
+            family = ("crossing", "line")[int(rng.integers(2))]
+            try:
+                q, traj = _kind_path(robot, limits, kind, family, rng, duration, speed_fraction, dt, q=q,
+                                     shift=float(rng.uniform(-1.0, 1.0)))
+                break
+            except ValueError:
+                if attempt == ATTEMPTS - 1:
+                    raise
         out.append(ArmPath(f"{kind.name}-random-{i}", kind.name, "random", q, int(seed), float(duration),
                            float(speed_fraction), traj))
     return out
