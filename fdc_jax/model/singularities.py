@@ -25,7 +25,9 @@ grouped by r and by the overlap of their normal spaces (product of the cosines o
 angles >= `SAME_KIND`); the representative of a kind is its member whose normal space lies closest
 to the joint axes (the purest), which the other members join. The note names the joints that leave
 the singularity and the pairs of joint axes that are parallel (or collinear) at q* and stop being so
-along the normal (the Indy7's wrist: joints 4 and 6).
+along the normal (the Indy7's wrist: joints 4 and 6). The lost direction u is reported (end-effector
+and base frames) but does not group: it turns with the joints that take no part in the singularity
+(q1 in the base frame, the wrist joints in the end-effector frame), where the normal space does not.
 """
 
 from __future__ import annotations

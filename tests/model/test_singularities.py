@@ -19,6 +19,26 @@ FD_STEP = 1e-6  # [rad] central differences of sigma_min
 FD_TOL = 1e-6  # relative to |g|
 
 
+# A 7-DOF arm of spherical shoulder, elbow and wrist (offsets 0.36, 0.42, 0.40, 0.126 m), no model file:
+# its singularities are known in closed form: q4 = 0 (arm stretched, axes 3 and 5 collinear), q6 = 0
+# (wrist, axes 5 and 7 collinear), q2 = 0 (shoulder, axes 1 and 3 collinear).
+SPHERICAL7 = """
+<mujoco><compiler angle="radian"/>
+  <default><joint type="hinge" axis="0 0 1" range="-2.9 2.9"/></default>
+  <worldbody><body pos="0 0 0.36"><joint/><inertial pos="0 0 -0.1" mass="4" diaginertia="0.05 0.05 0.02"/>
+    <body quat="0.7071068 0.7071068 0 0"><joint range="-2 2"/><inertial pos="0 0.1 0" mass="4" diaginertia="0.05 0.05 0.02"/>
+    <body pos="0 -0.42 0" quat="0.7071068 -0.7071068 0 0"><joint/><inertial pos="0 0 -0.1" mass="3" diaginertia="0.03 0.03 0.01"/>
+    <body quat="0.7071068 -0.7071068 0 0"><joint range="-2 2"/><inertial pos="0 -0.1 0" mass="3" diaginertia="0.03 0.03 0.01"/>
+    <body pos="0 0.4 0" quat="0.7071068 0.7071068 0 0"><joint/><inertial pos="0 0 -0.1" mass="2" diaginertia="0.02 0.02 0.01"/>
+    <body quat="0.7071068 0.7071068 0 0"><joint range="-2 2"/><inertial pos="0 0 0" mass="1.5" diaginertia="0.01 0.01 0.01"/>
+    <body quat="0.7071068 -0.7071068 0 0"><joint/><inertial pos="0 0 0.03" mass="0.5" diaginertia="0.002 0.002 0.002"/>
+      <site name="tcp" pos="0 0 0.126"/>
+    </body></body></body></body></body></body></body>
+  </worldbody>
+</mujoco>
+"""
+
+
 def _mj_jacobian(robot, q):
     """The (6, nv) site Jacobian from MuJoCo C (world frame, linear rows first)."""
     m = robot.mj_model()
@@ -119,3 +139,19 @@ def test_deterministic_and_bad_input(nominal, indy_kinds):
     assert not np.array_equal(other, sg.seed_postures(nominal, N_STARTS, seed=0)[0])
     with pytest.raises(ValueError, match="n_starts"):
         sg.find_singularities(nominal, 0)
+
+
+def test_unseen_spherical_arm(tmp_path):
+    """An arm no model file describes: its three closed-form kinds, each with its collinear axes."""
+    path = tmp_path / "spherical7.xml"
+    path.write_text(SPHERICAL7)
+    robot = load_robot(path)
+    kinds = sg.find_singularities(robot, 64, seed=0)
+    found = {}
+    for k in kinds:
+        for joint, pair in ((3, (2, 4)), (5, (4, 6)), (1, (0, 2))):  # q4 = 0, q6 = 0, q2 = 0 (0-based)
+            if abs(k.q[joint]) < 1e-9 and pair in k.aligned:
+                found.setdefault(joint, k)
+    assert set(found) == {1, 3, 5}, [k.note for k in kinds]
+    for k in found.values():
+        assert _svd_min(robot, k.q) < SINGULAR
