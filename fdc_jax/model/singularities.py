@@ -290,9 +290,10 @@ def _note(robot: Robot, p: _Point, pairs) -> str:
 
 
 def _leader_order(p: _Point):
-    """Purest normal space first, then most joints at canonical angles, then the smallest |q|."""
+    """Purest normal space first, then fewest joints at canonical angles (the least special posture of
+    the kind), then the smallest |q|."""
     canonical = int(np.sum(np.min(np.abs(p.q[:, None] - CANONICAL[None]), axis=1) < 1e-9))
-    return (-round(p.purity, 9), -canonical, float(np.linalg.norm(p.q)))
+    return (-round(p.purity, 9), canonical, float(np.linalg.norm(p.q)))
 
 
 def _polish(robot: Robot, leaders: list) -> list:
