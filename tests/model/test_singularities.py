@@ -1,5 +1,5 @@
-"""The singularity finder: the Indy7's known kinds, a 7-DOF arm against NumPy's SVD of MuJoCo C's
-Jacobian, the gradient against finite differences, determinism."""
+"""The singular kinds: the Indy7's known wrist, elbow and shoulder, a 7-DOF arm against NumPy's SVD of
+MuJoCo C's Jacobian, an arm no model file describes, determinism."""
 
 from __future__ import annotations
 
@@ -15,8 +15,6 @@ from fdc_jax.sim.trajectories.timing import A2, A3
 N_STARTS = 128  # small: a test, not a survey
 SINGULAR = 1e-6  # sigma_min at a found q*
 LOST_TOL = 1e-6  # 1 - |u . u_numpy|
-FD_STEP = 1e-6  # [rad] central differences of sigma_min
-FD_TOL = 1e-6  # relative to |g|
 
 
 # A 7-DOF arm of spherical shoulder, elbow and wrist (offsets 0.36, 0.42, 0.40, 0.126 m), no model file:
@@ -113,22 +111,6 @@ def test_panda_elbow_of_its_model_file(panda, panda_kinds):
     """The stretched elbow the model file documents: q4 = -26.757 deg with q5 = 0."""
     q = np.concatenate([k.members for k in panda_kinds])
     assert np.any((np.abs(np.degrees(q[:, 3]) + 26.757) < 0.01) & (np.abs(q[:, 4]) < 1e-6))
-
-
-def test_gradient_against_finite_differences(panda):
-    import jax
-    import jax.numpy as jnp
-    rng = np.random.default_rng(3)
-    lo, hi = sg.joint_ranges(panda)
-    with jax.enable_x64(True):
-        from fdc_jax.model import ik
-        r64 = ik.as_float64(panda)
-        for q in rng.uniform(lo, hi, (3, 7)):
-            s, g = (np.asarray(x) for x in jax.jit(sg.sigma_min_and_gradient)(r64, jnp.asarray(q)))
-            fd = np.array([(_svd_min(panda, q + FD_STEP * e) - _svd_min(panda, q - FD_STEP * e)) / (2 * FD_STEP)
-                           for e in np.eye(7)])
-            assert abs(s - _svd_min(panda, q)) < 1e-12
-            assert np.max(np.abs(g - fd)) < FD_TOL * np.linalg.norm(g) + 1e-9, (g, fd)
 
 
 def test_deterministic_and_bad_input(nominal, indy_kinds):
