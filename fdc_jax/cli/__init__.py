@@ -5,6 +5,7 @@
     fdc-jax gains [--out GAINS.json]              the recommended gains, to edit
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
+    fdc-jax frontier SWEEP_DIR --out DIR          a sweep's Pareto set, hypervolume and IGD+ (JSON, chart)
     fdc-jax terms                                 the Indy7's robot terms at home and singular poses
 
 Bad input ends with one line on stderr and exit code 2; no traceback.
@@ -127,6 +128,11 @@ def _cmd_tune(args) -> int:
     return 0
 
 
+def _add_frontier(sub) -> None:
+    from fdc_jax.cli.frontier import add_frontier_command
+    add_frontier_command(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the fdc-jax command and its sub-commands.
 
@@ -194,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(fn=_cmd_tune)
+
+    _add_frontier(sub)
 
     m = sub.add_parser("terms", help="print the robot terms at the home and singular poses")
     add_arm_options(m)

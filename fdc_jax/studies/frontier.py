@@ -12,6 +12,7 @@ import pandas as pd
 from scipy import stats
 
 from fdc_jax.sim.metrics import peak_ratio
+from fdc_jax.studies.pareto import nondominated
 
 ERROR = "pos_err_rms_mm_mean"  # mean over the paths of the RMS position error [mm]
 PEAK = "peak_ratio_max"  # the worst peak |qdot| or |qddot| ratio over the paths (eq. 3 holds at <= 1)
@@ -19,13 +20,7 @@ PEAK = "peak_ratio_max"  # the worst peak |qdot| or |qddot| ratio over the paths
 
 def pareto_front(x, y) -> np.ndarray:
     """Mask of the non-dominated points of (x, y), both minimised (of equal points, one is kept)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    mask = np.zeros(len(x), dtype=bool)
-    best = np.inf
-    for i in np.lexsort((y, x)):  # by x, ties by y
-        if y[i] < best:
-            mask[i], best = True, y[i]
-    return mask
+    return nondominated(np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)]))
 
 
 def with_peak(summary: pd.DataFrame) -> pd.DataFrame:
