@@ -1,0 +1,314 @@
+"""Multi-objective tuners on one problem: the vmapped sweep with gradient refinement, and samplers.
+
+The problem: choose the gains x = (k_scale, f_cut, b0, a) in a box with every axis logarithmic
+(`BOX`; the search works on the unit cube u = (log x - log lo) / (log hi - log lo)), to minimise
+on a set of paths the two objectives of `fdc_jax.studies.front_report` ("error": the mean RMS
+position error [mm]; "peak": the worst peak joint-rate ratio, eq. (3) holds at <= 1), with the
+constraint peak <= 1 for the samplers that take one. Every contestant starts with the paper's
+gains (eq. 23, f_cut = 300 N) as its first trial and evaluates its trials `batch` at a time, each
+batch one vmapped call (`FrontBench.objectives`). A `Trace` records every trial with the
+evaluations and wall seconds charged up to it.
+
+- `run_sweep_refine` (ours): a scrambled Sobol sweep, then one gradient descent per weight w of
+  the weighted sum of the normalised objectives, w z_err + (1 - w) z_peak, from the sweep front's
+  point that minimises it, all weights vmapped in one call per step (adam on log x, forward-mode
+  gradients through the rollout with the smooth saturation, `fdc_jax.studies.tune.TuneProblem`); every
+  iterate is then evaluated with the judged controller. A gradient step is charged as many
+  evaluations as its measured wall time buys (`Trace.evals`), not a fixed count.
+- `run_optuna`: Optuna's NSGA-II or its multi-objective TPE (MOTPE), with `constraints_func`
+  (peak - 1), ask-and-tell in batches. `run_pymoo`: pymoo's NSGA-II with the same constraint.
+  Optuna and pymoo are optional extras (`pip install fdc_jax[optuna,pymoo]`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from fdc_jax.control.config import ControllerConfig
+from fdc_jax.sim.metrics import peak_ratio
+from fdc_jax.studies.config_reader import as_config
+from fdc_jax.studies.pareto import nondominated
+from fdc_jax.studies.tune import TuneProblem, make_problem
+
+BOX = {"k_scale": (0.25, 4.0), "f_cut": (30.0, 3000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # log axes
+PAPER = {"k_scale": 1.0, "f_cut": 300.0, "b0": 50.0, "a": 0.04}  # eq. (23), f_cut = 300 N
+DIVERGED = 1e3  # what a sampler is told for each objective of a trial with a diverged path
+
+
+class Trace(NamedTuple):
+    """Every trial of one tuner run, in the order they were evaluated."""
+
+    u: np.ndarray  # (n, 4) trials in the unit cube
+    F: np.ndarray  # (n, 2) (error [mm], peak ratio) on the training paths; NaN where a path diverged
+    evals: np.ndarray  # (n,) evaluations charged up to and including the trial
+    seconds: np.ndarray  # (n,) wall seconds up to and including the trial
+
+
+@dataclasses.dataclass(frozen=True)
+class FrontBench:
+    """The problem of the module docstring: models, judged controller, box and compiled programs."""
+
+    problem: TuneProblem  # its control is the smooth saturation that gradients flow through
+    judged: ControllerConfig  # the study's own saturation, that every trial is judged with
+    names: tuple[str, ...]
+    lo: np.ndarray  # (4,) log of the box's lower corner
+    hi: np.ndarray  # (4,)
+    batch: int  # trials per vmapped call
+    _eval: object = dataclasses.field(repr=False, default=None)
+    _grad: object = dataclasses.field(repr=False, default=None)
+
+    def theta(self, u) -> dict[str, jax.Array]:
+        """Log-gains (the TuneProblem's theta) of unit-cube points u, (n, 4) -> {name: (n,)}."""
+        x = self.lo + np.clip(np.asarray(u, float), 0.0, 1.0) * (self.hi - self.lo)
+        return {k: jnp.asarray(x[:, i]) for i, k in enumerate(self.names)}
+
+    def unit(self, gains: dict[str, float]) -> np.ndarray:
+        """The unit-cube point of gains {name: value}, (4,)."""
+        return (np.log([gains[k] for k in self.names]) - self.lo) / (self.hi - self.lo)
+
+    def gains(self, u) -> list[dict[str, float]]:
+        """The gains of unit-cube points, one dict per row."""
+        th = self.theta(np.atleast_2d(u))
+        return [{k: float(np.exp(th[k][i])) for k in self.names} for i in range(len(th[self.names[0]]))]
+
+    def objectives(self, u, trajs) -> np.ndarray:
+        """(error, peak) of each row of u on the stacked paths `trajs`, (n, 2), NaN where one diverged;
+        `batch` rows per call (the last call padded with its last row)."""
+        u = np.atleast_2d(np.asarray(u, float))
+        out = []
+        for s in range(0, len(u), self.batch):
+            chunk = u[s:s + self.batch]
+            pad = np.vstack([chunk, np.repeat(chunk[-1:], self.batch - len(chunk), 0)])
+            err, peak, div = jax.device_get(self._eval(self.theta(pad), trajs))
+            F = np.stack([err.mean(axis=1), peak.max(axis=1)], axis=1)
+            F[div.any(axis=1)] = np.nan
+            out.append(F[:len(chunk)])
+        return np.concatenate(out)
+
+
+def make_bench(duration: float, dt: float, batch: int, box=BOX, mode: str = "JD+CFS") -> FrontBench:
+    """The FrontBench of the Indy7 with `mode`'s controller, float64 (call under jax.enable_x64)."""
+    cfg = as_config({"study": {"name": "compare_fronts", "mode": mode, "duration": duration, "dt": dt,
+                               "dtype": "float64"},
+                     "base": {"b0": PAPER["b0"], "a": PAPER["a"], "f_cut": PAPER["f_cut"]},
+                     "tune": {"params": list(box), "margin": 0.0}, "train": {"random": {"n": 1, "seed": 0}},
+                     "holdout": {"random": {"n": 1, "seed": 1}}},  # unused: the paths are arguments
+                    "tune")
+    pb = make_problem(cfg, checkpoint=True)
+    judged = cfg.study.controller()
+
+    def member(theta, trajs):  # one gain set on every path, the judged controller
+        m = pb.metrics(theta, trajs, control=judged, limits=pb.control_limits, checkpoint=False)
+        return m.pos_err_rms_mm, peak_ratio(m.qd_ratio_max, m.qdd_ratio_max), m.diverged
+
+    def scalar(theta, w, ideal, span, trajs):  # w z_err + (1 - w) z_peak through the smooth rollout
+        m = pb.metrics(theta, trajs, checkpoint=False)
+        f = jnp.stack([jnp.mean(m.pos_err_rms_mm), jnp.max(peak_ratio(m.qd_ratio_max, m.qdd_ratio_max))])
+        z = (f - ideal) / span
+        return w * z[0] + (1 - w) * z[1]
+
+    ev = jax.jit(jax.vmap(member, in_axes=(0, None)))
+    # forward mode: four parameters, one vectorised pass with four tangents and no stored trajectory
+    value_and_jacfwd = lambda *a: (scalar(*a), jax.jacfwd(scalar)(*a))
+    grad = jax.jit(jax.vmap(value_and_jacfwd, in_axes=(0, 0, None, None, None)))
+    lo, hi = (np.log([box[k][i] for k in box]) for i in (0, 1))
+    return FrontBench(pb, judged, tuple(box), lo, hi, batch, ev, grad)
+
+
+class _Clock:
+    """Wall seconds and evaluations charged so far; `record` stamps a batch of trials."""
+
+    def __init__(self):
+        self.t0, self.evals, self.rows = time.perf_counter(), 0.0, []
+
+    def record(self, u, F, evals=None):
+        u, F = np.atleast_2d(u), np.atleast_2d(F)
+        for i in range(len(u)):
+            self.evals += 1 if evals is None else evals / len(u)
+            self.rows.append((u[i], F[i], self.evals, time.perf_counter() - self.t0))
+        return F
+
+    def trace(self) -> Trace:
+        u, F, e, s = zip(*self.rows)
+        return Trace(np.array(u), np.array(F), np.array(e), np.array(s))
+
+
+def sobol_with_paper(bench: FrontBench, n: int, seed: int) -> np.ndarray:
+    """n unit-cube points: the paper's gains, then a scrambled Sobol sequence (`seed`)."""
+    from scipy.stats import qmc
+    return np.vstack([bench.unit(PAPER), qmc.Sobol(len(bench.names), scramble=True, seed=seed).random(n - 1)])
+
+
+def run_sweep_refine(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: int, weights, steps: int,
+                     learning_rate: float) -> Trace:
+    """Our contestant (module docstring): n_sweep Sobol trials, then len(weights) descents of `steps`
+    steps; every iterate judged; stops at `budget` charged evaluations."""
+    clock = _Clock()
+    u = sobol_with_paper(bench, n_sweep, seed)
+    F = np.concatenate([clock.record(c, bench.objectives(c, trajs)) for c in np.array_split(
+        u, -(-n_sweep // bench.batch))])  # a batch at a time, each stamped when it ends
+    per_eval = clock.rows[-1][3] / n_sweep  # measured seconds of one evaluation
+    ok = np.all(np.isfinite(F), axis=1)
+    front = np.flatnonzero(ok)[nondominated(F[ok])]
+    P = F[front]
+    ideal, span = P.min(0), np.maximum(P.max(0) - P.min(0), 1e-9)
+    w = np.asarray(weights, float)
+    start = front[np.argmin((w[:, None] * (P[None, :, 0] - ideal[0]) / span[0]
+                             + (1 - w[:, None]) * (P[None, :, 1] - ideal[1]) / span[1]), axis=1)]
+    theta = bench.theta(u[start])
+    opt = optax.adam(learning_rate)
+    state = jax.vmap(opt.init)(theta)
+    iterates, cost = [], 0.0
+    for _ in range(steps):  # a step is taken if it fits, priced as the last one (the first: as free)
+        if clock.evals + cost + len(w) * (len(iterates) + 1) > budget:
+            break
+        t = time.perf_counter()
+        _, g = bench._grad(theta, jnp.asarray(w), jnp.asarray(ideal), jnp.asarray(span), trajs)
+        g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
+        upd, state = jax.vmap(opt.update)(g, state)
+        theta = jax.block_until_ready(optax.apply_updates(theta, upd))
+        cost = (time.perf_counter() - t) / per_eval  # a step costs what its wall time buys
+        clock.evals += cost
+        iterates.append(np.stack([(np.asarray(theta[k]) - bench.lo[i]) / (bench.hi[i] - bench.lo[i])
+                                  for i, k in enumerate(bench.names)], axis=1))
+    if iterates:
+        u_it = np.clip(np.concatenate(iterates), 0, 1)
+        clock.record(u_it, bench.objectives(u_it, trajs))
+    return clock.trace()
+
+
+def _sampler_values(F: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(F), F, DIVERGED)
+
+
+def run_optuna(bench: FrontBench, trajs, budget: int, seed: int, kind: str) -> Trace:
+    """Optuna's "nsga2" (population = batch) or "motpe" with constraints_func, `budget` trials."""
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    constraint = lambda t: (t.user_attrs["peak_minus_1"],)
+    if kind == "nsga2":
+        sampler = optuna.samplers.NSGAIISampler(population_size=bench.batch, seed=seed, constraints_func=constraint)
+    elif kind == "motpe":
+        sampler = optuna.samplers.TPESampler(seed=seed, constraints_func=constraint, n_startup_trials=bench.batch)
+    else:
+        raise ValueError(f"kind must be nsga2 or motpe, got {kind!r}")
+    study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
+    study.enqueue_trial({k: float(v) for k, v in zip(bench.names, bench.unit(PAPER))})
+    clock = _Clock()
+    while len(clock.rows) < budget:
+        trials = [study.ask() for _ in range(min(bench.batch, budget - len(clock.rows)))]
+        u = np.array([[t.suggest_float(k, 0.0, 1.0) for k in bench.names] for t in trials])
+        F = bench.objectives(u, trajs)
+        for t, f in zip(trials, _sampler_values(F)):
+            t.set_user_attr("peak_minus_1", float(f[1] - 1.0))
+            study.tell(t, [float(f[0]), float(f[1])])
+        clock.record(u, F)
+    return clock.trace()
+
+
+def run_pymoo(bench: FrontBench, trajs, budget: int, seed: int) -> Trace:
+    """pymoo's NSGA-II (population = batch, first member the paper's gains) with g = peak - 1 <= 0."""
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.evaluator import Evaluator
+    from pymoo.core.problem import Problem
+    from pymoo.problems.static import StaticProblem
+    problem = Problem(n_var=len(bench.names), n_obj=2, n_ieq_constr=1, xl=0.0, xu=1.0)
+    x0 = np.vstack([bench.unit(PAPER), np.random.default_rng(seed).random((bench.batch - 1, len(bench.names)))])
+    algo = NSGA2(pop_size=bench.batch, sampling=x0)
+    algo.setup(problem, termination=("n_eval", budget), seed=seed)
+    clock = _Clock()
+    while len(clock.rows) < budget:
+        pop = algo.ask()
+        u = pop.get("X")[: budget - len(clock.rows)]
+        pop = pop[: len(u)]
+        F = bench.objectives(u, trajs)
+        V = _sampler_values(F)
+        Evaluator().eval(StaticProblem(problem, F=V, G=V[:, 1:] - 1.0), pop)
+        algo.tell(infills=pop)
+        clock.record(u, F)
+    return clock.trace()
+
+
+class Judge:
+    """(error, peak) of unit-cube points on held-out paths, each distinct point evaluated once."""
+
+    def __init__(self, bench: FrontBench, trajs):
+        self.bench, self.trajs, self.cache = bench, trajs, {}
+        self.reference = None  # (m, 2) the reference front IGD+ is taken against, once known
+
+    def __call__(self, u) -> np.ndarray:
+        keys = [tuple(np.round(r, 12)) for r in np.atleast_2d(u)]
+        new = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        if new:
+            for k, f in zip(new, self.bench.objectives(np.array(new), self.trajs)):
+                self.cache[k] = f
+        return np.array([self.cache[k] for k in keys]).reshape(-1, 2)
+
+    def points(self) -> np.ndarray:
+        """Every held-out (error, peak) judged so far, (m, 2)."""
+        return np.array(list(self.cache.values())).reshape(-1, 2)
+
+
+def checkpoints(trace: Trace, every: int) -> np.ndarray:
+    """Row indices at which a run is judged: after every `every` trials, and its last."""
+    n = len(trace.u)
+    return np.unique(np.append(np.arange(every - 1, n, every), n - 1))
+
+
+def training_front(trace: Trace, upto: int) -> np.ndarray:
+    """Unit-cube points of the non-dominated trials among rows 0..upto (diverged ones left out)."""
+    F, u = trace.F[: upto + 1], trace.u[: upto + 1]
+    ok = np.all(np.isfinite(F), axis=1)
+    return u[ok][nondominated(F[ok])]
+
+
+def feasible_front(F: np.ndarray) -> np.ndarray:
+    """The non-dominated points with peak <= 1 (inside the limits of eq. (3)) of (error, peak) rows."""
+    F = F[np.all(np.isfinite(F), axis=1) & (F[:, 1] <= 1.0)]
+    return F[nondominated(F)]
+
+
+def judged_curve(trace: Trace, judge: Judge, every: int, ref, scale) -> list[dict]:
+    """Held-out figures of a run at each of its `checkpoints`: its training front judged by `judge`,
+    the hypervolume of what lands inside the limits against `ref`, and IGD+ against the reference
+    front, both in objectives divided by `scale` (the reference front's ideal-to-ref range).
+
+    Args:
+      trace: the run.
+      judge: held-out evaluator (its reference front is `judge.reference`, (m, 2)).
+      every: trials between checkpoints.
+      ref: (2,) the reference point.
+      scale: (2,) per-objective divisor for IGD+.
+    """
+    from fdc_jax.studies.hypervolume import hypervolume, igd_plus
+    rows = []
+    for i in checkpoints(trace, every):
+        H = feasible_front(judge(training_front(trace, i)))
+        rows.append({"trials": int(i + 1), "evals": float(trace.evals[i]), "seconds": float(trace.seconds[i]),
+                     "hypervolume": hypervolume(H, ref) if len(H) else 0.0,
+                     "igd_plus": igd_plus(H / scale, judge.reference / scale) if len(H) else float("inf")})
+    return rows
+
+
+def interval(x, level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high): the mean of x and its Student-t interval at `level` (nan for one value)."""
+    from scipy import stats
+    x = np.asarray(x, float)
+    m = float(np.mean(x))
+    if len(x) < 2 or not np.all(np.isfinite(x)):
+        return m, float("nan"), float("nan")
+    h = float(stats.t.ppf(0.5 + level / 2, len(x) - 1) * np.std(x, ddof=1) / np.sqrt(len(x)))
+    return m, m - h, m + h
+
+
+def time_to(rows: list[dict], level: float, key: str = "seconds") -> float:
+    """The first checkpoint's `key` at which the hypervolume reaches `level` (inf if never)."""
+    hit = [r[key] for r in rows if r["hypervolume"] >= level]
+    return float(hit[0]) if hit else float("inf")
