@@ -148,8 +148,11 @@ def sobol_with_paper(bench: FrontBench, n: int, seed: int) -> np.ndarray:
 
 def run_sweep_refine(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: int, weights, steps: int,
                      learning_rate: float) -> Trace:
-    """Our contestant (module docstring): n_sweep Sobol trials, then len(weights) descents of `steps`
-    steps; every iterate judged; stops at `budget` charged evaluations."""
+    """Our contestant (module docstring): n_sweep Sobol trials, then len(weights) descents of up to
+    `steps` steps; every iterate judged; what is left of `budget` goes to further points of the
+    same Sobol sequence. A step is taken while it fits in `budget` at the last step's measured
+    price; the first step's price is learnt by taking it, so a run may end above `budget` by at
+    most one step (`Trace.evals` says by how much)."""
     clock = _Clock()
     u = sobol_with_paper(bench, n_sweep, seed)
     F = np.concatenate([clock.record(c, bench.objectives(c, trajs)) for c in np.array_split(
@@ -181,6 +184,11 @@ def run_sweep_refine(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: 
     if iterates:
         u_it = np.clip(np.concatenate(iterates), 0, 1)
         clock.record(u_it, bench.objectives(u_it, trajs))
+    extra = int(budget - clock.evals + 1e-9)  # what is left: further points of the same Sobol sequence
+    if extra > 0:
+        more = sobol_with_paper(bench, n_sweep + extra, seed)[n_sweep:]
+        for c in np.array_split(more, -(-extra // bench.batch)):
+            clock.record(c, bench.objectives(c, trajs))
     return clock.trace()
 
 
