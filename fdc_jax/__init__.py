@@ -66,12 +66,18 @@ from fdc_jax.sim.rollout import simulate_jit
 from fdc_jax.sim.trajectories.files import load_npz as load_trajectory
 
 # studies
+from fdc_jax.studies.front_report import FrontReport
+from fdc_jax.studies.front_report import measure_front
+from fdc_jax.studies.hypervolume import hypervolume
+from fdc_jax.studies.hypervolume import igd_plus
+from fdc_jax.studies.pareto import nondominated
 from fdc_jax.studies.recommended import recommended_gains
 
 __all__ = [
     "Controller",
     "ControllerConfig",
     "ControllerState",
+    "FrontReport",
     "Gains",
     "Limits",
     "Metrics",
@@ -89,6 +95,8 @@ __all__ = [
     "fdc_step",
     "forward_dynamics",
     "hinf",
+    "hypervolume",
+    "igd_plus",
     "init_state",
     "joint_damping",
     "jt",
@@ -97,8 +105,10 @@ __all__ = [
     "make_gains",
     "set_cpu_devices",
     "make_limits",
+    "measure_front",
     "mode",
     "nominal_plant_step",
+    "nondominated",
     "nric_auxiliary_torque",
     "paper",
     "paper_fdc",
