@@ -9,8 +9,9 @@ tuner seed. Every run's training front is judged after every `judge_every` trial
 paths drawn from `heldout_seed`. The dense reference front: the feasible front of `dense_n` Sobol
 trials judged on the held-out paths directly. Reference point: (the dense front's largest error +
 10 % of its error range, peak ratio 1), so a front's hypervolume counts only what stays inside the
-limits of eq. (3) on paths it never saw. Writes DIR/results.json, curves.csv, summary.csv,
-fronts.png and the config.
+limits of eq. (3) on paths it never saw. Writes DIR/results.json, curves.csv,
+summary_evals.csv, summary_seconds.csv, fronts.png and the config; `--from-curves` redoes
+the summaries, chart and figures from DIR/curves.csv.
 """
 
 from __future__ import annotations
@@ -30,8 +31,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", nargs="?", default=str(Path(__file__).parent / "configs" / "compare_fronts.toml"))
     ap.add_argument("--out", default="out/compare_fronts")
+    ap.add_argument("--from-curves", action="store_true", help="re-read DIR/curves.csv: summaries, chart, figures")
     args = ap.parse_args(argv)
     cfg = tomllib.loads(Path(args.config).read_text())
+    if args.from_curves:
+        return resummarize(cfg, Path(args.out))
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -87,32 +91,7 @@ def main(argv=None) -> int:
             rows.append({"contestant": name, "seed": seed, "checkpoint": k, **r, "hv_ratio": r["hypervolume"] / hv_dense})
     (curves := pd.DataFrame(rows)).to_csv(out / "curves.csv", index=False)
 
-    summary, final = [], {}
-    for (name, k), g in curves.groupby(["contestant", "checkpoint"], sort=False):
-        m, lo, hi = cf.interval(g["hv_ratio"])
-        summary.append({"contestant": name, "checkpoint": k, "evals": g["evals"].mean(), "seconds": g["seconds"].mean(),
-                        "hv_ratio": m, "hv_ratio_lo": lo, "hv_ratio_hi": hi, "igd_plus": g["igd_plus"].mean()})
-    (summary := pd.DataFrame(summary)).to_csv(out / "summary.csv", index=False)
-    for name, g in curves.groupby("contestant", sort=False):
-        last = g.sort_values("checkpoint").groupby("seed").tail(1)
-        final[name] = {k: dict(zip(("mean", "lo95", "hi95"), cf.interval(last[k]))) for k in
-                       ("hv_ratio", "igd_plus", "evals", "seconds")}
-
-    # the issue's target: ours at >= 99 % of the dense hypervolume, against the time NSGA-II needs for the same
-    target = []
-    for seed in cfg["seeds"]:
-        ours = [r for r in rows if r["contestant"] == "sweep+gradient" and r["seed"] == seed]
-        t99 = cf.time_to(ours, 0.99 * hv_dense)
-        level = next((r["hypervolume"] for r in ours if r["hypervolume"] >= 0.99 * hv_dense), max(r["hypervolume"] for r in ours))
-        t_ours = cf.time_to(ours, level)
-        entry = {"seed": seed, "ours_reaches_99pct": bool(np.isfinite(t99)), "ours_level_ratio": level / hv_dense,
-                 "ours_seconds": t_ours}
-        for nsga in ("optuna_nsga2", "pymoo_nsga2"):
-            theirs = [r for r in rows if r["contestant"] == nsga and r["seed"] == seed]
-            if theirs:
-                entry[f"{nsga}_seconds"] = cf.time_to(theirs, level)
-                entry[f"{nsga}_budget_seconds"] = theirs[-1]["seconds"]
-        target.append(entry)
+    figs = summarize(cfg, curves, out)
 
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     result = {"config": cfg, "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
@@ -122,31 +101,49 @@ def main(argv=None) -> int:
               "range, peak ratio 1 = the limit of eq. (3)); objectives divided by ref - ideal for IGD+",
               "dense": {"trials": cfg["dense_n"], "front_size": len(Z), "feasible_trials": int(np.sum(dense[:, 1] <= 1)),
                         "hypervolume": hv_dense, "seconds": dense_s, "front": Z.tolist()},
-              "compile_s": compile_s, "total_s": time.perf_counter() - t_start, "final": final, "target": target}
-    finite = lambda o: ({k: finite(v) for k, v in o.items()} if isinstance(o, dict) else [finite(v) for v in o]
-                        if isinstance(o, (list, tuple)) else None if isinstance(o, float) and not np.isfinite(o) else o)
-    write_json(out / "results.json", finite(result))
-    chart(summary, out / "fronts.png")
-    print(json.dumps({"final": final, "target": target}, indent=1, default=str))
+              "compile_s": compile_s, "total_s": time.perf_counter() - t_start, **figs}
+    write_json(out / "results.json", cf.finite_or_none(result))
+    print(json.dumps(figs, indent=1, default=str))
     return 0
 
 
-def chart(summary, path) -> None:
-    """Hypervolume / dense against evaluations and seconds, mean and 95 % interval per contestant."""
+def resummarize(cfg, out: Path) -> int:
+    """The summaries, chart and figures of results.json again, from DIR/curves.csv (no rollout)."""
+    import pandas as pd
+    from fdc_jax.common.files import write_json
+    from fdc_jax.studies import compare_fronts as cf
+    result = json.loads((out / "results.json").read_text())
+    figs = summarize(cfg, pd.read_csv(out / "curves.csv"), out)
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    write_json(out / "results.json", cf.finite_or_none({**result, **figs, "summarized_at_commit": commit}))
+    print(json.dumps(figs, indent=1, default=str))
+    return 0
+
+
+def summarize(cfg, curves, out) -> dict:
+    """summary_evals.csv, summary_seconds.csv (every run read on one grid of each), fronts.png, and
+    the figures: each contestant's last checkpoint (mean, 95 %) and the target's time ratios."""
+    import numpy as np
     from matplotlib.figure import Figure
     from fdc_jax.common.figures import save_figure
+    from fdc_jax.studies import compare_fronts as cf
+    from fdc_jax.studies.compare_fronts import on_grid
+    grids = {"evals": np.arange(cfg["judge_every"], cfg["budget"] + 1, cfg["judge_every"]),
+             "seconds": np.linspace(0, curves["seconds"].max(), 25)[1:]}
     fig = Figure(figsize=(10, 4))
     axes = fig.subplots(1, 2, sharey=True)
-    for name, g in summary.groupby("contestant", sort=False):
-        for ax, x in zip(axes, ("evals", "seconds")):
-            line, = ax.plot(g[x], g["hv_ratio"], marker="o", ms=3, label=name)
-            ax.fill_between(g[x], g["hv_ratio_lo"], g["hv_ratio_hi"], alpha=0.2, color=line.get_color())
-    for ax, x in zip(axes, ("evaluations charged", "wall seconds (mean over seeds)")):
+    for ax, (key, grid) in zip(axes, grids.items()):
+        (s := on_grid(curves, key, grid)).to_csv(out / f"summary_{key}.csv", index=False)
+        for name, g in s.groupby("contestant", sort=False):
+            line, = ax.plot(g[key], g["hv_ratio"], marker="o", ms=3, label=name)
+            ax.fill_between(g[key], g["hv_ratio_lo"], g["hv_ratio_hi"], alpha=0.2, color=line.get_color())
         ax.axhline(0.99, color="k", ls=":", lw=1)
-        ax.set_xlabel(x)
-    axes[0].set_ylabel("held-out hypervolume / dense front's")
+        ax.set_xlabel({"evals": "evaluations charged", "seconds": "wall seconds"}[key])
+    axes[0].set_ylabel("held-out hypervolume / dense front's (mean, 95 %)")
     axes[0].legend(fontsize=8)
-    save_figure(fig, path)
+    save_figure(fig, out / "fronts.png")
+    return {"final": cf.final_figures(curves), "target": cf.time_ratios(
+        curves, 0.99, "sweep+gradient", [c for c in cfg["contestants"] if "nsga2" in c])}
 
 
 if __name__ == "__main__":

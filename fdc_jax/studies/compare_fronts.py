@@ -320,3 +320,68 @@ def time_to(rows: list[dict], level: float, key: str = "seconds") -> float:
     """The first checkpoint's `key` at which the hypervolume reaches `level` (inf if never)."""
     hit = [r[key] for r in rows if r["hypervolume"] >= level]
     return float(hit[0]) if hit else float("inf")
+
+
+def on_grid(curves, key: str, grid) -> "pd.DataFrame":
+    """Each run's held-out hypervolume ratio as a step function of `key` ("evals" or "seconds"),
+    read at `grid` (0 before its first checkpoint), then the mean and 95 % interval over seeds.
+
+    Args:
+      curves: rows (contestant, seed, evals, seconds, hv_ratio, igd_plus), one per checkpoint.
+      key: the budget axis.
+      grid: (k,) budget values.
+
+    Returns:
+      One row per contestant and grid value: hv_ratio, hv_ratio_lo, hv_ratio_hi, igd_plus (mean).
+    """
+    import pandas as pd
+    out = []
+    for name, g in curves.groupby("contestant", sort=False):
+        runs = [r.sort_values(key) for _, r in g.groupby("seed")]
+        for x in grid:
+            at = [r[r[key] <= x + 1e-9].tail(1) for r in runs]
+            hv = [float(a["hv_ratio"].iloc[0]) if len(a) else 0.0 for a in at]
+            igd = [float(a["igd_plus"].iloc[0]) if len(a) else float("inf") for a in at]
+            m, lo, hi = interval(hv)
+            out.append({"contestant": name, key: float(x), "hv_ratio": m, "hv_ratio_lo": lo, "hv_ratio_hi": hi,
+                        "igd_plus": float(np.mean(igd)), "runs": len(runs)})
+    return pd.DataFrame(out)
+
+
+def time_ratios(curves, level: float, ours: str, others) -> list[dict]:
+    """Per seed: the seconds `ours` needs to reach the hypervolume ratio `level` (inf: never within
+    its budget), and each of `others`' seconds to reach what ours reached (its best ratio when it
+    never reached `level`), with their ratio. The issue's target reads level = 0.99 and asks for
+    ours / NSGA-II's <= 1/10."""
+    out = []
+    for seed, g in curves.groupby("seed"):
+        rows = lambda name: g[g["contestant"] == name].sort_values("checkpoint").to_dict("records")
+        mine = rows(ours)
+        reached = [r for r in mine if r["hv_ratio"] >= level]
+        goal = reached[0]["hv_ratio"] if reached else max(r["hv_ratio"] for r in mine)
+        hit = lambda rs: next((r["seconds"] for r in rs if r["hv_ratio"] >= goal - 1e-12), float("inf"))
+        e = {"seed": int(seed), "ours_reaches_level": bool(reached), "goal_ratio": float(goal), "ours_seconds": hit(mine),
+             "ours_seconds_to_level": hit(reached) if reached else float("inf")}
+        for name in others:
+            theirs = rows(name)
+            e[f"{name}_seconds"] = hit(theirs)
+            e[f"{name}_seconds_to_level"] = next((r["seconds"] for r in theirs if r["hv_ratio"] >= level), float("inf"))
+            e[f"ours_over_{name}"] = e["ours_seconds"] / e[f"{name}_seconds"]
+        out.append(e)
+    return out
+
+
+def final_figures(curves) -> dict:
+    """Per contestant, its runs' last checkpoint: hv_ratio, igd_plus, evals, seconds as mean and 95 %."""
+    last = lambda g, k: interval(g.sort_values("checkpoint").groupby("seed").tail(1)[k])
+    return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in ("hv_ratio", "igd_plus", "evals", "seconds")}
+            for name, g in curves.groupby("contestant", sort=False)}
+
+
+def finite_or_none(o):
+    """o with every non-finite float replaced by None (for strict JSON)."""
+    if isinstance(o, dict):
+        return {k: finite_or_none(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [finite_or_none(v) for v in o]
+    return None if isinstance(o, float) and not np.isfinite(o) else o
