@@ -466,5 +466,24 @@ fig.suptitle(f"partial dependence: medians in {n_bins} quantile bins of {n_sets}
 fig.tight_layout()
 plt.show()
 
+# %% [markdown]
+# ## The front, measured
+#
+# `fdc_jax.measure_front` (the figures `fdc-jax frontier` writes) over all the paths together:
+# the Pareto set of (mean RMS position error, worst peak ratio), feasible and infeasible sets told
+# apart, its hypervolume against the default reference point (the front's nadir + 10 % of its range
+# per objective), and the hypervolume of its feasible sets alone. The hypervolume and the reference
+# rule are our additions, not the paper's.
+
+# %%
+from fdc_jax.studies.front_report import measure_front
+
+report = measure_front(df)
+print(f"measured front: {len(report.front)} of {report.n_sets} gain sets "
+      f"({int(report.front['feasible'].sum())} feasible), hypervolume {report.hypervolume:.4g} "
+      f"(feasible sets {report.hypervolume_feasible:.4g}) against the reference point "
+      f"{tuple(round(x, 4) for x in report.ref)}")
+report.front.head(10)
+
 # %%
 print(f"notebook ran in {time.perf_counter() - T_START:.1f} s")

@@ -77,6 +77,7 @@ def test_tradeoff_frontier_runs(quick_env, tmp_path):
     text = outputs_text(nb)
     assert "tiny sweep: 48 rows" in text
     assert f"tuned gains from {tuned}" in text
+    assert "measured front: " in text and "hypervolume " in text  # fdc_jax.measure_front's figures
     assert images(nb) == 4  # two frontier figures, the rank-correlation map, partial dependence
     print(f"tradeoff_frontier: {seconds:.1f} s")
 
