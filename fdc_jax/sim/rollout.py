@@ -30,7 +30,7 @@ from fdc_jax.control.targets import Trajectory
 
 @full_precision
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
-            decimation: int = 1, checkpoint: bool = False) -> tuple[Metrics, StepLog]:
+            decimation: int = 1, checkpoint: bool = False, unroll: int = 1) -> tuple[Metrics, StepLog]:
     """Scan `step` over `traj`; return (metrics over every step, the logs of steps 0, d, 2d, ...).
 
     Any length T works: the last chunk is padded with the final target and the padded steps
@@ -45,16 +45,21 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
       dt: control period [s].
       decimation: d, keep the log of every d-th step.
       checkpoint: rematerialise each chunk in the backward pass (less memory under grad).
+      unroll: steps per iteration of the compiled loop within a chunk (`lax.scan`'s unroll): fewer
+        loop iterations, and on accelerators fewer kernel launches, for a larger program; the
+        arithmetic of each step is unchanged.
 
     Returns:
       (`Metrics`, `StepLog` with leading axis ceil(T / d)).
 
     Raises:
-      ValueError: if `decimation` < 1.
+      ValueError: if `decimation` or `unroll` < 1.
     """
     T = traj.t.shape[0]
     if decimation < 1:
         raise ValueError(f"decimation must be a positive integer, got {decimation}")
+    if isinstance(unroll, bool) or not isinstance(unroll, int) or unroll < 1:
+        raise ValueError(f"unroll must be a positive integer, got {unroll!r}")
     n_chunks = -(-T // decimation)
     pad = n_chunks * decimation - T
 
@@ -77,7 +82,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
         return (new, acc), log
 
     def chunk(carry, xs):
-        carry, logs = jax.lax.scan(one, carry, xs)
+        carry, logs = jax.lax.scan(one, carry, xs, unroll=min(unroll, decimation))
         return carry, jax.tree_util.tree_map(lambda x: x[0], logs)
 
     if checkpoint:
@@ -88,7 +93,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
 
 
 def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: int = 1,
-             checkpoint: bool = False, **kwargs) -> tuple[Metrics, StepLog]:
+             checkpoint: bool = False, unroll: int = 1, **kwargs) -> tuple[Metrics, StepLog]:
     """Run one controller over one trajectory; vmap over gains or trajectories to batch.
 
     Two forms::
@@ -105,25 +110,29 @@ def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: in
       traj: one `Trajectory`; limits: the `Limits` of eq. (3) the motion is judged by.
       decimation: keep one log sample every `decimation` steps.
       checkpoint: rematerialise each chunk of `decimation` steps in the backward pass.
+      unroll: steps per compiled loop iteration (`rollout`); static.
 
     Returns:
       (`Metrics` over every step, `StepLog` of steps 0, d, 2d, ...).
     """
     if not isinstance(controller, Controller):
-        return _simulate_fdc(controller, traj, limits, *args, decimation=decimation, checkpoint=checkpoint, **kwargs)
+        return _simulate_fdc(controller, traj, limits, *args, decimation=decimation, checkpoint=checkpoint,
+                             unroll=unroll, **kwargs)
     if args or kwargs:
-        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=...) takes no other arguments")
-    return rollout(controller.step, controller.init(traj.q0), traj, limits, controller.dt, decimation, checkpoint)
+        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=..., unroll=...) takes no "
+                        "other arguments")
+    return rollout(controller.step, controller.init(traj.q0), traj, limits, controller.dt, decimation, checkpoint,
+                   unroll)
 
 
 def _simulate_fdc(nominal: Robot, gains: Gains, traj: Trajectory, config: ControllerConfig,
                   limits: Limits, real: Robot | None = None, decimation: int = 1,
-                  checkpoint: bool = False) -> tuple[Metrics, StepLog]:
+                  checkpoint: bool = False, unroll: int = 1) -> tuple[Metrics, StepLog]:
     return simulate(fdc(nominal, real, gains, config, limits), traj, limits, decimation=decimation,
-                    checkpoint=checkpoint)
+                    checkpoint=checkpoint, unroll=unroll)
 
 
-simulate_jit = jax.jit(_simulate_fdc, static_argnames=("config", "decimation", "checkpoint"))
+simulate_jit = jax.jit(_simulate_fdc, static_argnames=("config", "decimation", "checkpoint", "unroll"))
 simulate_jit.__doc__ = """`simulate(nominal, gains, traj, config, limits, real=None, ...)` (FDC), jitted."""
 
 
