@@ -35,7 +35,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
 
     Any length T works: the last chunk is padded with the final target and the padded steps
     change neither the state nor the metrics. Log sample i is the log of step i * decimation,
-    at time `traj.t[::decimation][i]`.
+    at time traj.t[::decimation][i].
 
     Args:
       step: step(state, target) -> (state, StepLog), pure.
@@ -45,21 +45,21 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
       dt: control period [s].
       decimation: d, keep the log of every d-th step.
       checkpoint: rematerialise each chunk in the backward pass (less memory under grad).
-      unroll: steps of the inner scan (over one chunk of `decimation` steps) emitted per loop
-        iteration (`jax.lax.scan`'s unroll): the same arithmetic in fewer, larger loop bodies, so
-        fewer kernel launches per step on a GPU; results are unchanged.
+      unroll: steps per iteration of the compiled loop within a chunk (`lax.scan`'s unroll): fewer
+        loop iterations, and on accelerators fewer kernel launches, for a larger program; the
+        arithmetic of each step is unchanged.
 
     Returns:
       (`Metrics`, `StepLog` with leading axis ceil(T / d)).
 
     Raises:
-      ValueError: if `decimation` < 1 or `unroll` < 1.
+      ValueError: if `decimation` or `unroll` < 1.
     """
     T = traj.t.shape[0]
     if decimation < 1:
         raise ValueError(f"decimation must be a positive integer, got {decimation}")
-    if unroll < 1:
-        raise ValueError(f"unroll must be a positive integer, got {unroll}")
+    if isinstance(unroll, bool) or not isinstance(unroll, int) or unroll < 1:
+        raise ValueError(f"unroll must be a positive integer, got {unroll!r}")
     n_chunks = -(-T // decimation)
     pad = n_chunks * decimation - T
 
@@ -98,8 +98,8 @@ def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: in
 
     Two forms::
 
-        simulate(controller, traj, limits, decimation=1, checkpoint=False, unroll=1)
-        simulate(nominal, gains, traj, config, limits, real=None, decimation=1, checkpoint=False, unroll=1)
+        simulate(controller, traj, limits, decimation=1, checkpoint=False)
+        simulate(nominal, gains, traj, config, limits, real=None, decimation=1, checkpoint=False)
 
     The first takes any `Controller` (`fdc_jax.control.fdc.fdc`, `fdc_jax.control.baselines.hinf`,
     ...); the second is shorthand for ``simulate(fdc(nominal, real, gains, config, limits), traj,
@@ -110,7 +110,7 @@ def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: in
       traj: one `Trajectory`; limits: the `Limits` of eq. (3) the motion is judged by.
       decimation: keep one log sample every `decimation` steps.
       checkpoint: rematerialise each chunk of `decimation` steps in the backward pass.
-      unroll: steps per loop body of the scan (`rollout`); results are unchanged.
+      unroll: steps per compiled loop iteration (`rollout`); static.
 
     Returns:
       (`Metrics` over every step, `StepLog` of steps 0, d, 2d, ...).
