@@ -1,0 +1,201 @@
+"""Gains sized to an arm and its limits: OUR rule, not the paper's (the paper gives the Indy7's values only).
+
+The rule reads the arm's model (its task-space inertia, joint inertias and the distribution of its
+singularity measure |J| over the joint ranges) and its joint limits, and sizes every gain of eqs.
+(10)-(18) and (6) from them. With Lambda = (J M^-1 J^T)^-1 and M at the home posture, G = M^-1 J^T
+(joint acceleration per unit task force) at home, |J| = |det J| (6-DOF) or w = sqrt(det J J^T)
+(nv > 6) over postures drawn uniformly in the joint ranges, and qd_max, qdd_max the limits:
+
+.. math::
+
+    K_{pos} = \\omega^2 \\bar\\Lambda_{pos}, \\quad K_{rot} = \\omega^2 \\bar\\Lambda_{rot}, \\quad D = r\\,\\Delta t\\,K
+
+    a = c_a\\, Q_p(|J|), \\qquad
+    f_{cut} = c_f \\min_i \\frac{\\ddot q_{max,i}}{\\lVert G_{i,1:3} \\rVert}, \\qquad
+    b_0 = c_b\\, \\operatorname{median}_i \\Big(M_{ii} \\frac{\\ddot q_{max,i}}{\\dot q_{max,i}}\\Big)
+
+    K_a = w_n M_{ii}, \\quad K_p = w_n / 10, \\quad K_i = K_p^2 / 4
+
+- K, D: a task-space bandwidth omega on the mean diagonal of Lambda's position and orientation
+  blocks (a spring of natural frequency omega on the arm's own end-effector inertia); D = r dt K
+  keeps the stable PD's condition D > dt K of eq. (12) for r > 1.
+- a: the width of eq. (17)'s bump in the arm's own units of |J| [m^3 for 6 DOF], a multiple of a
+  quantile of |J| over the workspace, so b = b0 exp(-|J|^2/a^2) acts only near singular postures.
+- f_cut: the force of eq. (18) that, through G at home, brings the tightest joint to c_f times its
+  acceleration limit: the saturated spring alone then stays in proportion to qdd_max.
+- b0: the joint damping that stops a joint of inertia M_ii moving at qd_max_i within the time
+  qd_max_i / qdd_max_i its acceleration limit allows, times c_b (median over joints).
+- NRIC (eq. 6): the H-infinity-PID tuning rule of the README's Table I section, one velocity-loop
+  bandwidth w_n on every joint, Ka proportional to the joint inertia at home, Ki = Kp^2 / 4
+  (critically damped, inside Kp^2 > 2 Ki).
+
+The constants (omega, r, c_a, p, c_f, c_b, w_n) are ours, fitted on studies of several arms
+(studies/sizing_fit.py); `RULE` names the version, and every output that uses the rule says so.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from fdc_jax.control.config import DT
+from fdc_jax.control.gains import Gains, make_gains
+from fdc_jax.control.limits import Limits
+from fdc_jax.model.robot import Robot
+from fdc_jax.model.terms import robot_terms
+
+RULE = "fdc_jax.sizing/1"  # the rule's version, recorded in every gains file that uses it
+QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)  # quantiles of |J| the sizing records
+N_SAMPLES = 512  # postures drawn in the joint ranges
+SEED = 0  # of the posture draw
+
+
+class SizingConstants(NamedTuple):
+    """The free constants of the rule (ours, fitted on several arms)."""
+
+    bandwidth: float  # omega [rad/s]
+    damping_ratio: float  # r of D = r dt K (> 1)
+    a_quantile: float  # p of Q_p(|J|)
+    a_scale: float  # c_a
+    f_cut_scale: float  # c_f
+    b0_scale: float  # c_b
+    nric_bandwidth: float  # w_n [1/s]
+
+
+# omega: the paper's K_pos = 1e6 N/m of eq. (23) over the Indy7's mean Lambda_pos at home (9.8 kg),
+# rounded; r = 30 as eq. (23); w_n = 400 1/s from the README's Table I study; c_a, c_f, c_b fitted
+# by studies/sizing_fit.py (its results/ folder holds the fit and its cross-validation).
+FITTED = SizingConstants(bandwidth=320.0, damping_ratio=30.0, a_quantile=0.5, a_scale=2.0,
+                         f_cut_scale=30.0, b0_scale=1.0, nric_bandwidth=400.0)
+
+
+class ArmSizing(NamedTuple):
+    """What the rule reads from an arm and its limits (NumPy float64)."""
+
+    lambda_home: np.ndarray  # (6,) diag of Lambda at home: [kg] x3, [kg m^2] x3
+    m_home: np.ndarray  # (nv,) diag of M at home [kg m^2]
+    accel_per_force: np.ndarray  # (nv,) |G_{i,1:3}| at home [rad/s^2 / N]
+    measure_quantiles: np.ndarray  # (len(QUANTILES),) of |J| over the drawn postures
+    measure_min: float  # smallest |J| drawn
+    q_least: np.ndarray  # (nv,) the drawn posture of smallest |J| [rad]
+    qd_max: np.ndarray  # (nv,) [rad/s]
+    qdd_max: np.ndarray  # (nv,) [rad/s^2]
+    q_home: np.ndarray  # (nv,) [rad]
+
+    def to_dict(self) -> dict:
+        """JSON-ready inputs (lists of floats)."""
+        d = {k: np.asarray(v, dtype=float).tolist() for k, v in self._asdict().items()}
+        d["quantiles"] = list(QUANTILES)
+        return d
+
+
+@jax.jit
+def _terms_at(robot: Robot, q: jax.Array):
+    t = robot_terms(robot, q, jnp.zeros_like(q), backend="chain")
+    return t.J, t.M, t.det_J
+
+
+_terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
+
+
+def joint_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) joint ranges [rad] of the model; +-pi where a joint is unlimited."""
+    m = robot.mj_model()
+    lim = np.asarray(m.jnt_limited, dtype=bool)[: robot.nv]
+    lo, hi = np.asarray(m.jnt_range[: robot.nv, 0]), np.asarray(m.jnt_range[: robot.nv, 1])
+    return np.where(lim, lo, -np.pi), np.where(lim, hi, np.pi)
+
+
+def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,
+               q_home=None) -> ArmSizing:
+    """The rule's inputs for `robot` and `limits` (home posture: `fdc_jax.model.ik.home_posture`).
+
+    Args:
+      robot: the arm.
+      limits: its joint limits.
+      n_samples: postures drawn uniformly in the joint ranges for the quantiles of |J|.
+      seed: of that draw.
+      q_home: (nv,) home posture [rad] (default: the model's).
+
+    Returns:
+      The `ArmSizing`.
+
+    Raises:
+      ValueError: if the limits do not match the arm or the home posture is singular.
+    """
+    from fdc_jax.model.ik import home_posture
+    if limits.nv != robot.nv:
+        raise ValueError(f"limits have {limits.nv} joints, the arm {robot.nv}")
+    if n_samples < 16:
+        raise ValueError(f"n_samples must be >= 16, got {n_samples}")
+    qh = np.asarray(home_posture(robot) if q_home is None else q_home, dtype=np.float64)
+    J, M, _ = (np.asarray(x, dtype=np.float64) for x in _terms_at(robot, jnp.asarray(qh)))
+    G = np.linalg.solve(M, J.T)  # (nv, 6) joint acceleration per unit task force
+    JMJ = J @ G
+    if np.linalg.cond(JMJ) > 1e12:
+        raise ValueError("the home posture is singular: Lambda = (J M^-1 J^T)^-1 does not exist there")
+    lam = np.linalg.inv(JMJ)
+    lo, hi = joint_ranges(robot)
+    Q = np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.nv))
+    measure = np.abs(np.asarray(_terms_many(robot, jnp.asarray(Q, dtype=jnp.asarray(J).dtype))[2], dtype=np.float64))
+    i = int(np.argmin(measure))
+    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(),
+                     accel_per_force=np.linalg.norm(G[:, :3], axis=1),
+                     measure_quantiles=np.quantile(measure, QUANTILES), measure_min=float(measure[i]),
+                     q_least=Q[i], qd_max=np.asarray(limits.qd_max, dtype=np.float64),
+                     qdd_max=np.asarray(limits.qdd_max, dtype=np.float64), q_home=qh)
+
+
+def sized_values(s: ArmSizing, c: SizingConstants = FITTED) -> dict:
+    """The formulas of the module docstring on `s` (Python floats / lists, no validation)."""
+    p = list(QUANTILES).index(c.a_quantile) if c.a_quantile in QUANTILES else None
+    q = s.measure_quantiles[p] if p is not None else None
+    if q is None:
+        raise ValueError(f"a_quantile must be one of {QUANTILES}, got {c.a_quantile}")
+    k_pos = c.bandwidth ** 2 * float(np.mean(s.lambda_home[:3]))
+    k_rot = c.bandwidth ** 2 * float(np.mean(s.lambda_home[3:]))
+    f_acc = float(np.min(s.qdd_max / np.maximum(s.accel_per_force, 1e-12)))
+    b_rate = float(np.median(s.m_home * s.qdd_max / s.qd_max))
+    kp = c.nric_bandwidth / 10.0
+    return {"K": [k_pos] * 3 + [k_rot] * 3, "damping_ratio": c.damping_ratio, "a": c.a_scale * float(q),
+            "f_cut": c.f_cut_scale * f_acc, "b0": c.b0_scale * b_rate,
+            "Ka": (c.nric_bandwidth * s.m_home).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
+
+
+def sized_gains(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> Gains:
+    """Validated `Gains` from the rule (module docstring) on the arm's `ArmSizing`.
+
+    Args:
+      s: the rule's inputs (`arm_sizing`).
+      c: the constants (default `FITTED`).
+      dt: control period [s].
+
+    Returns:
+      The `Gains` for the stable PD (D = r dt K).
+
+    Raises:
+      ValueError: as `make_gains`, naming the field (e.g. r <= 1 makes D <= dt K).
+    """
+    v = sized_values(s, c)
+    return make_gains(v["K"], damping_ratio=v["damping_ratio"], b0=v["b0"], a=v["a"], f_cut=v["f_cut"],
+                      Ka=v["Ka"], Kp=v["Kp"], Ki=v["Ki"], dt=dt, nv=len(s.m_home))
+
+
+def constants_from_dict(d: dict) -> SizingConstants:
+    """`SizingConstants` from a gains file's record, every field present and a number."""
+    missing = set(SizingConstants._fields) - set(d)
+    if missing:
+        raise ValueError(f"sizing constants miss {sorted(missing)}")
+    return SizingConstants(**{k: float(d[k]) for k in SizingConstants._fields})
+
+
+def sizing_from_dict(d: dict) -> ArmSizing:
+    """`ArmSizing` from its `to_dict` record."""
+    missing = set(ArmSizing._fields) - set(d)
+    if missing:
+        raise ValueError(f"sizing inputs miss {sorted(missing)}")
+    return ArmSizing(**{k: (float(d[k]) if k == "measure_min" else np.asarray(d[k], dtype=np.float64))
+                        for k in ArmSizing._fields})
