@@ -39,9 +39,9 @@ from fdc_jax.sim.rollout import simulate  # noqa: E402
 ARMS = {"indy7": None, "ur5e": "models/ur5e_limits.json", "panda": "models/panda_limits.json",
         "iiwa14": "models/iiwa14_limits.json"}
 SCALES = (1.0, 0.5)
-A_REL = (0.0625, 0.125, 0.25, 0.5, 1.0, 2.0)  # x median |J|
-B0 = (1.5, 5.0, 15.0, 50.0, 150.0)  # [N m s/rad]
-F_CUT = (30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)  # [N]
+A_REL = (0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0, 2.0)  # x median |J|
+B0 = (0.5, 1.5, 5.0, 15.0, 50.0, 150.0)  # [N m s/rad]
+F_CUT = (30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0, 30000.0)  # [N]
 G_MAX = len(A_REL) * len(B0) * len(F_CUT)  # one batch shape for every call: one compile per arm
 CONFIG = mode("JD+CFS", saturation="continuous", governor="clip", margin=0.95)
 
@@ -81,12 +81,12 @@ def paths(robot, seed=0, tries=8):
     """The three judging paths of one arm (a new `seed` gives new ones: held-out paths)."""
     qs = wrist_posture(robot, seed)
     for k in range(tries):  # a new joint step d where a line's start is out of reach
-        d = np.deg2rad(np.random.default_rng(1000 * seed + k).uniform(-8, 8, robot.nv))
-        d[-3:] += np.deg2rad(10) * np.sign(d[-3:])
+        d = np.deg2rad(np.random.default_rng(1000 * seed + k).uniform(-3, 3, robot.nv))
+        d[-3:] += np.deg2rad(6) * np.sign(d[-3:])
         specs = [tj.SingularSpec("wrist", qs, d, np.zeros(robot.nv), 0.0, 2.0, 1),
                  tj.SingularSpec("wrist", qs, d, np.zeros(robot.nv), 0.5, 1.0, 1)]
         try:
-            out = [tj.singular_line(robot, s, 2.0) for s in specs] + [tj.nonsingular(robot, duration=2.0)]
+            out = [tj.singular_line(robot, s, 2.0) for s in specs] + [tj.nonsingular(robot, duration=2.0, amplitude=(0.02, 0.0375, 0.01), tilt=(4.0, 2.5))]
         except ValueError:
             continue
         return tj.stack(out), {"q_singular_deg": np.degrees(qs).round(4).tolist(),

@@ -2,7 +2,7 @@
 
     fdc-jax reproduce [--out DIR] [--quick]       the paper's figures and Table I, beside the peers
     fdc-jax simulate --trajectory FILE.npz ...    one controller on one trajectory
-    fdc-jax gains [--out GAINS.json]              the recommended gains, to edit
+    fdc-jax gains [--model M --limits L] [--out G.json]  gains for an arm and its limits (ours), checked
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
     fdc-jax terms                                 the Indy7's robot terms at home and singular poses
@@ -67,22 +67,8 @@ def _cmd_terms(args) -> int:
 
 
 def _cmd_gains(args) -> int:
-    from fdc_jax.studies.recommended import recommendation
-    from fdc_jax.studies.gains_file import gains_to_json
-    arm = load_arm(args)  # the arm's nv sizes the NRIC gains
-    limits = arm.limits if arm.limits_source not in ("", "eq. (24)") else None  # given limits: a limits-aware recommendation
-    rec = recommendation(limits, robot=arm.nominal)
-    text = gains_to_json(rec.gains, controller=rec.controller if limits is not None else None)
-    if limits is not None:
-        print(f"for {rec.note}: saturation {rec.config.saturation}, governor {rec.config.governor}, "
-              f"margin {rec.config.margin} (in the file's 'controller', which simulate --gains applies)",
-              file=sys.stderr)
-    if args.out:
-        Path(args.out).write_text(text)
-        print(f"wrote {args.out}")
-    else:
-        print(text)
-    return 0
+    from fdc_jax.cli.gains import run_gains
+    return run_gains(args)
 
 
 def _cmd_simulate(args) -> int:
@@ -160,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--margin", type=float, default=None,
                    help="fraction of the limits the governor and constraint saturations keep (default 0.95)")
     s.add_argument("--nric", action="store_true", help="drive the real plant (models/indy7_real.xml) through NRIC")
-    s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: the recommended gains")
+    s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: what `fdc-jax gains` recommends for the "
+                   "arm and limits (the paper's gains for the Indy7 at eq. (24))")
     add_arm_options(s, real=True)
     s.add_argument("--out", help="write the metrics JSON here (default: print it)")
     s.add_argument("--trace", help="write the step log (.npz)")
@@ -168,8 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--animate", help="write an animation of the arm (.gif, or .mp4 with ffmpeg)")
     s.set_defaults(fn=_cmd_simulate)
 
-    g = sub.add_parser("gains", help="write the recommended gains as JSON")
+    g = sub.add_parser("gains", help="the recommended gains as JSON: the paper's (Indy7, eq. 24), or derived "
+                       "for --model / --limits by our sizing rule and checked on held-out paths of the arm")
     g.add_argument("--out", help="file to write (default: print)")
+    g.add_argument("--no-check", action="store_true",
+                   help="derived gains without the check on held-out paths of the arm (seconds instead of a minute)")
     add_arm_options(g)
     g.set_defaults(fn=_cmd_gains)
 

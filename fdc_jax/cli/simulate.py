@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 from fdc_jax.cli.arm import load_arm, real_plant
+from fdc_jax.cli.gains import derives
 from fdc_jax.common.files import check_parent_writable
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import TASK_DIM
@@ -46,10 +47,14 @@ def run_simulate(args) -> int:
     real, real_info = real_plant(args, nominal) if (args.nric or args.controller != "fdc") else (None, None)
 
     if args.controller == "fdc":
-        saved = {}
+        saved, rec = {}, None
         if args.gains:
             from fdc_jax.studies.gains_file import controller_from_json
             saved = controller_from_json(args.gains)  # the controller the gains were chosen for
+        elif derives(args, limits_source):  # what `fdc-jax gains` recommends for this arm and limits
+            from fdc_jax.studies.recommended import recommendation
+            rec = recommendation(limits, robot=nominal)
+            saved = dict(rec.controller)
         name = args.mode or saved.get("mode", "JD+CFS")
         saved.pop("mode", None)  # the rest are ControllerConfig fields
         given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin,
@@ -59,8 +64,14 @@ def run_simulate(args) -> int:
         if args.gains:
             from fdc_jax.studies.gains_file import gains_from_json
             gains = gains_from_json(args.gains, dt=config.dt, impedance=config.impedance, nv=nominal.nv)
+            gains_source = f"file {args.gains}"
+        elif rec is not None:
+            gains, gains_source = rec.gains, "derived: what `fdc-jax gains` recommends for this arm and limits (" + \
+                rec.note + ")"
         else:
-            gains = recommended_gains(robot=nominal)  # the paper's gains, NRIC gains sized to the arm
+            gains = recommended_gains(robot=nominal)  # the paper's gains: the Indy7 at eq. (24), the paper's setting
+            gains_source = "the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting"
+        print(f"fdc-jax simulate: gains: {gains_source}", file=sys.stderr)
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
         label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != "none" else "") + \
             (" + NRIC" if args.nric else "")
@@ -81,8 +92,10 @@ def run_simulate(args) -> int:
         metrics, log = simulate_baseline_jit(args.controller, nominal, gains, traj, limits,
                                                        real=real if args.nric else None)
         label = args.controller + (" + real plant" if args.nric else "")
+        gains_source = "the baseline's documented defaults"
     result = {"controller": label, "trajectory": str(args.trajectory), "steps": int(traj.t.shape[0]),
               "model": nominal.path, "site": nominal.site, "nv": nominal.nv, "limits": limits_source,
+              "gains": gains_source,
               "initial_offset_m": offset[0], "initial_offset_rad": offset[1], **to_dict(metrics)}
     if real_info is not None:
         result["real_plant"] = real_info

@@ -15,9 +15,12 @@ from fdc_jax.control.gains import GAIN_FIELDS, NV
 _VECTOR_FIELDS = ("K", "D", "Ka", "Kp", "Ki")  # K, D (6,), Ka, Kp, Ki (nv,); the others are scalars
 CONTROLLER = "controller"  # optional object: the controller the gains were chosen for
 CONTROLLER_KEYS = ("mode", "saturation", "governor", "margin", "jerk_time")  # `control.config.mode` name, fields
+DERIVATION = "derivation"  # optional object: how derived gains were made (`studies.recommended.rederive`)
+CHECK = "check"  # optional object: how the gains did on held-out paths when they were written
 
 
-def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict | None = None) -> str:
+def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict | None = None,
+                  derivation: dict | None = None, check: dict | None = None) -> str:
     """The gains as JSON (vectors as lists of floats, b0, a, f_cut as floats).
 
     Args:
@@ -26,6 +29,8 @@ def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict
       controller: the controller the gains are meant for ({"mode": ..., "saturation": ...,
         "governor": ..., "margin": ..., "jerk_time": ...}, any subset), written as the "controller"
         object; `fdc-jax simulate --gains` applies it.
+      derivation: the record of derived gains (`Recommendation.derivation`), written as is.
+      check: how the gains did on held-out paths, written as is.
 
     Returns:
       The JSON text.
@@ -37,7 +42,10 @@ def gains_to_json(gains: Gains, path: str | Path | None = None, controller: dict
     if controller:
         _check_controller(controller)
         obj[CONTROLLER] = dict(controller)
-    text = json.dumps(obj, indent=2) + "\n"
+    for key, value in ((DERIVATION, derivation), (CHECK, check)):
+        if value is not None:
+            obj[key] = value
+    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
     if path is not None:
         Path(path).write_text(text)
     return text
@@ -59,7 +67,7 @@ def gains_from_json(source: str | Path, dt: float = DT, impedance: str = "spd", 
       ValueError: for a missing file, invalid JSON, unknown or missing fields, or as `make_gains`.
     """
     obj = _read(source)
-    unknown = set(obj) - set(GAIN_FIELDS) - {CONTROLLER}
+    unknown = set(obj) - set(GAIN_FIELDS) - {CONTROLLER, DERIVATION, CHECK}
     missing = set(GAIN_FIELDS) - set(obj)
     if unknown or missing:
         raise ValueError(f"gains JSON: unknown fields {sorted(unknown)}, missing fields {sorted(missing)}")
@@ -109,3 +117,8 @@ def _read(source) -> dict:
     if not isinstance(obj, dict):
         raise ValueError("gains JSON must be an object with the fields " + ", ".join(GAIN_FIELDS))
     return obj
+
+
+def derivation_from_json(source: str | Path) -> dict | None:
+    """The "derivation" object of a gains JSON text or file (None for gains not derived by the rule)."""
+    return _read(source).get(DERIVATION)

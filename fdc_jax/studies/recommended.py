@@ -1,34 +1,29 @@
-"""The gains the library recommends, with or without the joint limits the motion must keep.
+"""The gains the library recommends: the paper's in the paper's setting, else gains derived for the arm.
 
-Without limits: the paper's eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller (what
-`fdc-jax simulate` uses unless given --gains). With limits (`fdc-jax gains --limits LIMITS.json`):
-the same gains, with the acceleration governor of `fdc_jax.control.governor` keeping the nominal
-motion inside 0.95 x the limits at every step (its guarantee, for any gains and path).
+- Without limits (the paper's setting, the Indy7 at eq. (24) as `fdc-jax reproduce` runs it):
+  eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller, the paper's own gains.
+- With limits (`fdc-jax gains --model M --limits L`, and `fdc-jax simulate` without --gains on any
+  other arm or limits): gains sized to that arm and those limits by OUR rule,
+  `fdc_jax.control.sizing` (not the paper's: its formulas and fitted constants are there), with the
+  acceleration governor of `fdc_jax.control.governor` keeping the nominal motion inside 0.95 x the
+  limits at every step (its guarantee, for any gains and path). The limit scale changes the gains
+  (f_cut and b0 follow qdd_max and qd_max).
 
-Why the paper's gains and not tuned ones: with the governor on, the tuners of
-`studies/compare_tuners.py` (config compare_tuners_scale.toml, results in
-studies/results/compare_tuners_scale: 64 training paths, crossings and figure-eights, log errors)
-track better than these gains on the nominal plant (held-out objective 0.4-0.7 lower in log
-error: mostly in orientation and away from singularities; within 1-10 % in position on the
-crossings). On the real plant through NRIC with payloads 0-3 kg (studies/results/holdout_tuners:
-600 held-out crossings of 4 s), every one of their picks keeps only 71-85 % inside 0.5 x and 0.75 x eq. (24),
-against 99.2 % and 99.7 % for these gains with the governor: the stiffer springs they choose drive
-the governed motion into the limits, and the real plant overshoots there under NRIC. Tuned on the
-real plant itself (compare_tuners_nric.toml, 0.5 x eq. (24), studies/results/holdout_tuners_nric),
-the best sweep pick matches these gains' 99.2 % at 0.9 mm less error but keeps fewer held-out
-figure-eights inside (95 % against 99.5 %), and the gradient tuner's pick keeps 80 %. On 8 s
-crossings (studies/results/holdout) these gains with the governor keep 100 % inside at the error
-of the paper's gains without it. The limit scale of the limits given is reported (`limit_scale`),
-not used to change the gains.
+`Recommendation.derivation` is what a gains file records to reproduce derived gains: the rule's
+version, its constants and inputs, the model file and its hash, the limits; `rederive` rebuilds
+the gains from it.
 """
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-from fdc_jax.control.config import ControllerConfig, mode
+from fdc_jax.control import sizing
+from fdc_jax.control.config import DT, ControllerConfig, mode
 from fdc_jax.control.gains import F_CUT_DEFAULT, NV, Gains, paper
 from fdc_jax.control.limits import (
     PAPER_QD_MAX_DEG,
@@ -41,6 +36,8 @@ RECOMMENDED_MODE = "JD+CFS"
 LIMITS_SATURATION = "continuous"  # the spring-force saturation with limits (the paper's, continuous)
 LIMITS_GOVERNOR = "clip"  # eq. (3) imposed on the nominal acceleration, joint by joint
 LIMITS_MARGIN = 0.95  # the governor keeps 0.95 x the limits: room for the real plant's NRIC transient
+DERIVED_NOTE = ("derived gains: OUR sizing rule (fdc_jax.control.sizing, " + sizing.RULE +
+                "), not the paper's; the paper gives the Indy7's gains only")
 
 
 class Recommendation(NamedTuple):
@@ -49,8 +46,9 @@ class Recommendation(NamedTuple):
     gains: Gains
     config: ControllerConfig
     limits: Limits | None
-    scale: float | None  # tightest limit / eq. (24); None without limits
+    scale: float | None  # tightest limit / eq. (24) for a 6-joint arm, else 1; None without limits
     note: str
+    derivation: dict | None = None  # how derived gains were made (None: the paper's gains)
 
     @property
     def controller(self) -> dict:
@@ -77,20 +75,57 @@ def _as_limits(limits, nv: int = NV) -> Limits:
     raise ValueError(f"limits must be a Limits or a dict with qd_max_deg, qdd_max_deg; got {type(limits).__name__}")
 
 
-def recommendation(limits=None, robot=None) -> Recommendation:
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes (the model a derivation was made on)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = sizing.FITTED) -> Recommendation:
     """The recommended gains and controller for `limits` (a `Limits` or {"qd_max_deg": [...],
-    "qdd_max_deg": [...]}) on `robot` (default: the Indy7); the module docstring says why."""
-    nv = NV if robot is None else robot.nv  # the NRIC gains follow the arm (`nric_defaults`)
+    "qdd_max_deg": [...]}) on `robot` (default: the Indy7); the module docstring says which.
+
+    Raises:
+      ValueError: for bad limits, or limits that do not match the arm.
+    """
     if limits is None:
+        nv = NV if robot is None else robot.nv  # the NRIC gains follow the arm (`nric_defaults`)
         return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=nv), mode(RECOMMENDED_MODE), None, None,
                               "the paper's gains, JD+CFS with f_cut = 300 N (no limits given)")
-    lim = _as_limits(limits, nv)
+    if robot is None:
+        from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
+        robot = load_robot(NOMINAL_MODEL)
+    lim = _as_limits(limits, robot.nv)
+    if lim.nv != robot.nv:
+        raise ValueError(f"limits have {lim.nv} joints, the arm {robot.nv}")
     # Another arm's limits are its own scale (1): eq. (24) is the Indy7's.
-    s = limit_scale(lim) if lim.qd_max.shape[0] == len(PAPER_QD_MAX_DEG) else 1.0
-    gains = paper(f_cut=F_CUT_DEFAULT, nv=nv)
-    note = f"limit scale {s:.3g} x eq. (24)"
+    s = limit_scale(lim) if lim.nv == len(PAPER_QD_MAX_DEG) else 1.0
+    inputs = sizing.arm_sizing(robot, lim)
+    gains = sizing.sized_gains(inputs, constants)
+    derivation = {"rule": sizing.RULE, "note": DERIVED_NOTE, "constants": constants._asdict(), "dt": DT,
+                  "model": str(robot.path), "model_sha256": file_sha256(robot.path), "site": robot.site,
+                  "limits_deg": {"qd_max_deg": np.rad2deg(np.asarray(lim.qd_max)).tolist(),
+                                 "qdd_max_deg": np.rad2deg(np.asarray(lim.qdd_max)).tolist()},
+                  "inputs": inputs.to_dict()}
+    note = f"{DERIVED_NOTE}; limit scale {s:.3g} x eq. (24)" if lim.nv == len(PAPER_QD_MAX_DEG) else \
+        f"{DERIVED_NOTE}; the arm's own limits"
     config = mode(RECOMMENDED_MODE, saturation=LIMITS_SATURATION, governor=LIMITS_GOVERNOR, margin=LIMITS_MARGIN)
-    return Recommendation(gains, config, lim, s, note)
+    return Recommendation(gains, config, lim, s, note, derivation)
+
+
+def rederive(derivation: dict) -> Gains:
+    """The gains a `Recommendation.derivation` record describes, rebuilt from its constants and inputs.
+
+    Raises:
+      ValueError: for a record of another rule version or with missing fields.
+    """
+    if not isinstance(derivation, dict) or derivation.get("rule") != sizing.RULE:
+        got = derivation.get("rule") if isinstance(derivation, dict) else type(derivation).__name__
+        raise ValueError(f"derivation: rule must be {sizing.RULE!r}, got {got!r}")
+    for key in ("constants", "inputs", "dt"):
+        if key not in derivation:
+            raise ValueError(f"derivation: missing field '{key}'")
+    return sizing.sized_gains(sizing.sizing_from_dict(derivation["inputs"]),
+                              sizing.constants_from_dict(derivation["constants"]), dt=float(derivation["dt"]))
 
 
 def recommended_gains(limits=None, robot=None) -> Gains:

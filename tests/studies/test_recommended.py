@@ -1,47 +1,88 @@
-"""Recommended gains: the paper's without limits; for given limits the acceleration governor and
-the paper's gains (the module docstring says why), validated like any gains."""
+"""Recommended gains: the paper's without limits; for given limits, gains derived for the arm and
+those limits by our sizing rule, with the governor, validated like any gains and reproducible from
+the record a gains file keeps."""
+
+import json
 
 import numpy as np
 import pytest
 
+from fdc_jax.control import sizing
 from fdc_jax.control.gains import paper
-from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, make_limits
-from fdc_jax.studies.recommended import limit_scale, recommendation, recommended_gains
+from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, load_limits, make_limits
+from fdc_jax.model.robot import load_robot
+from fdc_jax.studies.gains_file import derivation_from_json, gains_from_json, gains_to_json
+from fdc_jax.studies.recommended import limit_scale, recommendation, recommended_gains, rederive
+
+MODELS = sizing.__file__.rsplit("/fdc_jax/", 1)[0] + "/models"
+FIELDS = ("K", "D", "b0", "a", "f_cut", "Ka", "Kp", "Ki")
 
 
 def _limits(scale):
     return {"qd_max_deg": [scale * x for x in PAPER_QD_MAX_DEG], "qdd_max_deg": [scale * x for x in PAPER_QDD_MAX_DEG]}
 
 
+def _equal(g, h):
+    return all(np.array_equal(np.asarray(getattr(g, k)), np.asarray(getattr(h, k))) for k in FIELDS)
+
+
 def test_without_limits_the_paper():
     g, p = recommended_gains(), paper()
-    for k in ("K", "D", "b0", "a", "f_cut"):
-        np.testing.assert_array_equal(np.asarray(getattr(g, k)), np.asarray(getattr(p, k)))
+    assert _equal(g, p)
     assert recommendation().config.saturation == "continuous"
     assert recommendation().config.governor == "none"  # the paper's controller as printed
+    assert recommendation().derivation is None
 
 
-@pytest.mark.parametrize("scale", [0.5, 0.75, 1.5])
-def test_with_limits_the_paper_gains_and_the_governor(scale):
-    rec = recommendation(_limits(scale))
-    assert rec.scale == pytest.approx(scale)
-    assert rec.config.governor == "clip" and 0 < rec.config.margin < 1
-    assert rec.controller == {"mode": "JD+CFS", "saturation": rec.config.saturation, "governor": "clip",
-                              "margin": rec.config.margin}
-    g, p = rec.gains, paper()
-    for k in ("K", "D", "b0", "a", "f_cut"):
-        np.testing.assert_array_equal(np.asarray(getattr(g, k)), np.asarray(getattr(p, k)))
+@pytest.fixture(scope="module")
+def indy7():
+    return load_robot(f"{MODELS}/indy7.xml")
 
 
-def test_tightest_joint_sets_the_scale():
+def test_with_limits_derived_gains_and_the_governor(indy7):
+    recs = {s: recommendation(_limits(s), robot=indy7) for s in (0.5, 1.0)}
+    for s, rec in recs.items():
+        assert rec.scale == pytest.approx(s)
+        assert rec.config.governor == "clip" and 0 < rec.config.margin < 1
+        assert rec.controller == {"mode": "JD+CFS", "saturation": rec.config.saturation, "governor": "clip",
+                                  "margin": rec.config.margin}
+        assert "OUR sizing rule" in rec.note and rec.derivation["rule"] == sizing.RULE
+    half, one = recs[0.5].gains, recs[1.0].gains
+    assert float(half.f_cut) == pytest.approx(0.5 * float(one.f_cut))  # the limit scale matters
+    np.testing.assert_array_equal(np.asarray(half.K), np.asarray(one.K))
+
+
+def test_derivation_reproduces_the_gains_through_json(indy7):
+    rec = recommendation(_limits(0.75), robot=indy7)
+    assert _equal(rederive(rec.derivation), rec.gains)
+    text = gains_to_json(rec.gains, controller=rec.controller, derivation=rec.derivation)
+    record = derivation_from_json(text)
+    assert record["model_sha256"] == rec.derivation["model_sha256"] and len(record["model_sha256"]) == 64
+    assert _equal(rederive(json.loads(json.dumps(record))), gains_from_json(text))
+    with pytest.raises(ValueError, match="rule"):
+        rederive({**record, "rule": "fdc_jax.sizing/0"})
+
+
+def test_other_arms_get_their_own_gains():
+    gains = {}
+    for name in ("ur5e", "panda"):
+        robot = load_robot(f"{MODELS}/{name}.xml")
+        lim = load_limits(f"{MODELS}/{name}_limits.json", robot.nv)
+        gains[name] = recommendation(lim, robot=robot).gains
+        assert gains[name].nv == robot.nv
+    assert float(gains["ur5e"].f_cut) != float(gains["panda"].f_cut)
+    assert float(gains["ur5e"].a) != float(gains["panda"].a)
+
+
+def test_tightest_joint_sets_the_scale(indy7):
     lim = _limits(1.0)
     lim["qdd_max_deg"][2] = 500.0  # one joint at 0.25 x eq. (24)
     assert limit_scale(make_limits(**lim)) == pytest.approx(0.25)
-    assert "0.25 x eq. (24)" in recommendation(lim).note
+    assert "0.25 x eq. (24)" in recommendation(lim, robot=indy7).note
 
 
-def test_bad_limits_name_the_problem():
+def test_bad_limits_name_the_problem(indy7):
     with pytest.raises(ValueError, match="qd_max_deg"):
-        recommendation({"qd_max": [1] * 6})
+        recommendation({"qd_max": [1] * 6}, robot=indy7)
     with pytest.raises(ValueError, match="qdd_max"):
-        recommendation({"qd_max_deg": [100] * 6, "qdd_max_deg": [-1] * 6})
+        recommendation({"qd_max_deg": [100] * 6, "qdd_max_deg": [-1] * 6}, robot=indy7)

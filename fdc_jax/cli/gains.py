@@ -1,0 +1,94 @@
+"""`fdc-jax gains`: the recommended gains for an arm and its limits, checked on held-out paths, as JSON.
+
+Without --model and --limits: the paper's gains (the Indy7 at eq. (24), the paper's setting). With
+either: gains derived for that arm and limits by OUR sizing rule (`fdc_jax.control.sizing`), with
+the clip governor, and a short check on held-out paths of the arm (`fdc_jax.studies.sizing_check`);
+the JSON records the rule, its inputs, the model's hash, the limits and the check.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from fdc_jax.cli.arm import load_arm
+
+
+def derives(args, limits_source: str) -> bool:
+    """Whether the options ask for derived gains (another arm or other limits than the paper's setting)."""
+    return getattr(args, "model", None) is not None or limits_source not in ("", "eq. (24)")
+
+
+def _fmt(x) -> str:
+    import numpy as np
+    return np.array2string(np.asarray(x, dtype=float), precision=4, separator=", ")
+
+
+def run_gains(args) -> int:
+    """Run `fdc-jax gains`; print what it ran to stderr and the JSON to --out or stdout.
+
+    Returns:
+      The exit code, 0.
+
+    Raises:
+      ValueError: for bad input (one stderr line, exit code 2, from `main`).
+    """
+    from fdc_jax.common.files import check_parent_writable
+    from fdc_jax.studies.gains_file import gains_to_json
+    from fdc_jax.studies.recommended import recommendation
+    check_parent_writable(args.out, "--out")
+    t0 = time.perf_counter()
+    arm = load_arm(args)
+    if not derives(args, arm.limits_source):
+        rec = recommendation(None, robot=arm.nominal)
+        text = gains_to_json(rec.gains)
+        print("the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting; "
+              "give --model or --limits for gains derived for an arm and its limits", file=sys.stderr)
+    else:
+        text = _derived(args, arm, t0)
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text)
+    return 0
+
+
+def _derived(args, arm, t0) -> str:
+    from fdc_jax.control.gains import paper
+    from fdc_jax.studies.gains_file import gains_to_json
+    from fdc_jax.studies.recommended import recommendation
+    from fdc_jax.studies.sizing_check import check_gains, check_paths
+    robot, limits = arm.nominal, arm.limits
+    rec = recommendation(limits, robot=robot)
+    g, inp = rec.gains, rec.derivation["inputs"]
+    err = sys.stderr
+    print(f"{rec.note}", file=err)
+    print(f"arm {robot.path} (site {robot.site}, {robot.nv} joints), limits {arm.limits_source}", file=err)
+    print(f"  inputs: diag Lambda(home) {_fmt(inp['lambda_home'])}, diag M(home) {_fmt(inp['m_home'])}, "
+          f"|J| quantiles {_fmt(inp['measure_quantiles'])} at {inp['quantiles']}", file=err)
+    print(f"  gains: K {_fmt(g.K)}, D {_fmt(g.D)}, a {float(g.a):.4g}, b0 {float(g.b0):.4g}, "
+          f"f_cut {float(g.f_cut):.4g}, Ka {_fmt(g.Ka)}, Kp {float(g.Kp[0]):.4g}, Ki {float(g.Ki[0]):.4g}", file=err)
+    print(f"  controller: {rec.controller['mode']}, saturation {rec.config.saturation}, governor "
+          f"{rec.config.governor}, margin {rec.config.margin} (in the file's 'controller', which simulate --gains "
+          f"applies)", file=err)
+    deriv = dict(rec.derivation, limits_source=arm.limits_source)
+    if args.no_check:
+        print("  no check on held-out paths (--no-check)", file=err)
+        return gains_to_json(g, controller=rec.controller, derivation=deriv)
+    from fdc_jax.control.sizing import sizing_from_dict
+    paths = check_paths(robot, sizing_from_dict(inp))
+    sets = {"derived": g, "indy7_constants": paper(nv=robot.nv)}  # the paper's gains with the governor
+    res = check_gains(robot, paths, limits, sets, rec.config)
+    for name, r in res.items():
+        rows = "; ".join(f"{p}: {v['err_mean_mm']:.3g} mm mean, peak {v['peak_ratio']:.2f} x limits"
+                         + (", DIVERGED" if v["diverged"] else "") for p, v in r["paths"].items())
+        gm = "diverged" if r["gm_err_mm"] is None else f"{r['gm_err_mm']:.3g} mm"
+        print(f"  check, {name}: geometric mean {gm} ({rows})", file=err)
+    check = {"paths": list(paths.names), "paths_info": paths.info, "controller": rec.controller,
+             "results": res, "seconds": round(time.perf_counter() - t0, 1),
+             "note": "held-out paths of the arm built from its model (fdc_jax.studies.sizing_check), not used by "
+                     "the rule; indy7_constants: the paper's gains of eq. (23)-(25) with the same governor"}
+    print(f"  ({check['seconds']} s)", file=err)
+    return gains_to_json(g, controller=rec.controller, derivation=deriv, check=check)

@@ -1,0 +1,104 @@
+"""The gain-sizing rule (ours, `fdc_jax.control.sizing`): its formulas against hand-computed values,
+how the gains scale with inertia and limits, and its inputs against MuJoCo C."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from fdc_jax.control import sizing
+from fdc_jax.control.config import DT
+from fdc_jax.control.limits import load_limits, make_limits
+from fdc_jax.model.robot import load_robot, robot_from_mj_model
+
+MODELS = sizing.__file__.rsplit("/fdc_jax/", 1)[0] + "/models"
+_TOLERANCE = 1e-9  # relative, float64 against NumPy / MuJoCo C
+C = sizing.SizingConstants(bandwidth=100.0, damping_ratio=20.0, a_quantile=0.5, a_scale=3.0, f_cut_scale=4.0,
+                           b0_scale=0.5, nric_bandwidth=200.0)
+
+
+def _synthetic(**kw):
+    base = dict(lambda_home=np.array([2.0, 4.0, 6.0, 0.1, 0.2, 0.3]), m_home=np.array([1.0, 2.0, 0.5]),
+                accel_per_force=np.array([0.5, 0.25, 2.0]),
+                measure_quantiles=np.array([0.001, 0.005, 0.02, 0.04, 0.06]), measure_min=1e-5,
+                q_least=np.zeros(3), qd_max=np.array([2.0, 2.0, 4.0]), qdd_max=np.array([10.0, 20.0, 40.0]),
+                q_home=np.zeros(3))
+    return sizing.ArmSizing(**{**base, **kw})
+
+
+def test_formulas_by_hand():
+    v = sizing.sized_values(_synthetic(), C)
+    assert v["K"] == pytest.approx([1e4 * 4.0] * 3 + [1e4 * 0.2] * 3)  # omega^2 mean(diag Lambda)
+    assert v["a"] == pytest.approx(3.0 * 0.02)  # c_a Q_0.5
+    assert v["f_cut"] == pytest.approx(4.0 * min(10 / 0.5, 20 / 0.25, 40 / 2.0))  # 4 x 20 N
+    assert v["b0"] == pytest.approx(0.5 * np.median([1 * 10 / 2, 2 * 20 / 2, 0.5 * 40 / 4]))  # 0.5 x 5
+    assert v["Ka"] == pytest.approx([200.0, 400.0, 100.0]) and v["Kp"] == 20.0 and v["Ki"] == 100.0
+    g = sizing.sized_gains(_synthetic(), C)
+    np.testing.assert_allclose(np.asarray(g.D), 20.0 * DT * np.asarray(g.K), rtol=_TOLERANCE)
+    assert np.all(np.asarray(g.D) > DT * np.asarray(g.K))  # eq. (12)'s D > dt K
+
+
+def test_heavier_arm_and_tighter_limits():
+    s, c = _synthetic(), C
+    heavy = s._replace(lambda_home=2 * s.lambda_home, m_home=2 * s.m_home, accel_per_force=s.accel_per_force / 2)
+    tight = s._replace(qd_max=0.5 * s.qd_max, qdd_max=0.5 * s.qdd_max)
+    v, h, t = (sizing.sized_values(x, c) for x in (s, heavy, tight))
+    for k in ("f_cut", "b0"):
+        assert h[k] == pytest.approx(2 * v[k])  # a 2x heavier arm: twice the force, twice the damping
+    assert h["K"] == pytest.approx(2 * np.asarray(v["K"])) and h["Ka"] == pytest.approx(2 * np.asarray(v["Ka"]))
+    assert h["a"] == v["a"]  # |J| is kinematic
+    assert t["f_cut"] == pytest.approx(0.5 * v["f_cut"])  # half the limits: half the saturated force
+    assert t["b0"] == pytest.approx(v["b0"]) and t["K"] == v["K"] and t["a"] == v["a"]  # qdd/qd and Lambda kept
+
+
+def test_bad_constants_and_limits_name_the_field():
+    with pytest.raises(ValueError, match="'D'"):
+        sizing.sized_gains(_synthetic(), C._replace(damping_ratio=0.5))  # D <= dt K
+    with pytest.raises(ValueError, match="a_quantile"):
+        sizing.sized_values(_synthetic(), C._replace(a_quantile=0.3))
+    r = load_robot(f"{MODELS}/ur5e.xml")
+    with pytest.raises(ValueError, match="joints"):
+        sizing.arm_sizing(r, make_limits([100] * 7, [1000] * 7))
+
+
+def _mujoco_reference(m, q):
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jp, jr, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tcp"))
+    J = np.vstack([jp, jr])
+    return np.linalg.inv(J @ np.linalg.solve(M, J.T)), M, np.linalg.solve(M, J.T)
+
+
+def test_inputs_against_mujoco_c_and_a_heavier_copy():
+    path = f"{MODELS}/ur5e.xml"
+    robot, lim = load_robot(path), load_limits(f"{MODELS}/ur5e_limits.json", 6)
+    s = sizing.arm_sizing(robot, lim, n_samples=64)
+    m = mujoco.MjModel.from_xml_path(path)
+    lam, M, G = _mujoco_reference(m, s.q_home)
+    np.testing.assert_allclose(s.lambda_home, np.diag(lam), rtol=1e-7)
+    np.testing.assert_allclose(s.m_home, np.diag(M), rtol=1e-7)
+    np.testing.assert_allclose(s.accel_per_force, np.linalg.norm(G[:, :3], axis=1), rtol=1e-7)
+    assert 0 <= s.measure_min <= s.measure_quantiles[0] <= s.measure_quantiles[-1]
+    lo, hi = sizing.joint_ranges(robot)
+    assert np.all((s.q_least >= lo) & (s.q_least <= hi))
+    m.body_mass[:] *= 2
+    m.body_inertia[:] *= 2
+    m.dof_armature[:] *= 2
+    heavy = sizing.arm_sizing(robot_from_mj_model(m, path, site="tcp"), lim, n_samples=64)
+    np.testing.assert_allclose(heavy.lambda_home, 2 * s.lambda_home, rtol=1e-7)
+    np.testing.assert_allclose(heavy.measure_quantiles, s.measure_quantiles, rtol=1e-9)
+    g, gh = sizing.sized_gains(s), sizing.sized_gains(heavy)
+    assert float(gh.f_cut) == pytest.approx(2 * float(g.f_cut)) and float(gh.b0) == pytest.approx(2 * float(g.b0))
+
+
+def test_record_round_trip():
+    s = _synthetic()
+    back = sizing.sizing_from_dict(s.to_dict())
+    for k in sizing.ArmSizing._fields:
+        np.testing.assert_array_equal(np.asarray(getattr(back, k)), np.asarray(getattr(s, k)))
+    assert sizing.constants_from_dict(C._asdict()) == C
+    with pytest.raises(ValueError, match="miss"):
+        sizing.constants_from_dict({"bandwidth": 1.0})
