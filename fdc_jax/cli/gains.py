@@ -1,7 +1,8 @@
 """`fdc-jax gains`: the recommended gains for an arm and its limits, checked on held-out paths, as JSON.
 
-Without --model and --limits: the paper's gains (the Indy7 at eq. (24), the paper's setting). With
-either: gains derived for that arm and limits by OUR sizing rule (`fdc_jax.control.sizing`), with
+Without --model and --limits: the paper's gains (the Indy7 at eq. (24), the paper's setting); the
+Indy7 with --limits: the same with the governor. Any other arm: gains derived for that arm and limits
+by OUR sizing rule (`fdc_jax.control.sizing`), with
 the clip governor, and a short check on held-out paths of the arm (`fdc_jax.studies.sizing_check`);
 the JSON records the rule, its inputs, the model's hash, the limits and the check.
 """
@@ -62,17 +63,21 @@ def _derived(args, arm, t0) -> str:
     from fdc_jax.studies.sizing_check import check_gains, check_paths
     robot, limits = arm.nominal, arm.limits
     rec = recommendation(limits, robot=robot)
-    g, inp = rec.gains, rec.derivation["inputs"]
     err = sys.stderr
     print(f"{rec.note}", file=err)
+    ctrl = (f"  controller: {rec.controller['mode']}, saturation {rec.config.saturation}, governor "
+            f"{rec.config.governor}, margin {rec.config.margin} (in the file's 'controller', which simulate --gains "
+            f"applies)")
+    if rec.derivation is None:  # the Indy7: the paper's gains with the governor
+        print(ctrl, file=err)
+        return gains_to_json(rec.gains, controller=rec.controller)
+    g, inp = rec.gains, rec.derivation["inputs"]
     print(f"arm {robot.path} (site {robot.site}, {robot.nv} joints), limits {arm.limits_source}", file=err)
     print(f"  inputs: diag Lambda(home) {_fmt(inp['lambda_home'])}, diag M(home) {_fmt(inp['m_home'])}, "
           f"|J| quantiles {_fmt(inp['measure_quantiles'])} at {inp['quantiles']}", file=err)
     print(f"  gains: K {_fmt(g.K)}, D {_fmt(g.D)}, a {float(g.a):.4g}, b0 {float(g.b0):.4g}, "
           f"f_cut {float(g.f_cut):.4g}, Ka {_fmt(g.Ka)}, Kp {float(g.Kp[0]):.4g}, Ki {float(g.Ki[0]):.4g}", file=err)
-    print(f"  controller: {rec.controller['mode']}, saturation {rec.config.saturation}, governor "
-          f"{rec.config.governor}, margin {rec.config.margin} (in the file's 'controller', which simulate --gains "
-          f"applies)", file=err)
+    print(ctrl, file=err)
     deriv = dict(rec.derivation, limits_source=arm.limits_source)
     if args.no_check:
         print("  no check on held-out paths (--no-check)", file=err)

@@ -66,8 +66,7 @@ def run_simulate(args) -> int:
             gains = gains_from_json(args.gains, dt=config.dt, impedance=config.impedance, nv=nominal.nv)
             gains_source = f"file {args.gains}"
         elif rec is not None:
-            gains, gains_source = rec.gains, "derived: what `fdc-jax gains` recommends for this arm and limits (" + \
-                rec.note + ")"
+            gains, gains_source = rec.gains, f"what `fdc-jax gains` recommends for this arm and limits: {rec.note}"
         else:
             gains = recommended_gains(robot=nominal)  # the paper's gains: the Indy7 at eq. (24), the paper's setting
             gains_source = "the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting"

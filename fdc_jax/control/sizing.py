@@ -11,23 +11,26 @@ singularity measure |J| over the joint ranges) and its joint limits, and sizes e
     K_{pos} = \\omega^2 \\bar\\Lambda_{pos}, \\quad K_{rot} = \\omega^2 \\bar\\Lambda_{rot}, \\quad D = r\\,\\Delta t\\,K
 
     a = c_a\\, Q_p(|J|), \\qquad
-    f_{cut} = c_f \\min_i \\frac{\\ddot q_{max,i}}{\\lVert G_{i,1:3} \\rVert}, \\qquad
-    b_0 = c_b\\, \\operatorname{median}_i \\Big(M_{ii} \\frac{\\ddot q_{max,i}}{\\dot q_{max,i}}\\Big)
+    f_{cut} = c_f\\, \\bar\\Lambda_{pos} \\min_i \\ddot q_{max,i}, \\qquad
+    b_0 = c_b\\, \\max_i M_{ii}\\, \\frac{\\min_i \\ddot q_{max,i}}{\\min_i \\dot q_{max,i}}
 
-    K_a = w_n M_{ii}, \\quad K_p = w_n / 10, \\quad K_i = K_p^2 / 4
+    K_a = w_n M^{real}_{ii}, \\quad K_p = w_n / 10, \\quad K_i = K_p^2 / 4
 
 - K, D: a task-space bandwidth omega on the mean diagonal of Lambda's position and orientation
   blocks (a spring of natural frequency omega on the arm's own end-effector inertia); D = r dt K
   keeps the stable PD's condition D > dt K of eq. (12) for r > 1.
 - a: the width of eq. (17)'s bump in the arm's own units of |J| [m^3 for 6 DOF], a multiple of a
   quantile of |J| over the workspace, so b = b0 exp(-|J|^2/a^2) acts only near singular postures.
-- f_cut: the force of eq. (18) that, through G at home, brings the tightest joint to c_f times its
-  acceleration limit: the saturated spring alone then stays in proportion to qdd_max.
-- b0: the joint damping that stops a joint of inertia M_ii moving at qd_max_i within the time
-  qd_max_i / qdd_max_i its acceleration limit allows, times c_b (median over joints).
+- f_cut: the force of eq. (18) that gives the end-effector's own inertia Lambda_pos the acceleration
+  the tightest joint allows at a lever of c_f [m] (Lambda_pos qdd_min c_f): the saturated spring
+  then asks for an acceleration in proportion to the limits (half the limits, half the force).
+- b0: the joint damping that stops the arm's heaviest joint (inertia max M_ii) from the tightest
+  speed limit within the time qd_min / qdd_min the tightest acceleration limit allows, times c_b.
+  It follows the limits' ratio only: the same b0 at 0.5x the limits.
 - NRIC (eq. 6): the H-infinity-PID tuning rule of the README's Table I section, one velocity-loop
-  bandwidth w_n on every joint, Ka proportional to the joint inertia at home, Ki = Kp^2 / 4
-  (critically damped, inside Kp^2 > 2 Ki).
+  bandwidth w_n on every joint, Ka proportional to the joint inertia at home of the plant NRIC
+  drives (the real plant's M^real where a real-plant model is given, else the nominal M),
+  Ki = Kp^2 / 4 (critically damped, inside Kp^2 > 2 Ki).
 
 The constants (omega, r, c_a, p, c_f, c_b, w_n) are ours, fitted on studies of several arms
 (studies/sizing_fit.py); `RULE` names the version, and every output that uses the rule says so.
@@ -60,7 +63,7 @@ class SizingConstants(NamedTuple):
     damping_ratio: float  # r of D = r dt K (> 1)
     a_quantile: float  # p of Q_p(|J|)
     a_scale: float  # c_a
-    f_cut_scale: float  # c_f
+    f_cut_scale: float  # c_f [m]
     b0_scale: float  # c_b
     nric_bandwidth: float  # w_n [1/s]
 
@@ -68,8 +71,8 @@ class SizingConstants(NamedTuple):
 # omega: the paper's K_pos = 1e6 N/m of eq. (23) over the Indy7's mean Lambda_pos at home (9.8 kg),
 # rounded; r = 30 as eq. (23); w_n = 400 1/s from the README's Table I study; c_a, c_f, c_b fitted
 # by studies/sizing_fit.py (its results/ folder holds the fit and its cross-validation).
-FITTED = SizingConstants(bandwidth=320.0, damping_ratio=30.0, a_quantile=0.5, a_scale=2.0,
-                         f_cut_scale=30.0, b0_scale=1.0, nric_bandwidth=400.0)
+FITTED = SizingConstants(bandwidth=320.0, damping_ratio=30.0, a_quantile=0.5, a_scale=0.595,
+                         f_cut_scale=7.5, b0_scale=1.78, nric_bandwidth=400.0)
 
 
 class ArmSizing(NamedTuple):
@@ -77,6 +80,7 @@ class ArmSizing(NamedTuple):
 
     lambda_home: np.ndarray  # (6,) diag of Lambda at home: [kg] x3, [kg m^2] x3
     m_home: np.ndarray  # (nv,) diag of M at home [kg m^2]
+    m_nric: np.ndarray  # (nv,) diag of M at home of the plant NRIC drives (real if given) [kg m^2]
     accel_per_force: np.ndarray  # (nv,) |G_{i,1:3}| at home [rad/s^2 / N]
     measure_quantiles: np.ndarray  # (len(QUANTILES),) of |J| over the drawn postures
     measure_min: float  # smallest |J| drawn
@@ -110,7 +114,7 @@ def joint_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,
-               q_home=None) -> ArmSizing:
+               q_home=None, real: Robot | None = None) -> ArmSizing:
     """The rule's inputs for `robot` and `limits` (home posture: `fdc_jax.model.ik.home_posture`).
 
     Args:
@@ -119,6 +123,7 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
       n_samples: postures drawn uniformly in the joint ranges for the quantiles of |J|.
       seed: of that draw.
       q_home: (nv,) home posture [rad] (default: the model's).
+      real: the real plant NRIC drives, for the NRIC gains (default: the nominal `robot`).
 
     Returns:
       The `ArmSizing`.
@@ -142,7 +147,8 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.nv))
     measure = np.abs(np.asarray(_terms_many(robot, jnp.asarray(Q, dtype=jnp.asarray(J).dtype))[2], dtype=np.float64))
     i = int(np.argmin(measure))
-    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(),
+    m_nric = np.diag(M) if real is None else np.diag(np.asarray(_terms_at(real, jnp.asarray(qh))[1], dtype=np.float64))
+    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=m_nric.copy(),
                      accel_per_force=np.linalg.norm(G[:, :3], axis=1),
                      measure_quantiles=np.quantile(measure, QUANTILES), measure_min=float(measure[i]),
                      q_least=Q[i], qd_max=np.asarray(limits.qd_max, dtype=np.float64),
@@ -155,14 +161,15 @@ def sized_values(s: ArmSizing, c: SizingConstants = FITTED) -> dict:
     q = s.measure_quantiles[p] if p is not None else None
     if q is None:
         raise ValueError(f"a_quantile must be one of {QUANTILES}, got {c.a_quantile}")
-    k_pos = c.bandwidth ** 2 * float(np.mean(s.lambda_home[:3]))
+    k_pos = c.bandwidth ** 2 * float(np.mean(s.lambda_home[:3]))  # [N/m]
     k_rot = c.bandwidth ** 2 * float(np.mean(s.lambda_home[3:]))
-    f_acc = float(np.min(s.qdd_max / np.maximum(s.accel_per_force, 1e-12)))
-    b_rate = float(np.median(s.m_home * s.qdd_max / s.qd_max))
+    lam_pos = float(np.mean(s.lambda_home[:3]))
+    f_acc = lam_pos * float(np.min(s.qdd_max))  # [N] per m of lever
+    b_rate = float(np.max(s.m_home)) * float(np.min(s.qdd_max)) / float(np.min(s.qd_max))
     kp = c.nric_bandwidth / 10.0
     return {"K": [k_pos] * 3 + [k_rot] * 3, "damping_ratio": c.damping_ratio, "a": c.a_scale * float(q),
             "f_cut": c.f_cut_scale * f_acc, "b0": c.b0_scale * b_rate,
-            "Ka": (c.nric_bandwidth * s.m_home).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
+            "Ka": (c.nric_bandwidth * s.m_nric).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
 
 
 def sized_gains(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> Gains:

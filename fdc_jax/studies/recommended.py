@@ -2,12 +2,16 @@
 
 - Without limits (the paper's setting, the Indy7 at eq. (24) as `fdc-jax reproduce` runs it):
   eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller, the paper's own gains.
-- With limits (`fdc-jax gains --model M --limits L`, and `fdc-jax simulate` without --gains on any
-  other arm or limits): gains sized to that arm and those limits by OUR rule,
+- With limits on the Indy7 (models/indy7.xml): the same paper's gains with the acceleration governor
+  below. The governor study (studies/holdout.py) validated this on the real plant through NRIC
+  (held-out crossings inside 0.5x and 0.75x eq. (24)); the rule below is judged against it there
+  by studies/sizing_indy7.py (`derive_indy7=True` gives the rule's gains for the Indy7).
+- With limits on any other arm (`fdc-jax gains --model M --limits L`, and `fdc-jax simulate` without
+  --gains there): gains sized to that arm and those limits by OUR rule,
   `fdc_jax.control.sizing` (not the paper's: its formulas and fitted constants are there), with the
   acceleration governor of `fdc_jax.control.governor` keeping the nominal motion inside 0.95 x the
   limits at every step (its guarantee, for any gains and path). The limit scale changes the gains
-  (f_cut and b0 follow qdd_max and qd_max).
+  (f_cut follows qdd_max, b0 the ratio qdd_max / qd_max).
 
 `Recommendation.derivation` is what a gains file records to reproduce derived gains: the rule's
 version, its constants and inputs, the model file and its hash, the limits; `rederive` rebuilds
@@ -36,6 +40,8 @@ RECOMMENDED_MODE = "JD+CFS"
 LIMITS_SATURATION = "continuous"  # the spring-force saturation with limits (the paper's, continuous)
 LIMITS_GOVERNOR = "clip"  # eq. (3) imposed on the nominal acceleration, joint by joint
 LIMITS_MARGIN = 0.95  # the governor keeps 0.95 x the limits: room for the real plant's NRIC transient
+INDY7_NOTE = ("the Indy7 keeps the paper's gains (eqs. 23-25, f_cut = 300 N) with the governor: the path the "
+              "governor study validated on the real plant; derived gains are for other arms")
 DERIVED_NOTE = ("derived gains: OUR sizing rule (fdc_jax.control.sizing, " + sizing.RULE +
                 "), not the paper's; the paper gives the Indy7's gains only")
 
@@ -80,9 +86,13 @@ def file_sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = sizing.FITTED) -> Recommendation:
+def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = sizing.FITTED,
+                   real=None, derive_indy7: bool = False) -> Recommendation:
     """The recommended gains and controller for `limits` (a `Limits` or {"qd_max_deg": [...],
-    "qdd_max_deg": [...]}) on `robot` (default: the Indy7); the module docstring says which.
+    "qdd_max_deg": [...]}) on `robot` (default: the Indy7, with models/indy7_real.xml as the plant
+    NRIC drives); the module docstring says which. `real`: the real plant whose joint inertia sizes
+    the NRIC gains (default: models/indy7_real.xml for models/indy7.xml, else the nominal arm).
+    `derive_indy7`: derive the Indy7's gains too (by default it keeps the paper's, module docstring).
 
     Raises:
       ValueError: for bad limits, or limits that do not match the arm.
@@ -91,24 +101,29 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
         nv = NV if robot is None else robot.nv  # the NRIC gains follow the arm (`nric_defaults`)
         return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=nv), mode(RECOMMENDED_MODE), None, None,
                               "the paper's gains, JD+CFS with f_cut = 300 N (no limits given)")
-    if robot is None:
-        from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
-        robot = load_robot(NOMINAL_MODEL)
+    from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, load_robot
+    robot = load_robot(NOMINAL_MODEL) if robot is None else robot
     lim = _as_limits(limits, robot.nv)
     if lim.nv != robot.nv:
         raise ValueError(f"limits have {lim.nv} joints, the arm {robot.nv}")
     # Another arm's limits are its own scale (1): eq. (24) is the Indy7's.
     s = limit_scale(lim) if lim.nv == len(PAPER_QD_MAX_DEG) else 1.0
-    inputs = sizing.arm_sizing(robot, lim)
+    config = mode(RECOMMENDED_MODE, saturation=LIMITS_SATURATION, governor=LIMITS_GOVERNOR, margin=LIMITS_MARGIN)
+    if robot.path == str(NOMINAL_MODEL.resolve()) and not derive_indy7:
+        return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=robot.nv), config, lim, s,
+                              f"{INDY7_NOTE}; limit scale {s:.3g} x eq. (24)")
+    if real is None and robot.path == str(NOMINAL_MODEL.resolve()):
+        real = load_robot(REAL_MODEL)  # the Indy7's hand-written real plant
+    inputs = sizing.arm_sizing(robot, lim, real=real)
     gains = sizing.sized_gains(inputs, constants)
     derivation = {"rule": sizing.RULE, "note": DERIVED_NOTE, "constants": constants._asdict(), "dt": DT,
                   "model": str(robot.path), "model_sha256": file_sha256(robot.path), "site": robot.site,
+                  "nric_plant": None if real is None else str(real.path),
                   "limits_deg": {"qd_max_deg": np.rad2deg(np.asarray(lim.qd_max)).tolist(),
                                  "qdd_max_deg": np.rad2deg(np.asarray(lim.qdd_max)).tolist()},
                   "inputs": inputs.to_dict()}
     note = f"{DERIVED_NOTE}; limit scale {s:.3g} x eq. (24)" if lim.nv == len(PAPER_QD_MAX_DEG) else \
         f"{DERIVED_NOTE}; the arm's own limits"
-    config = mode(RECOMMENDED_MODE, saturation=LIMITS_SATURATION, governor=LIMITS_GOVERNOR, margin=LIMITS_MARGIN)
     return Recommendation(gains, config, lim, s, note, derivation)
 
 

@@ -27,7 +27,7 @@ def files(tmp_path_factory):
 
 
 def test_gains_for_limits_then_simulate_within_them(files, main):
-    rc, err = main("gains", "--limits", files / "tight.json", "--out", files / "g.json")
+    rc, err = main("gains", "--no-check", "--limits", files / "tight.json", "--out", files / "g.json")
     assert rc == 0, err
     saved = json.loads((files / "g.json").read_text())
     assert saved["controller"]["governor"] == "clip" and 0 < saved["controller"]["margin"] < 1
@@ -39,10 +39,12 @@ def test_gains_for_limits_then_simulate_within_them(files, main):
         assert rc == 0, err
         runs[name] = json.loads((files / f"{name}.json").read_text())
     d, r = runs["default"], runs["recommended"]
-    assert max(d["qd_ratio_max"], d["qdd_ratio_max"]) > 1.0  # the paper's JD+CFS leaves these limits
     m = saved["controller"]["margin"]
-    assert max(r["qd_ratio_max"], r["qdd_ratio_max"]) <= m * (1 + 1e-12)
-    assert "governor clip" in r["controller"]
+    for run in (d, r):  # without --gains, simulate runs what `fdc-jax gains` recommends: the same
+        assert max(run["qd_ratio_max"], run["qdd_ratio_max"]) <= m * (1 + 1e-12)
+        assert "governor clip" in run["controller"]
+    assert "what `fdc-jax gains` recommends" in d["gains"] and "paper's gains" in d["gains"]  # the Indy7 keeps them
+    assert d["pos_err_mean_mm"] == pytest.approx(r["pos_err_mean_mm"], rel=1e-9)
 
 
 def test_governor_flag_and_bad_controller_object(files, main):

@@ -18,6 +18,7 @@ C = sizing.SizingConstants(bandwidth=100.0, damping_ratio=20.0, a_quantile=0.5, 
 
 def _synthetic(**kw):
     base = dict(lambda_home=np.array([2.0, 4.0, 6.0, 0.1, 0.2, 0.3]), m_home=np.array([1.0, 2.0, 0.5]),
+                m_nric=np.array([1.0, 2.0, 0.5]),
                 accel_per_force=np.array([0.5, 0.25, 2.0]),
                 measure_quantiles=np.array([0.001, 0.005, 0.02, 0.04, 0.06]), measure_min=1e-5,
                 q_least=np.zeros(3), qd_max=np.array([2.0, 2.0, 4.0]), qdd_max=np.array([10.0, 20.0, 40.0]),
@@ -29,8 +30,8 @@ def test_formulas_by_hand():
     v = sizing.sized_values(_synthetic(), C)
     assert v["K"] == pytest.approx([1e4 * 4.0] * 3 + [1e4 * 0.2] * 3)  # omega^2 mean(diag Lambda)
     assert v["a"] == pytest.approx(3.0 * 0.02)  # c_a Q_0.5
-    assert v["f_cut"] == pytest.approx(4.0 * min(10 / 0.5, 20 / 0.25, 40 / 2.0))  # 4 x 20 N
-    assert v["b0"] == pytest.approx(0.5 * np.median([1 * 10 / 2, 2 * 20 / 2, 0.5 * 40 / 4]))  # 0.5 x 5
+    assert v["f_cut"] == pytest.approx(4.0 * 4.0 * 10.0)  # c_f mean(Lambda_pos) min qdd = 4 x 4 kg x 10
+    assert v["b0"] == pytest.approx(0.5 * 2.0 * 10.0 / 2.0)  # c_b max M_ii min qdd / min qd = 0.5 x 2 x 10 / 2
     assert v["Ka"] == pytest.approx([200.0, 400.0, 100.0]) and v["Kp"] == 20.0 and v["Ki"] == 100.0
     g = sizing.sized_gains(_synthetic(), C)
     np.testing.assert_allclose(np.asarray(g.D), 20.0 * DT * np.asarray(g.K), rtol=_TOLERANCE)
@@ -39,7 +40,8 @@ def test_formulas_by_hand():
 
 def test_heavier_arm_and_tighter_limits():
     s, c = _synthetic(), C
-    heavy = s._replace(lambda_home=2 * s.lambda_home, m_home=2 * s.m_home, accel_per_force=s.accel_per_force / 2)
+    heavy = s._replace(lambda_home=2 * s.lambda_home, m_home=2 * s.m_home, m_nric=2 * s.m_nric,
+                       accel_per_force=s.accel_per_force / 2)
     tight = s._replace(qd_max=0.5 * s.qd_max, qdd_max=0.5 * s.qdd_max)
     v, h, t = (sizing.sized_values(x, c) for x in (s, heavy, tight))
     for k in ("f_cut", "b0"):

@@ -39,21 +39,40 @@ def indy7():
     return load_robot(f"{MODELS}/indy7.xml")
 
 
-def test_with_limits_derived_gains_and_the_governor(indy7):
-    recs = {s: recommendation(_limits(s), robot=indy7) for s in (0.5, 1.0)}
-    for s, rec in recs.items():
-        assert rec.scale == pytest.approx(s)
-        assert rec.config.governor == "clip" and 0 < rec.config.margin < 1
+@pytest.fixture(scope="module")
+def ur5e():
+    return load_robot(f"{MODELS}/ur5e.xml")
+
+
+def _scaled(robot, name, s):
+    lim = load_limits(f"{MODELS}/{name}_limits.json", robot.nv)
+    return lim.scaled(s)
+
+
+def test_the_indy7_keeps_the_paper_gains_with_the_governor(indy7):
+    for s in (0.5, 0.75, 1.5):
+        rec = recommendation(_limits(s), robot=indy7)
+        assert rec.scale == pytest.approx(s) and _equal(rec.gains, paper())
+        assert rec.config.governor == "clip" and 0 < rec.config.margin < 1 and rec.derivation is None
         assert rec.controller == {"mode": "JD+CFS", "saturation": rec.config.saturation, "governor": "clip",
                                   "margin": rec.config.margin}
-        assert "OUR sizing rule" in rec.note and rec.derivation["rule"] == sizing.RULE
+    derived = recommendation(_limits(0.5), robot=indy7, derive_indy7=True)
+    assert derived.derivation["nric_plant"].endswith("indy7_real.xml") and not _equal(derived.gains, paper())
+
+
+def test_other_arms_derived_gains_follow_the_limit_scale(ur5e):
+    recs = {s: recommendation(_scaled(ur5e, "ur5e", s), robot=ur5e) for s in (0.5, 1.0)}
+    for rec in recs.values():
+        assert rec.config.governor == "clip" and "OUR sizing rule" in rec.note
+        assert rec.derivation["rule"] == sizing.RULE
     half, one = recs[0.5].gains, recs[1.0].gains
     assert float(half.f_cut) == pytest.approx(0.5 * float(one.f_cut))  # the limit scale matters
+    assert float(half.b0) == pytest.approx(float(one.b0))  # b0 follows qdd_max / qd_max, unchanged
     np.testing.assert_array_equal(np.asarray(half.K), np.asarray(one.K))
 
 
-def test_derivation_reproduces_the_gains_through_json(indy7):
-    rec = recommendation(_limits(0.75), robot=indy7)
+def test_derivation_reproduces_the_gains_through_json(ur5e):
+    rec = recommendation(_scaled(ur5e, "ur5e", 0.75), robot=ur5e)
     assert _equal(rederive(rec.derivation), rec.gains)
     text = gains_to_json(rec.gains, controller=rec.controller, derivation=rec.derivation)
     record = derivation_from_json(text)

@@ -1,0 +1,66 @@
+"""`fdc-jax gains` on arms other than the paper's setting: derived gains (our sizing rule) that differ
+by arm and by limit scale, are valid gains, say that they are ours, and reproduce from the file."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdc_jax.studies.gains_file import gains_from_json
+from fdc_jax.studies.recommended import rederive
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+FIELDS = ("K", "D", "b0", "a", "f_cut", "Ka", "Kp", "Ki")
+
+
+def _gains(main, out, *args):
+    rc, err = main("gains", "--no-check", *args, "--out", out)
+    assert rc == 0, err
+    return json.loads(Path(out).read_text()), err
+
+
+def test_panda_and_ur5e_get_different_valid_gains(main, tmp_path):
+    files = {}
+    for name, nv in (("panda", 7), ("ur5e", 6)):
+        obj, err = _gains(main, tmp_path / f"{name}.json", "--model", MODELS / f"{name}.xml")
+        assert "OUR sizing rule" in err and "not the paper's" in err
+        assert obj["derivation"]["rule"] == "fdc_jax.sizing/1" and "not the paper's" in obj["derivation"]["note"]
+        assert obj["controller"]["governor"] == "clip"
+        g = gains_from_json(tmp_path / f"{name}.json")  # valid: make_gains' checks
+        assert g.nv == nv
+        for k in FIELDS:  # the record reproduces every gain
+            np.testing.assert_array_equal(np.asarray(getattr(rederive(obj["derivation"]), k)), np.asarray(getattr(g, k)))
+        files[name] = obj
+    assert files["panda"]["f_cut"] != files["ur5e"]["f_cut"] and files["panda"]["a"] != files["ur5e"]["a"]
+    assert files["panda"]["derivation"]["model_sha256"] != files["ur5e"]["derivation"]["model_sha256"]
+
+
+def test_limit_scale_matters(main, tmp_path):
+    base = json.loads((MODELS / "ur5e_limits.json").read_text())
+    objs = {}
+    for s in (1.0, 0.5):
+        lim = tmp_path / f"lim_{s}.json"
+        lim.write_text(json.dumps({k: [s * x for x in base[k]] for k in ("qd_max_deg", "qdd_max_deg")}))
+        objs[s], err = _gains(main, tmp_path / f"g_{s}.json", "--model", MODELS / "ur5e.xml", "--limits", lim)
+        assert f"limit scale {0.55 * s:.3g} x eq. (24)" in err  # UR's 1100 deg/s^2 on J2 against eq. (24)'s 2000
+    assert objs[0.5]["f_cut"] == pytest.approx(0.5 * objs[1.0]["f_cut"])
+
+
+def test_the_indy7_keeps_the_paper_gains(main, tmp_path):
+    for extra in ([], ["--limits", MODELS / "ur5e_limits.json"]):  # the paper's setting; the Indy7 at other limits
+        rc, err = main("gains", *extra, "--out", tmp_path / "p.json")
+        obj = json.loads((tmp_path / "p.json").read_text())
+        assert rc == 0 and "the paper's gains" in err and "derivation" not in obj
+        assert obj["b0"] == 50.0 and obj["a"] == pytest.approx(1 / 25) and obj["f_cut"] == 300.0
+    assert obj["controller"]["governor"] == "clip"
+
+
+@pytest.mark.slow
+def test_the_check_on_held_out_paths(main, tmp_path):
+    rc, err = main("gains", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "c.json")
+    obj = json.loads((tmp_path / "c.json").read_text())
+    assert rc == 0 and "check, derived" in err
+    res = obj["check"]["results"]["derived"]
+    assert len(res["paths"]) == len(obj["check"]["paths"]) >= 1
+    assert all(not r["diverged"] and r["peak_ratio"] <= obj["controller"]["margin"] + 1e-9 for r in res["paths"].values())
