@@ -15,8 +15,10 @@
   nominal plant of the paper (eq. 5) is frictionless. The wrist (link 7) weighs 1.2 kg with
   1e-3 kg m^2 about each axis, so its joint inertia is small: an arm sized unlike the Indy7.
 
-  Singular postures: q6 = 0 (axes 5 and 7 collinear) with the elbow q4 = 0 (arm stretched),
-  and the shoulder q2 = 0 (axes 1 and 3 collinear) with q4 = 0 or q6 = 0; q6 = 0 alone keeps rank 6.
+  Singular postures (the 6 x 7 Jacobian loses rank, found with mj_jacSite and its singular values,
+  whatever the joints not named): q4 = 0 (elbow stretched, axes 3 and 5 collinear); q2 = 0 with
+  q6 = 0 (axes 1 and 3, and 5 and 7, collinear). q2 = 0 alone or q6 = 0 alone keeps rank 6. At q = 0
+  the flange site stands 1.306 m above the base (0.36 + 0.42 + 0.40 + 0.126 m, KUKA's data sheet).
   The keyframe "home" is fdc_jax's home posture of the arm (IK seed, start of built paths):
   (0, 30, 0, -90, 0, 60, 0) deg, away from every singular set above.
   Control period 0.5 ms (2 kHz, as the paper). Geoms are visual only: no mass, no contacts.

@@ -2,9 +2,9 @@
 
 The rule reads the arm's model (its task-space inertia, joint inertias and the distribution of its
 singularity measure |J| over the joint ranges) and its joint limits, and sizes every gain of eqs.
-(10)-(18) and (6) from them. With Lambda = (J M^-1 J^T)^-1 and M at the home posture, G = M^-1 J^T
-(joint acceleration per unit task force) at home, |J| = |det J| (6-DOF) or w = sqrt(det J J^T)
-(nv > 6) over postures drawn uniformly in the joint ranges, and qd_max, qdd_max the limits:
+(10)-(18) and (6) from them. With Lambda = (J M^-1 J^T)^-1 and M at the home posture, |J| = |det J|
+(6-DOF) or w = sqrt(det J J^T) (nv > 6) over postures drawn uniformly in the joint ranges, and
+qd_max, qdd_max the limits (min / max over joints):
 
 .. math::
 
@@ -81,7 +81,7 @@ class ArmSizing(NamedTuple):
     lambda_home: np.ndarray  # (6,) diag of Lambda at home: [kg] x3, [kg m^2] x3
     m_home: np.ndarray  # (nv,) diag of M at home [kg m^2]
     m_nric: np.ndarray  # (nv,) diag of M at home of the plant NRIC drives (real if given) [kg m^2]
-    accel_per_force: np.ndarray  # (nv,) |G_{i,1:3}| at home [rad/s^2 / N]
+    accel_per_force: np.ndarray  # (nv,) |(M^-1 J^T)_{i,1:3}| at home [rad/s^2 / N] (recorded, unused in v1)
     measure_quantiles: np.ndarray  # (len(QUANTILES),) of |J| over the drawn postures
     measure_min: float  # smallest |J| drawn
     q_least: np.ndarray  # (nv,) the drawn posture of smallest |J| [rad]
