@@ -4,7 +4,8 @@ Without --model and --limits: the paper's gains (the Indy7 at eq. (24), the pape
 Indy7 with --limits: the same with the governor. Any other arm: gains derived for that arm and limits
 by OUR sizing rule (`fdc_jax.control.sizing`), with
 the clip governor, and a short check on held-out paths of the arm (`fdc_jax.studies.sizing_check`);
-the JSON records the rule, its inputs, the model's hash, the limits and the check.
+the JSON records the rule, its inputs, the model's hash, the limits and the check. --refine first
+runs a short study (27 sets around the rule's a, b0, f_cut on other paths of the arm) and keeps its pick.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import time
 from pathlib import Path
 
 from fdc_jax.cli.arm import load_arm
+
+REFINE_SEED = 2  # paths of the --refine study (the check's are seed 1)
 
 
 def derives(args, limits_source: str) -> bool:
@@ -38,7 +41,9 @@ def run_gains(args) -> int:
     from fdc_jax.common.files import check_parent_writable
     from fdc_jax.studies.gains_file import gains_to_json
     from fdc_jax.studies.recommended import recommendation
-    check_parent_writable(args.out, "--out")
+    check_parent_writable(args.out, f"--out {args.out}")
+    if getattr(args, "refine", False) and getattr(args, "no_check", False):
+        raise ValueError("--refine runs on paths of the arm like the check: drop --no-check")
     t0 = time.perf_counter()
     arm = load_arm(args)
     if not derives(args, arm.limits_source):
@@ -79,10 +84,20 @@ def _derived(args, arm, t0) -> str:
           f"f_cut {float(g.f_cut):.4g}, Ka {_fmt(g.Ka)}, Kp {float(g.Kp[0]):.4g}, Ki {float(g.Ki[0]):.4g}", file=err)
     print(ctrl, file=err)
     deriv = dict(rec.derivation, limits_source=arm.limits_source)
-    if args.no_check:
+    if getattr(args, "no_check", False):
         print("  no check on held-out paths (--no-check)", file=err)
         return gains_to_json(g, controller=rec.controller, derivation=deriv)
     from fdc_jax.control.sizing import sizing_from_dict
+    refined = None
+    if getattr(args, "refine", False):  # a short study on other paths of the arm than the check's: 27 sets around the rule
+        from fdc_jax.studies.sizing_check import best_set, refine_factors, scaled_gains
+        study, grid = check_paths(robot, sizing_from_dict(inp), seed=REFINE_SEED), refine_factors()
+        pick = best_set(check_gains(robot, study, limits, {k: scaled_gains(g, f) for k, f in grid.items()},
+                                    rec.config))
+        if pick is not None:
+            refined = {"pick": pick, "factors": grid[pick], "paths": list(study.names), "paths_info": study.info}
+            print(f"  refined on {len(study.names)} paths of the arm (seed {REFINE_SEED}): {pick}", file=err)
+            g = scaled_gains(g, grid[pick])
     paths = check_paths(robot, sizing_from_dict(inp))
     sets = {"derived": g, "indy7_constants": paper(nv=robot.nv)}  # the paper's gains with the governor
     res = check_gains(robot, paths, limits, sets, rec.config)
@@ -96,4 +111,6 @@ def _derived(args, arm, t0) -> str:
              "note": "held-out paths of the arm built from its model (fdc_jax.studies.sizing_check), not used by "
                      "the rule; indy7_constants: the paper's gains of eq. (23)-(25) with the same governor"}
     print(f"  ({check['seconds']} s)", file=err)
+    if refined is not None:
+        deriv["refined"] = refined  # `rederive` applies the pick's factors
     return gains_to_json(g, controller=rec.controller, derivation=deriv, check=check)

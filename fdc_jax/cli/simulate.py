@@ -70,7 +70,6 @@ def run_simulate(args) -> int:
         else:
             gains = recommended_gains(robot=nominal)  # the paper's gains: the Indy7 at eq. (24), the paper's setting
             gains_source = "the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting"
-        print(f"fdc-jax simulate: gains: {gains_source}", file=sys.stderr)
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
         label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != "none" else "") + \
             (" + NRIC" if args.nric else "")

@@ -128,7 +128,8 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
 
 
 def rederive(derivation: dict) -> Gains:
-    """The gains a `Recommendation.derivation` record describes, rebuilt from its constants and inputs.
+    """The gains a `Recommendation.derivation` record describes, rebuilt from its constants and inputs
+    (and the factors of a --refine pick, where the record has one).
 
     Raises:
       ValueError: for a record of another rule version or with missing fields.
@@ -139,8 +140,12 @@ def rederive(derivation: dict) -> Gains:
     for key in ("constants", "inputs", "dt"):
         if key not in derivation:
             raise ValueError(f"derivation: missing field '{key}'")
-    return sizing.sized_gains(sizing.sizing_from_dict(derivation["inputs"]),
-                              sizing.constants_from_dict(derivation["constants"]), dt=float(derivation["dt"]))
+    gains = sizing.sized_gains(sizing.sizing_from_dict(derivation["inputs"]),
+                               sizing.constants_from_dict(derivation["constants"]), dt=float(derivation["dt"]))
+    if "refined" in derivation:  # `fdc-jax gains --refine`: the study's pick, as factors on a, b0, f_cut
+        from fdc_jax.studies.sizing_check import scaled_gains
+        gains = scaled_gains(gains, derivation["refined"]["factors"])
+    return gains
 
 
 def recommended_gains(limits=None, robot=None) -> Gains:

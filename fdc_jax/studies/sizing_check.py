@@ -94,3 +94,23 @@ def check_gains(robot: Robot, paths: CheckPaths, limits: Limits, gain_sets: dict
         bad = any(r["diverged"] for r in rows.values())
         out[name] = {"paths": rows, "gm_err_mm": None if bad else float(np.exp(np.log(np.maximum(errs, 1e-12)).mean()))}
     return out
+
+
+REFINE_FACTORS = (0.5, 1.0, 2.0)  # times the derived a, b0 and f_cut: a 27-point grid around the rule
+
+
+def refine_factors(factors=REFINE_FACTORS) -> dict[str, dict]:
+    """{name: {"a": fa, "b0": fb, "f_cut": ff}}: the 27 sets around the rule's gains, by their factors."""
+    return {f"a x{fa:g}, b0 x{fb:g}, f_cut x{ff:g}": {"a": fa, "b0": fb, "f_cut": ff}
+            for fa in factors for fb in factors for ff in factors}
+
+
+def scaled_gains(gains: Gains, factors: dict) -> Gains:
+    """`gains` with a, b0 and f_cut times `factors` ({"a": ..., "b0": ..., "f_cut": ...})."""
+    return gains.replace(**{k: getattr(gains, k) * float(factors[k]) for k in ("a", "b0", "f_cut")})
+
+
+def best_set(results: dict) -> str | None:
+    """The name of the set of least geometric-mean error in `check_gains` results (None if all diverged)."""
+    ok = {k: v["gm_err_mm"] for k, v in results.items() if v["gm_err_mm"] is not None}
+    return min(ok, key=ok.get) if ok else None

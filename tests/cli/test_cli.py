@@ -203,7 +203,7 @@ def test_target_outside_the_workspace_runs_to_the_end(files):
     result = json.loads((files / "far.json").read_text())
     assert result["steps"] == T and isinstance(result["diverged"], bool)
     for key, value in result.items():
-        if key in ("controller", "trajectory", "diverged", "model", "site", "limits") or (
+        if key in ("controller", "trajectory", "diverged", "model", "site", "limits", "gains") or (
                 key == "diverged_at_s" and not result["diverged"]):
             continue
         assert np.all(np.isfinite(value)), (key, value)

@@ -64,3 +64,18 @@ def test_the_check_on_held_out_paths(main, tmp_path):
     res = obj["check"]["results"]["derived"]
     assert len(res["paths"]) == len(obj["check"]["paths"]) >= 1
     assert all(not r["diverged"] and r["peak_ratio"] <= obj["controller"]["margin"] + 1e-9 for r in res["paths"].values())
+
+
+@pytest.mark.slow
+def test_refine_keeps_a_pick_the_file_reproduces(main, tmp_path):
+    rc, err = main("gains", "--refine", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "r.json")
+    obj = json.loads((tmp_path / "r.json").read_text())
+    assert rc == 0 and "refined on" in err, err
+    f = obj["derivation"]["refined"]["factors"]
+    assert set(f) == {"a", "b0", "f_cut"} and all(v in (0.5, 1.0, 2.0) for v in f.values())
+    g = gains_from_json(tmp_path / "r.json")
+    for k in FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(rederive(obj["derivation"]), k)), np.asarray(getattr(g, k)),
+                                   rtol=1e-15)
+    rc, err = main("gains", "--refine", "--no-check", "--model", MODELS / "ur5e.xml")
+    assert rc == 2 and "--no-check" in err and len(err.splitlines()) == 1
