@@ -79,3 +79,24 @@ def test_refine_keeps_a_pick_the_file_reproduces(main, tmp_path):
                                    rtol=1e-15)
     rc, err = main("gains", "--refine", "--no-check", "--model", MODELS / "ur5e.xml")
     assert rc == 2 and "--no-check" in err and len(err.splitlines()) == 1
+
+
+def test_simulate_defaults_to_what_gains_recommends(main, tmp_path):
+    import mujoco
+    m = mujoco.MjModel.from_xml_path(str(MODELS / "ur5e.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    quat, T = np.zeros(4), 40
+    mujoco.mju_mat2Quat(quat, d.site_xmat[0])
+    np.savez(tmp_path / "hold.npz", t=0.0005 * np.arange(T), p=np.tile(d.site_xpos[0], (T, 1)),
+             quat=np.tile(quat, (T, 1)), q0=d.qpos.copy())
+    _gains(main, tmp_path / "g.json", "--model", MODELS / "ur5e.xml")
+    runs = {}
+    for name, extra in (("default", []), ("file", ["--gains", tmp_path / "g.json"])):
+        rc, err = main("simulate", "--trajectory", tmp_path / "hold.npz", "--model", MODELS / "ur5e.xml",
+                       "--out", tmp_path / f"{name}.json", *extra)
+        assert rc == 0, err
+        runs[name] = json.loads((tmp_path / f"{name}.json").read_text())
+    assert "OUR sizing rule" in runs["default"]["gains"] and "governor clip" in runs["default"]["controller"]
+    assert runs["default"]["pos_err_mean_mm"] == pytest.approx(runs["file"]["pos_err_mean_mm"], rel=1e-12)
