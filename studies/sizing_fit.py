@@ -3,12 +3,11 @@
     python studies/sizing_fit.py grid --out DIR [--arms indy7,ur5e,panda,iiwa14]   # one vmapped batch per arm
     python studies/sizing_fit.py fit --out DIR                                       # fit, leave-one-arm-out
 
-Per arm and limit scale (1x, 0.5x its limits; eq. (24) for the Indy7): a 2 s and a 1 s straight line
-through a wrist-side singular posture (`singular_line`; posture from a |J|^2 descent over the last joints)
-and a small figure-eight, 2 s each; JD+CFS, clip governor. Judge: the geometric mean over the paths of
-the mean position error (inf if one diverged). `grid`: an (a, b0, f_cut) grid (a x the arm's median |J|,
-the rest the paper's) -> DIR/<arm>.npz. `fit`: c_a, c_b, c_f fitted on the grid landscapes (log-linear
-interpolation) on all arms and leaving each out, the rule's gains rolled out -> DIR/fit.json.
+Per arm at 1x and 0.5x its limits (eq. (24) for the Indy7): `lines_through` a wrist-side singular posture
+(a |J|^2 descent over the last joints) and a figure-eight, JD+CFS with the clip governor; judge = the
+geometric mean over the paths of the mean position error. `grid`: (a, b0, f_cut) sets, a x the arm's median
+|J| -> DIR/<arm>.npz. `fit`: c_a, c_b, c_f on the grid landscapes (log-linear interpolation), on all arms and
+without each; the rule's gains rolled out beside the Indy7-constant gains -> DIR/fit.json.
 """
 
 from __future__ import annotations
@@ -25,25 +24,27 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
-from fdc_jax import load_robot, mode, paper, paper_limits, robot_terms, simulate, trajectories as tj  # noqa: E402
+from fdc_jax import load_robot, mode, paper, paper_limits, robot_terms  # noqa: E402
 from fdc_jax.control import sizing  # noqa: E402
 from fdc_jax.control.limits import load_limits  # noqa: E402
 from fdc_jax.model.ik import home_posture  # noqa: E402
 from fdc_jax.model.robot import singularity_measure  # noqa: E402
+from fdc_jax.studies.sizing_check import lines_through, run_batch  # noqa: E402
 
-ARMS = {"indy7": None, "ur5e": "models/ur5e_limits.json", "panda": "models/panda_limits.json",
-        "iiwa14": "models/iiwa14_limits.json"}
+ARMS = {"indy7": None, **{n: f"models/{n}_limits.json" for n in ("ur5e", "panda", "iiwa14")}}
 SCALES = (1.0, 0.5)
 A_REL = (0.0625, 0.125, 0.25, 0.5, 1.0)  # x median |J|
 B0 = (0.5, 2.0, 8.0, 32.0, 128.0)  # [N m s/rad]
 F_CUT = (100.0, 300.0, 1000.0, 3000.0, 10000.0, 30000.0)  # [N]
 G_MAX = len(A_REL) * len(B0) * len(F_CUT)  # one batch shape for every call: one compile per arm
+FIELDS = ("a", "b0", "f_cut")  # the grid's gains
 CONFIG = mode("JD+CFS", saturation="continuous", governor="clip", margin=0.95)
 
 
 def arm(name):
     robot = load_robot(f"models/{name}.xml", site="tcp", dtype=jnp.float64)
     return robot, paper_limits() if ARMS[name] is None else load_limits(ARMS[name], robot.nv)
+
 
 def wrist_posture(robot, seed=0, n=64, steps=300):
     """sigma_min(J) < 1e-4 reached by moving only the last 3 (6-DOF) or 4 joints, nearest home."""
@@ -54,7 +55,6 @@ def wrist_posture(robot, seed=0, n=64, steps=300):
         g = jnp.where(free, jax.grad(m2)(q), 0.0)
         q = q - 0.05 * jnp.minimum(1.0, 20 * jnp.sqrt(m2(q))) * g / (jnp.linalg.norm(g) + 1e-12)
         return jnp.clip(q, lo + 0.05, hi - 0.05)  # inside the joint ranges
-
     step, q = jax.jit(jax.vmap(descend)), jnp.asarray(np.clip(home_posture(robot) + np.random.default_rng(
         seed).normal(0, 0.4, (n, robot.nv)), lo + 0.05, hi - 0.05))
     for _ in range(steps):
@@ -65,32 +65,17 @@ def wrist_posture(robot, seed=0, n=64, steps=300):
     return np.asarray(q[ok[np.argmin(np.linalg.norm(np.asarray(q)[ok] - home_posture(robot), axis=1))]])
 
 
-def paths(robot, seed=0, tries=8):
-    qs = wrist_posture(robot, seed)
-    for k in range(tries):  # a new joint step d where a line's start is out of reach
-        d = np.deg2rad(np.random.default_rng(1000 * seed + k).uniform(-3, 3, robot.nv))
-        d[-3:] += np.deg2rad(6) * np.sign(d[-3:])
-        specs = [tj.SingularSpec("wrist", qs, d, np.zeros(robot.nv), t0, tm, 1) for t0, tm in ((0, 2.0), (0.5, 1.0))]
-        try:
-            out = [tj.singular_line(robot, s, 2.0) for s in specs]
-        except ValueError:
-            continue
-        out.append(tj.nonsingular(robot, duration=2.0, amplitude=(0.02, 0.0375, 0.01), tilt=(4.0, 2.5)))
-        return tj.stack(out), {"q_singular_deg": np.degrees(qs).tolist(), "d_deg": np.degrees(d).tolist()}
-    raise ValueError(f"no reachable line through {np.degrees(qs).round(2)} deg")
-
-
-@jax.jit
-def batch(robot, trajs, limits, gains):
-    one = lambda g, i: simulate(robot, g, jax.tree_util.tree_map(lambda x: x[i], trajs), CONFIG, limits,
-                                decimation=trajs.t.shape[1])[0]
-    return jax.vmap(lambda g: jax.vmap(lambda i: one(g, i))(jnp.arange(trajs.t.shape[0])))(gains)
+def paths(robot, seed=0):
+    p = lines_through(robot, wrist_posture(robot, seed), seed, "wrist", tries=8)
+    if len(p.names) != 3:
+        raise ValueError(f"no reachable line through {np.round(p.info['q_star_deg'], 2)} deg")
+    return p.trajs, p.info
 
 
 def judge(robot, trajs, limits, gains):
     """Geometric-mean error (inf if any path diverged), per-path errors and peaks, for a list of `Gains`."""
     g = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(gains + gains[:1] * (G_MAX - len(gains))))
-    m, n = jax.device_get(batch(robot, trajs, limits, g)), len(gains)
+    m, n = jax.device_get(run_batch(robot, trajs, limits, g, CONFIG)), len(gains)
     err, div = np.asarray(m.pos_err_mean_mm)[:n], np.asarray(m.diverged)[:n]
     gm = np.where(div.any(1), np.inf, np.exp(np.log(np.maximum(err, 1e-9)).mean(1)))
     return gm, err, np.maximum(m.qd_ratio_max, m.qdd_ratio_max)[:n], div
@@ -102,9 +87,10 @@ def cmd_grid(args):
         (robot, lim), res = arm(name), {}
         s, (trajs, info) = sizing.arm_sizing(robot, lim), paths(robot)
         pts = np.array([(s.measure_quantiles[2] * a, b, f) for a, b, f in itertools.product(A_REL, B0, F_CUT)])
+        sets = [paper(nv=robot.nv).replace(a=jnp.asarray(a), b0=jnp.asarray(b), f_cut=jnp.asarray(f)) for a, b, f in
+                pts]
         for sc in SCALES:
-            gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), [paper(nv=robot.nv).replace(a=jnp.asarray(a), b0=jnp.asarray(b), f_cut=jnp.asarray(f))
-                                                              for a, b, f in pts])
+            gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), sets)
             res.update({f"gm_{sc}": gm, f"err_{sc}": err, f"peak_{sc}": peak, f"div_{sc}": div})
             print(f"{name} x{sc}: best {gm.min():.4g} mm at a, b0, f_cut = {pts[gm.argmin()].round(4)}", flush=True)
         np.savez(Path(args.out) / f"{name}.npz", pts=pts, sizing=json.dumps(s.to_dict()), paths=json.dumps(info), **res)
@@ -121,7 +107,7 @@ def landscape(arm_npz, sc):
 
 def feat(arm_npz, sc):
     """The rule's b0 and f_cut at c_b = c_f = 1 for the arm at limit scale sc."""
-    s = sizing.sizing_from_dict({"m_nric": (d := json.loads(str(arm_npz["sizing"])))["m_home"], **d})
+    s = sizing.sizing_from_dict({"m_nric": (d := json.loads(str(arm_npz["sizing"])))["m_home"], **d})  # pre-m_nric
     v = sizing.sized_values(s._replace(qd_max=s.qd_max * sc, qdd_max=s.qdd_max * sc),
                             sizing.FITTED._replace(b0_scale=1.0, f_cut_scale=1.0))
     return v["b0"], v["f_cut"]
@@ -131,14 +117,14 @@ def fit(data, names):
     """(loss, c_a, c_b, c_f): the worst interpolated log ratio to the grid's best over names x SCALES, least."""
     c = np.array(list(itertools.product(*[np.geomspace(*r, 49) for r in
                                           ((A_REL[0], A_REL[-1]), (1e-3, 1e3), (1e-2, 1e4))])))
-    loss = np.stack([landscape(data[n], sc)(c * [1.0, *feat(data[n], sc)]) for n, sc in itertools.product(names, SCALES)])
+    loss = np.stack([landscape(data[n], sc)(c * [1.0, *feat(data[n], sc)])
+                     for n, sc in itertools.product(names, SCALES)])
     i = int(np.argmin(loss.max(0) + 0.1 * loss.mean(0)))  # the worst arm and scale first, then the mean
     return (float(loss.max(0)[i]), *map(float, c[i]))
 
 
 def cmd_fit(args):
-    out = Path(args.out)
-    names = [n for n in ARMS if (out / f"{n}.npz").is_file()]
+    names = [n for n in ARMS if ((out := Path(args.out)) / f"{n}.npz").is_file()]
     data = {n: dict(np.load(out / f"{n}.npz")) for n in names}
     folds = {"all": fit(data, names), **{f"without_{n}": fit(data, [m for m in names if m != n]) for n in names}}
     rows = []
@@ -152,7 +138,7 @@ def cmd_fit(args):
             gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), list(sets.values()))
             best = float(np.min(data[n][f"gm_{sc}"]))
             for (k, g), v, e, pk, dv in zip(sets.items(), gm, err, peak, div):
-                rows.append({"arm": n, "scale": sc, "gains": k, **{f: float(getattr(g, f)) for f in ("a", "b0", "f_cut")},
+                rows.append({"arm": n, "scale": sc, "gains": k, **{f: float(getattr(g, f)) for f in FIELDS},
                              "gm_mm": float(v), "ratio": float(v) / best, "err_mm": e.tolist(), "peak": pk.tolist()})
                 print(f"{n:7s} x{sc:<4} {k:16s} ratio {v / best:6.3f}  gm {v:.4g} mm  peak {pk.max():.3f}", flush=True)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
@@ -166,5 +152,4 @@ if __name__ == "__main__":
     p.add_argument("cmd", choices=["grid", "fit"])
     p.add_argument("--out", default="studies/results/sizing_fit")
     p.add_argument("--arms", default=",".join(ARMS))
-    a = p.parse_args()
-    (cmd_grid if a.cmd == "grid" else cmd_fit)(a)
+    (cmd_grid if (a := p.parse_args()).cmd == "grid" else cmd_fit)(a)

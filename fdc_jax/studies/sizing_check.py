@@ -39,39 +39,47 @@ class CheckPaths(NamedTuple):
     info: dict  # postures and steps [deg], for the record
 
 
-def check_paths(robot: Robot, s: ArmSizing, seed: int = 1) -> CheckPaths:
-    """Lines of 2 s and 1 s through `s.q_least`, and the figure-eight, all `CHECK_DURATION` long.
+def lines_through(robot: Robot, q_star, seed: int, label: str, tries: int = TRIES) -> CheckPaths:
+    """A 2 s and a 1 s `singular_line` through `q_star` and the small figure-eight, `CHECK_DURATION` each.
 
-    Where no joint step of `TRIES` reaches a line's start, only the figure-eight is returned.
+    The joint step d of the lines is drawn from `seed` (uniform +-`STEP_DEG`, plus `WRIST_DEG` on the
+    last three joints); a new d is drawn where a line's start is out of reach, and where `tries` draws
+    all fail only the figure-eight is returned.
     """
-    qs = np.asarray(s.q_least)
-    out, names, info = [], [], {"q_least_deg": np.degrees(qs).round(4).tolist(), "seed": seed}
-    for k in range(TRIES):
+    qs = np.asarray(q_star, dtype=np.float64)
+    out, names, info = [], [], {"q_star_deg": np.degrees(qs).tolist(), "seed": seed}
+    for k in range(tries):
         d = np.deg2rad(np.random.default_rng(1000 * seed + k).uniform(-STEP_DEG, STEP_DEG, robot.nv))
         d[-3:] += np.deg2rad(WRIST_DEG) * np.sign(d[-3:])
-        specs = [tj.SingularSpec("least |J|", qs, d, np.zeros(robot.nv), 0.0, CHECK_DURATION, 1),
-                 tj.SingularSpec("least |J|", qs, d, np.zeros(robot.nv), CHECK_DURATION / 4, CHECK_DURATION / 2, 1)]
+        specs = [tj.SingularSpec(label, qs, d, np.zeros(robot.nv), 0.0, CHECK_DURATION, 1),
+                 tj.SingularSpec(label, qs, d, np.zeros(robot.nv), CHECK_DURATION / 4, CHECK_DURATION / 2, 1)]
         try:
             out = [tj.singular_line(robot, sp, CHECK_DURATION) for sp in specs]
         except ValueError:
             continue
-        names = ["least-|J| line 2 s", "least-|J| line 1 s"]
-        info["d_deg"] = np.degrees(d).round(4).tolist()
+        names = [f"{label} line 2 s", f"{label} line 1 s"]
+        info["d_deg"] = np.degrees(d).tolist()
         break
     out.append(tj.nonsingular(robot, duration=CHECK_DURATION, amplitude=AMPLITUDE, tilt=TILT))
     names.append("figure-eight 2 s")
     return CheckPaths(tj.stack(out), tuple(names), info)
 
 
+def check_paths(robot: Robot, s: ArmSizing, seed: int = 1) -> CheckPaths:
+    """`lines_through` the drawn posture of least |J| of `s` (near a singular crossing)."""
+    return lines_through(robot, s.q_least, seed, "least-|J|")
+
+
 def _run(robot: Robot, trajs, limits: Limits, gains: Gains, config: ControllerConfig):
-    T = trajs.t.shape[1]
     P = trajs.t.shape[0]
     one = lambda g, i: simulate(robot, g, jax.tree_util.tree_map(lambda x: x[i], trajs), config, limits,
-                                decimation=T)[0]
+                                decimation=trajs.t.shape[1])[0]
     return jax.vmap(lambda g: jax.vmap(lambda i: one(g, i))(jnp.arange(P)))(gains)
 
 
-_run_jit = jax.jit(_run, static_argnames=("config",))
+run_batch = jax.jit(_run, static_argnames=("config",))
+run_batch.__doc__ = """`Metrics` (G, P) of G stacked gain sets on P stacked paths, one jitted batch:
+run_batch(robot, trajs, limits, gains, config)."""
 
 
 def check_gains(robot: Robot, paths: CheckPaths, limits: Limits, gain_sets: dict[str, Gains],
@@ -82,7 +90,7 @@ def check_gains(robot: Robot, paths: CheckPaths, limits: Limits, gain_sets: dict
     |qd_i| / qd_max_i and |qdd_i| / qdd_max_i over the path.
     """
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *gain_sets.values())
-    m = jax.device_get(_run_jit(robot, paths.trajs, limits, stacked, config))
+    m = jax.device_get(run_batch(robot, paths.trajs, limits, stacked, config))
     out = {}
     for g, name in enumerate(gain_sets):
         rows = {}
