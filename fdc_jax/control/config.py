@@ -1,17 +1,18 @@
 """The static configuration of a controller step: modes, time step, backend.
 
 `ControllerConfig` holds what changes the compiled program (each value compiles its own). The mode
-switches are `Literal` types with their choices listed once here and validated once, in
-`ControllerConfig.__post_init__`; `mode()` names the paper's variants.
+switches are `StrEnum`s (their members compare equal to the strings of a TOML file or a call) with
+their choices listed once here, validated and converted once, in `ControllerConfig.__post_init__`;
+`mode()` names the paper's variants.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal, get_args
+from enum import StrEnum
 
-from fdc_jax.model.terms import check_backend
+from fdc_jax.model.terms import Backend, check_backend
 
 # Defaults of the null-space posture term of a redundant arm (fdc_jax.control.nullspace uses them).
 NULL_STIFFNESS = 10.0  # [N m/rad] k of the pull to the rest posture
@@ -20,18 +21,53 @@ NULL_DAMPING = 5.0  # [N m s/rad] d (explicit: stable while dt d / M_ii < 2)
 DT = 0.0005  # [s] control period, 2 kHz (paper section IV)
 JERK_TIME = 0.05  # [s] governor "jerk": an acceleration ramps from 0 to its limit in this time (control.governor)
 
-Impedance = Literal["spd", "explicit"]
-Saturation = Literal["none", "paper", "continuous", "smooth", "constraint", "constraint_smooth"]
-ModeName = Literal["Simple", "JD", "JD+CFS", "FDC"]
-DampingForm = Literal["implicit", "explicit"]
-Start = Literal["rest", "held"]
-Governor = Literal["none", "clip", "scale", "smooth", "jerk"]
-IMPEDANCES: tuple[str, ...] = get_args(Impedance)
-SATURATIONS: tuple[str, ...] = get_args(Saturation)
-MODES: tuple[str, ...] = get_args(ModeName)
-DAMPING_FORMS: tuple[str, ...] = get_args(DampingForm)
-STARTS: tuple[str, ...] = get_args(Start)
-GOVERNORS: tuple[str, ...] = get_args(Governor)
+
+
+class Impedance(StrEnum):
+    SPD = "spd"  # the stable PD, eqs. (10)-(12)
+    EXPLICIT = "explicit"  # the explicit-Euler PD of [12], eq. (22)
+
+
+class Saturation(StrEnum):
+    NONE = "none"
+    PAPER = "paper"  # eq. (18) as printed
+    CONTINUOUS = "continuous"
+    SMOOTH = "smooth"
+    CONSTRAINT = "constraint"  # ours: the largest spring force keeping eq. (3) (control/constraint.py)
+    CONSTRAINT_SMOOTH = "constraint_smooth"
+
+
+class ModeName(StrEnum):
+    SIMPLE = "Simple"
+    JD = "JD"
+    JD_CFS = "JD+CFS"
+    FDC = "FDC"
+
+
+class DampingForm(StrEnum):
+    IMPLICIT = "implicit"
+    EXPLICIT = "explicit"
+
+
+class Start(StrEnum):
+    REST = "rest"
+    HELD = "held"
+
+
+class Governor(StrEnum):  # ours: eq. (3) imposed on the nominal acceleration (control/governor.py)
+    NONE = "none"
+    CLIP = "clip"
+    SCALE = "scale"
+    SMOOTH = "smooth"
+    JERK = "jerk"
+
+
+IMPEDANCES: tuple[str, ...] = tuple(Impedance)
+SATURATIONS: tuple[str, ...] = tuple(Saturation)
+MODES: tuple[str, ...] = tuple(ModeName)
+DAMPING_FORMS: tuple[str, ...] = tuple(DampingForm)
+STARTS: tuple[str, ...] = tuple(Start)
+GOVERNORS: tuple[str, ...] = tuple(Governor)
 CONSTRAINT_SATURATIONS = ("constraint", "constraint_smooth")  # need the limits of eq. (3) in the step
 
 
@@ -79,29 +115,29 @@ def check_dt(dt) -> None:
 class ControllerConfig:
     """Static switches of the FDC step (each value compiles its own program)."""
 
-    impedance: Impedance = "spd"  # "spd" (eqs. 10-12) or "explicit" (eq. 22)
+    impedance: Impedance = Impedance.SPD  # "spd" (eqs. 10-12) or "explicit" (eq. 22)
     joint_damping: bool = True  # selective joint damping, eqs. (16)-(17)
-    saturation: Saturation = "continuous"  # "none", "paper" (eq. 18 as printed), "continuous", "smooth",
+    saturation: Saturation = Saturation.CONTINUOUS  # "none", "paper" (eq. 18 as printed), "continuous", "smooth",
     # "constraint"/"constraint_smooth" (the largest spring force keeping eq. (3), control/constraint.py)
     nric: bool = False  # real plant driven through NRIC (eq. 6), else the nominal plant only
     dt: float = DT  # [s]
-    backend: str = "auto"  # robot-term backend, see fdc_jax.model.terms
+    backend: Backend = Backend.AUTO  # robot-term backend, see fdc_jax.model.terms
     sharpness: float = 8.0  # exponent n of the smooth saturations
     null_stiffness: float = NULL_STIFFNESS  # [N m/rad] self-motion pull to the rest posture (nv > 6)
     null_damping: float = NULL_DAMPING  # [N m s/rad] self-motion damping (nv > 6), control.nullspace
-    damping_form: DampingForm = "implicit"  # eq. (16) at the next velocity, or "explicit" as printed
-    start: Start = "rest"  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
+    damping_form: DampingForm = DampingForm.IMPLICIT  # eq. (16) at the next velocity, or "explicit" as printed
+    start: Start = Start.REST  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
     margin: float = 0.95  # the constraint saturations and the governor keep |qdot|, |qddot| <= margin x eq. (3)
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
-    governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth", "jerk"
+    governor: Governor = Governor.NONE  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth", "jerk"
     jerk_time: float = JERK_TIME  # [s] governor "jerk": time to ramp an acceleration from 0 to margin x qddot_max
 
     def __post_init__(self):
-        check_choice("impedance", self.impedance, IMPEDANCES)
-        check_choice("saturation", self.saturation, SATURATIONS)
-        check_choice("damping form", self.damping_form, DAMPING_FORMS)
-        check_choice("start", self.start, STARTS)
-        check_choice("governor", self.governor, GOVERNORS)
+        for name, kind, enum in (("impedance", "impedance", Impedance), ("saturation", "saturation", Saturation),
+                                 ("damping_form", "damping form", DampingForm), ("start", "start", Start),
+                                 ("governor", "governor", Governor)):
+            check_choice(kind, getattr(self, name), tuple(enum))
+            object.__setattr__(self, name, enum(getattr(self, name)))  # the member: validated once, here
         check_dt(self.dt)
         if not self.sharpness >= 1:
             raise ValueError(f"sharpness must be >= 1, got {self.sharpness}")
@@ -121,6 +157,7 @@ class ControllerConfig:
             if self.saturation == "none":
                 raise ValueError("f_cut_near schedules f_cut, but saturation is 'none'")
         check_backend(self.backend)
+        object.__setattr__(self, "backend", Backend(self.backend))
 
     def replace(self, **fields) -> "ControllerConfig":
         return dataclasses.replace(self, **fields)

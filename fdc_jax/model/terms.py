@@ -15,7 +15,7 @@ Two backends share one interface, `robot_terms(robot, q, qdot, backend=...)`:
 
 from __future__ import annotations
 
-from typing import Literal
+from enum import StrEnum
 
 import jax
 import jax.numpy as jnp
@@ -28,8 +28,15 @@ from fdc_jax.model.robot import FRICTION_VELOCITY, Robot, RobotTerms
 __all__ = ["BACKENDS", "FRICTION_VELOCITY", "forward_dynamics", "passive_torque", "resolve_backend",
            "robot_terms", "spd_solve"]
 
-Backend = Literal["auto", "chain", "mjx"]
-BACKENDS: tuple[Backend, ...] = ("auto", "chain", "mjx")
+
+
+class Backend(StrEnum):
+    AUTO = "auto"  # "chain" on CPU, "mjx" elsewhere
+    CHAIN = "chain"
+    MJX = "mjx"
+
+
+BACKENDS: tuple[Backend, ...] = tuple(Backend)
 
 
 def check_backend(backend: str) -> None:
