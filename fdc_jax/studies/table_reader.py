@@ -1,17 +1,118 @@
-"""Typed, key-checked access to the tables of a study config (TOML or dicts).
+"""A TOML table read into a dataclass of `fdc_jax.studies.config` by pydantic, errors in one line.
 
-`TableReader` is what `fdc_jax.studies.config_reader` reads every table through: it rejects
-unknown keys and values of the wrong type or range with one line that names the key path.
+`TableReader.read` runs pydantic's `TypeAdapter` over the dataclass's own annotations and turns its
+first error into ``study config a.toml: key 'study.dt' must be > 0, got -1``: the key, the value and
+what is allowed (the bound and the field's `description`, the choices, or the field's `Say`).
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
+import enum
+import functools
+import types
+import typing
 from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, TypeAdapter, ValidationError, ValidationInfo
+from pydantic_core import PydanticCustomError
+
+
+@dataclasses.dataclass(frozen=True)
+class Say:
+    """Field metadata: what the field must be, said in place of pydantic's words."""
+
+    text: str
+
+
+def fail(msg: str):
+    """Inside a validator: fail with `msg`, the rest of the line after the key."""
+    raise PydanticCustomError("fdc", msg)
+
+
+def rule(ok, msg: str) -> AfterValidator:
+    """A validator failing with `msg` (its {} the value as a list) unless `ok(value)`."""
+    return AfterValidator(lambda v: v if ok(v) else fail(msg.format(list(v))))
+
+
+def resolve_path(p, info: ValidationInfo):
+    """A file path; a relative one resolved against the config's folder (the validation context)."""
+    if isinstance(p, str) and ("\x00" in p or not p):
+        fail(f"must be a file path (a non-empty string), got {p!r}")
+    try:
+        q = Path(p).expanduser() if isinstance(p, str) else None
+        return p if q is None else str(q if q.is_absolute() else (info.context["base_dir"] / q).resolve())
+    except (RuntimeError, OSError) as exc:
+        fail(f"is not a usable path: {p!r} ({exc})")
+
+
+def per_joint(n: int | None = None):
+    """A validator: one number broadcast to n entries, a list of numbers checked to have n (n None:
+    the context's nv, the arm's joints)."""
+    def check(v, info: ValidationInfo):
+        size, number = n or info.context["nv"], lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        if number(v):
+            return [v] * size
+        if isinstance(v, list) and all(map(number, v)) and len(v) != size:
+            fail(f"must have {size} entries, got {len(v)}")
+        return v
+    return check
+
+
+def _names(cls) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+@functools.cache
+def _adapter(kind) -> TypeAdapter:
+    return TypeAdapter(kind)
+
+
+def _hint(t):
+    """(choices, Say text, description) of a field annotation `t` (None where it has none)."""
+    say = note = None
+    while typing.get_origin(t) in (Annotated, typing.Union, types.UnionType):
+        if typing.get_origin(t) is Annotated:
+            say = next((m.text for m in t.__metadata__ if isinstance(m, Say)), say)
+            note = next((m.description for m in t.__metadata__ if getattr(m, "description", None)), note)
+            t = t.__origin__
+        else:
+            t = next(a for a in typing.get_args(t) if a is not type(None))
+    if isinstance(t, type) and issubclass(t, enum.Enum):
+        return tuple(m.value for m in t), say, note
+    return (typing.get_args(t) if typing.get_origin(t) is Literal else None), say, note
+
+
+_BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"),
+           "less_than_equal": ("le", "<=")}
+_WORDS = {"finite_number": "be finite", "bool_type": "be true or false", "string_type": "be a string",
+          "float_type": "be a number", "int_type": "be an integer", "int_from_float": "be an integer",
+          "enum": "be a string", "literal_error": "be a string"}
+
+
+def _message(err: dict, raw, choices, say, note) -> str:
+    """One pydantic error, as the rest of the line after the key."""
+    kind, ctx = err["type"], err.get("ctx") or {}
+    if kind == "fdc":
+        return err["msg"]
+    if kind == "missing":
+        return f"is required{f': {note}' if note else ''}"
+    if say is not None:
+        return f"{say}, got {raw!r}"
+    if kind in _BOUNDS:
+        return f"must be {_BOUNDS[kind][1]} {ctx[_BOUNDS[kind][0]]:g}{f' ({note})' if note else ''}, got {raw!r}"
+    if kind == "too_short":
+        return "must not be empty"
+    if kind in ("enum", "literal_error") and isinstance(raw, str) and choices:
+        return f"must be one of {', '.join(choices)}, got {raw!r}"
+    if kind in ("tuple_type", "list_type") or (len(err["loc"]) > 1 and kind != "finite_number"):
+        return f"must be a list of numbers, got {raw!r}"
+    return f"must {_WORDS[kind]}, got {raw!r}" if kind in _WORDS else f"is invalid ({err['msg']}), got {raw!r}"
 
 
 class TableReader:
-    """Typed access to a TOML table that remembers the key path and rejects unknown keys."""
+    """Reads the tables of one study config; every error is one line naming the source and key."""
 
     def __init__(self, source: str, base_dir: Path):
         self.source, self.base_dir = source, base_dir
@@ -21,8 +122,8 @@ class TableReader:
         raise ValueError(f"study config {self.source}: key '{key}' {msg}")
 
     def table(self, value, key: str, allowed) -> dict:
-        """`value` (None: empty) checked to be a table with keys in `allowed`."""
-        value = {} if value is None else value
+        """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
+        value, allowed = {} if value is None else value, _names(allowed) if isinstance(allowed, type) else allowed
         if not isinstance(value, dict):
             self.fail(key, f"must be a table, got {type(value).__name__}")
         for k in value:
@@ -30,70 +131,24 @@ class TableReader:
                 self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})")
         return value
 
-    def number(self, t: dict, prefix: str, key: str, default, *, integer=False, positive=False,
-               nonnegative=False, allow_none=False):
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if allow_none and v == "auto":
-            return None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            self.fail(path, f"must be {'an integer' if integer else 'a number'}, got {v!r}")
-        if not math.isfinite(v):
-            self.fail(path, f"must be finite, got {v!r}")
-        if positive and v <= 0:
-            self.fail(path, f"must be > 0, got {v!r}")
-        if nonnegative and v < 0:
-            self.fail(path, f"must be >= 0, got {v!r}")
-        return int(v) if integer else float(v)
-
-    def string(self, t: dict, prefix: str, key: str, default, choices=None):
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if not isinstance(v, str):
-            self.fail(path, f"must be a string, got {v!r}")
-        if choices is not None and v not in choices:
-            self.fail(path, f"must be one of {', '.join(choices)}, got '{v}'")
-        return v
-
-    def boolean(self, t: dict, prefix: str, key: str, default):
-        if key not in t:
-            return default
-        if not isinstance(t[key], bool):
-            self.fail(f"{prefix}.{key}", f"must be true or false, got {t[key]!r}")
-        return t[key]
-
-    def vector(self, t: dict, prefix: str, key: str, default, n=6, nonempty=False, positive=False,
-               nonnegative=False):
-        """A list of numbers (length n, or a scalar broadcast to n when n is not None)."""
-        path = f"{prefix}.{key}"
-        if key not in t:
-            return default
-        v = t[key]
-        if n is not None and isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = [v] * n
-        if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            self.fail(path, f"must be a list of numbers, got {v!r}")
-        if n is not None and len(v) != n:
-            self.fail(path, f"must have {n} entries, got {len(v)}")
-        if nonempty and not v:
-            self.fail(path, "must not be empty")
-        if not all(math.isfinite(x) for x in v):
-            self.fail(path, f"must be finite, got {v!r}")
-        if positive and any(x <= 0 for x in v):
-            self.fail(path, f"must be > 0, got {v!r}")
-        if nonnegative and any(x < 0 for x in v):
-            self.fail(path, f"must be >= 0, got {v!r}")
-        return tuple(float(x) for x in v)
-
-    def path(self, key: str, p) -> str:
-        if not isinstance(p, str) or "\x00" in p or not p:
-            self.fail(key, f"must be a file path (a non-empty string), got {p!r}")
+    def read(self, cls, t: dict, key: str, rename=None, nv: int | None = None, **given):
+        """Table `t` (its keys checked by `table`) at `key` validated into dataclass `cls`: its TOML
+        names mapped to fields by `rename`; `given`, the fields not read from it or their defaults."""
+        rename = rename or {}
+        data = {**given, **{rename.get(k, k): v for k, v in t.items()}}
         try:
-            q = Path(p).expanduser()
-            return str(q if q.is_absolute() else (self.base_dir / q).resolve())
-        except (RuntimeError, OSError) as exc:
-            self.fail(key, f"is not a usable path: {p!r} ({exc})")
+            return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": nv})
+        except ValidationError as exc:  # the first field's error; a list's type before its entries' bounds
+            fields = _names(cls)
+            err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), e["type"] == "fdc", e["type"] in _BOUNDS))
+        name = err["loc"][0]
+        toml = {v: k for k, v in rename.items()}.get(name, name)
+        hint = _hint(typing.get_type_hints(cls, include_extras=True)[name])
+        self.fail(f"{key}.{toml}", _message(err, data.get(name), *hint))
+
+    def value(self, kind, v, key: str):
+        """One value at `key` validated as type `kind`."""
+        try:
+            return _adapter(kind).validate_python(v, context={"base_dir": self.base_dir})
+        except ValidationError as exc:
+            self.fail(key, _message(exc.errors()[0], v, *_hint(kind)))
