@@ -89,7 +89,8 @@ class Study:
     nominal_model: File | None = None  # MJCF or URDF path; None: models/indy7.xml
     real_model: File | None = None  # None: models/indy7_real.xml for the Indy7, else derived (model.real_plant)
     site: Text = "tcp"  # end effector: a site, or a body / URDF link of the nominal (and real) model
-    nv: Int = 6  # joints of the nominal model (read from it, never given; sizes [limits] and [base] Ka, Kp, Ki)
+    nv: Annotated[Int, BeforeValidator(lambda v: fail("is read from the nominal model, not given"))] = 6  # joints
+    # of the nominal model (read from it; sizes [limits] and [base] Ka, Kp, Ki)
 
     def controller(self, **overrides) -> ControllerConfig:
         """The static controller configuration of this study."""

@@ -86,6 +86,7 @@ def _hint(t):
 
 _BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"),
            "less_than_equal": ("le", "<=")}
+_LATER = {"fdc": 1, **dict.fromkeys(_BOUNDS, 2), "too_short": 3}  # a field's type error first, then its rules
 _WORDS = {"finite_number": "be finite", "bool_type": "be true or false", "string_type": "be a string",
           "float_type": "be a number", "int_type": "be an integer", "int_from_float": "be an integer",
           "enum": "be a string", "literal_error": "be a string"}
@@ -97,7 +98,7 @@ def _message(err: dict, raw, choices, say, note) -> str:
     if kind == "fdc":
         return err["msg"]
     if kind == "missing":
-        return f"is required{f': {note}' if note else ''}"
+        return "is required" + (f": {note}" if note else f": one of {', '.join(choices)}" if choices else "")
     if say is not None:
         return f"{say}, got {raw!r}"
     if kind in _BOUNDS:
@@ -131,16 +132,20 @@ class TableReader:
                 self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})")
         return value
 
-    def read(self, cls, t: dict, key: str, rename=None, nv: int | None = None, **given):
-        """Table `t` (its keys checked by `table`) at `key` validated into dataclass `cls`: its TOML
-        names mapped to fields by `rename`; `given`, the fields not read from it or their defaults."""
-        rename = rename or {}
+    def fail_if(self, condition: bool, key: str, msg: str):
+        if condition:
+            self.fail(key, msg)
+
+    def read(self, cls, value, key: str, allowed=None, rename=None, nv: int | None = None, **given):
+        """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
+        `cls`: TOML names mapped to fields by `rename`; `given`, fields not in the table or their defaults."""
+        t, rename = self.table(value, key, cls if allowed is None else allowed), rename or {}
         data = {**given, **{rename.get(k, k): v for k, v in t.items()}}
         try:
             return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": nv})
-        except ValidationError as exc:  # the first field's error; a list's type before its entries' bounds
+        except ValidationError as exc:  # the first field's first error
             fields = _names(cls)
-            err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), e["type"] == "fdc", e["type"] in _BOUNDS))
+            err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _LATER.get(e["type"], 0)))
         name = err["loc"][0]
         toml = {v: k for k, v in rename.items()}.get(name, name)
         hint = _hint(typing.get_type_hints(cls, include_extras=True)[name])
