@@ -22,13 +22,16 @@ DT = 0.0005  # [s] control period, 2 kHz (paper section IV)
 JERK_TIME = 0.05  # [s] governor "jerk": an acceleration ramps from 0 to its limit in this time (control.governor)
 
 
-
 class Impedance(StrEnum):
+    """The impedance law of the nominal plant."""
+
     SPD = "spd"  # the stable PD, eqs. (10)-(12)
     EXPLICIT = "explicit"  # the explicit-Euler PD of [12], eq. (22)
 
 
 class Saturation(StrEnum):
+    """The spring-force saturation, eq. (18) and its variants."""
+
     NONE = "none"
     PAPER = "paper"  # eq. (18) as printed
     CONTINUOUS = "continuous"
@@ -38,6 +41,8 @@ class Saturation(StrEnum):
 
 
 class ModeName(StrEnum):
+    """The paper's controller variants (`mode`)."""
+
     SIMPLE = "Simple"
     JD = "JD"
     JD_CFS = "JD+CFS"
@@ -45,16 +50,22 @@ class ModeName(StrEnum):
 
 
 class DampingForm(StrEnum):
+    """Selective joint damping, eq. (16), at the next velocity or explicit as printed."""
+
     IMPLICIT = "implicit"
     EXPLICIT = "explicit"
 
 
 class Start(StrEnum):
+    """The NRIC integral at t = 0: zero, or the real plant holding q0 (`held_integral`)."""
+
     REST = "rest"
     HELD = "held"
 
 
-class Governor(StrEnum):  # ours: eq. (3) imposed on the nominal acceleration (control/governor.py)
+class Governor(StrEnum):
+    """Ours, not the paper's: eq. (3) imposed on the nominal acceleration (control/governor.py)."""
+
     NONE = "none"
     CLIP = "clip"
     SCALE = "scale"
@@ -68,7 +79,7 @@ MODES: tuple[str, ...] = tuple(ModeName)
 DAMPING_FORMS: tuple[str, ...] = tuple(DampingForm)
 STARTS: tuple[str, ...] = tuple(Start)
 GOVERNORS: tuple[str, ...] = tuple(Governor)
-CONSTRAINT_SATURATIONS = ("constraint", "constraint_smooth")  # need the limits of eq. (3) in the step
+CONSTRAINT_SATURATIONS = (Saturation.CONSTRAINT, Saturation.CONSTRAINT_SMOOTH)  # need eq. (3)'s limits in the step
 
 
 def needs_limits(config: "ControllerConfig") -> bool:
@@ -117,8 +128,8 @@ class ControllerConfig:
 
     impedance: Impedance = Impedance.SPD  # "spd" (eqs. 10-12) or "explicit" (eq. 22)
     joint_damping: bool = True  # selective joint damping, eqs. (16)-(17)
-    saturation: Saturation = Saturation.CONTINUOUS  # "none", "paper" (eq. 18 as printed), "continuous", "smooth",
-    # "constraint"/"constraint_smooth" (the largest spring force keeping eq. (3), control/constraint.py)
+    saturation: Saturation = Saturation.CONTINUOUS  # "paper" is eq. (18) as printed; "constraint"/
+    # "constraint_smooth" the largest spring force keeping eq. (3) (ours, control/constraint.py)
     nric: bool = False  # real plant driven through NRIC (eq. 6), else the nominal plant only
     dt: float = DT  # [s]
     backend: Backend = Backend.AUTO  # robot-term backend, see fdc_jax.model.terms
@@ -129,7 +140,7 @@ class ControllerConfig:
     start: Start = Start.REST  # "rest": NRIC integral zero; "held": the real plant holding q0 (`held_integral`)
     margin: float = 0.95  # the constraint saturations and the governor keep |qdot|, |qddot| <= margin x eq. (3)
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
-    governor: Governor = Governor.NONE  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth", "jerk"
+    governor: Governor = Governor.NONE  # ours: eq. (3) imposed on the nominal acceleration
     jerk_time: float = JERK_TIME  # [s] governor "jerk": time to ramp an acceleration from 0 to margin x qddot_max
 
     def __post_init__(self):

@@ -31,6 +31,8 @@ __all__ = ["BACKENDS", "FRICTION_VELOCITY", "forward_dynamics", "passive_torque"
 
 
 class Backend(StrEnum):
+    """Where the robot terms come from (`robot_terms`)."""
+
     AUTO = "auto"  # "chain" on CPU, "mjx" elsewhere
     CHAIN = "chain"
     MJX = "mjx"

@@ -37,11 +37,11 @@ Tracking = Literal["ratio", "log"]  # tracking term per path: error / ref, or lo
 Schedule = Literal["constant", "cosine", "warmup_cosine"]  # adam's step size over the run (studies.tune._optimizer)
 LineSearchPaths = Literal["batch", "next"]  # which paths judge a line search's trials (studies.tune.make_step)
 Descent = Literal["joint", "common"]  # a step down L, or down the tracking term and the tail together (studies.tune)
-GradientSaturation = Literal["smooth", "exact"]  # what the gradient flows through: a smooth surrogate, or the judged one
+GradientSaturation = Literal["smooth", "exact"]  # what the gradient flows through: a smooth surrogate, or the judged
 VARIABLES, TUNABLE, DESIGNS, SCALES = get_args(Variable), get_args(Tunable), get_args(DesignKind), get_args(Scale)
-BUILTIN_PATHS, DTYPES, CONSTRAINTS, AGGREGATES = get_args(BuiltinPath), get_args(DType), get_args(Constraint), get_args(Aggregate)
-TRACKINGS, SCHEDULES, LINE_SEARCH_PATHS = get_args(Tracking), get_args(Schedule), get_args(LineSearchPaths)
-DESCENTS, GRADIENT_SATURATIONS = get_args(Descent), get_args(GradientSaturation)
+BUILTIN_PATHS, DTYPES, CONSTRAINTS, DESCENTS = (get_args(t) for t in (BuiltinPath, DType, Constraint, Descent))
+AGGREGATES, TRACKINGS, SCHEDULES = get_args(Aggregate), get_args(Tracking), get_args(Schedule)
+LINE_SEARCH_PATHS, GRADIENT_SATURATIONS = get_args(LineSearchPaths), get_args(GradientSaturation)
 _NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
 # The field types of a TOML file: strict (no "1" for 1, no 1 for true), finite, bounded.

@@ -16,7 +16,8 @@ from pydantic import Field
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import Axis, BaseGains, Design, File, LimitSpec, ModelVariants, Points, Real, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig, TuneSettings, VARIABLES, _NONNEGATIVE
+from fdc_jax.studies.config import (_NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
+                                    Points, Real, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig, TuneSettings)
 from fdc_jax.studies.table_reader import TableReader, rule
 
 

@@ -35,6 +35,10 @@ def _with(base: dict, path: str, value) -> dict:
     return cfg
 
 
+def _keys(cls) -> str:
+    return ", ".join(cls.__dataclass_fields__)
+
+
 MESSAGES = [  # (base, key path, value, the message after "study config a.toml: ")
     (SWEEP, "study.dt", "fast", "key 'study.dt' must be a number, got 'fast'"),
     (SWEEP, "study.dt", -1, "key 'study.dt' must be > 0, got -1"),
@@ -43,13 +47,13 @@ MESSAGES = [  # (base, key path, value, the message after "study config a.toml: 
     (SWEEP, "study.seed", 1.5, "key 'study.seed' must be an integer, got 1.5"),
     (SWEEP, "study.mode", "PD", "key 'study.mode' must be one of Simple, JD, JD+CFS, FDC, got 'PD'"),
     (SWEEP, "study.governor", 5, "key 'study.governor' must be a string, got 5"),
-    (SWEEP, "study.speed", 2, "key 'study.speed' is unknown (expected one of: " + ", ".join(Study.__dataclass_fields__) + ")"),
+    (SWEEP, "study.speed", 2, f"key 'study.speed' is unknown (expected one of: {_keys(Study)})"),
     (SWEEP, "study.nv", 7, "key 'study.nv' is read from the nominal model, not given"),
     (SWEEP, "study.real_model", 2, "key 'study.real_model' must be a file path (a non-empty string), got 2"),
     (SWEEP, "base.K", [1.0, 2.0], "key 'base.K' must have 6 entries, got 2"),
     (SWEEP, "base.Ka", ["wrist"], "key 'base.Ka' must be a list of numbers, got ['wrist']"),
     (SWEEP, "base.D", [-1.0] * 6, "key 'base.D' must be > 0, got [-1.0, -1.0, -1.0, -1.0, -1.0, -1.0]"),
-    (SWEEP, "base.bogus", 1, "key 'base.bogus' is unknown (expected one of: " + ", ".join(BaseGains.__dataclass_fields__) + ")"),
+    (SWEEP, "base.bogus", 1, f"key 'base.bogus' is unknown (expected one of: {_keys(BaseGains)})"),
     (SWEEP, "vary.f_cut.range", [200.0, 20.0], "key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]"),
     (SWEEP, "vary.f_cut.range", [], "key 'vary.f_cut.range' must be [lo, hi], got []"),
     (SWEEP, "vary.f_cut.scale", "cubic", "key 'vary.f_cut.scale' must be one of linear, log, got 'cubic'"),
@@ -58,9 +62,12 @@ MESSAGES = [  # (base, key path, value, the message after "study config a.toml: 
     (SWEEP, "design.n", 0, "key 'design.n' must be > 0, got 0"),
     (SWEEP, "trajectories.builtin", ["wrist", "knee"],
      "key 'trajectories.builtin' must be a list of wrist, elbow, shoulder, got ['wrist', 'knee']"),
-    (SWEEP, "trajectories.builtin", ["wrist", "wrist"], "key 'trajectories.builtin' lists a path twice: ['wrist', 'wrist']"),
-    (SWEEP, "trajectories.files", [0.0, 1.0], "key 'trajectories.files' must be a list of file paths, got [0.0, 1.0]"),
-    (SWEEP, "trajectories.random", {"seed": 1}, "key 'trajectories.random.n' is required (number of random singular paths)"),
+    (SWEEP, "trajectories.builtin", ["wrist", "wrist"],
+     "key 'trajectories.builtin' lists a path twice: ['wrist', 'wrist']"),
+    (SWEEP, "trajectories.files", [0.0, 1.0],
+     "key 'trajectories.files' must be a list of file paths, got [0.0, 1.0]"),
+    (SWEEP, "trajectories.random", {"seed": 1},
+     "key 'trajectories.random.n' is required (number of random singular paths)"),
     (SWEEP, "models.payload_kg", [], "key 'models.payload_kg' must not be empty"),
     (SWEEP, "models.apply_to", "real", "key 'models.apply_to' = 'real' needs study.nric = true (without NRIC the real "
                                        "plant is not simulated)"),
@@ -71,11 +78,15 @@ MESSAGES = [  # (base, key path, value, the message after "study config a.toml: 
     (TUNE, "tune.epochs", 0, "key 'tune.epochs' must be > 0, got 0"),
     (TUNE, "tune.sharpness", 0.5, "key 'tune.sharpness' must be >= 1, got 0.5"),
     (TUNE, "tune.margin", 1.5, "key 'tune.margin' must be < 1 (limits shrink to (1 - margin) x eq. (3)), got 1.5"),
-    (TUNE, "tune.constraint", "barrier", "key 'tune.constraint' must be one of penalty, augmented_lagrangian, got 'barrier'"),
-    (TUNE, "tune.line_search_keep_inside", "next", "key 'tune.line_search_keep_inside' must be true or false, got 'next'"),
-    (TUNE, "tune.bogus", 1, "key 'tune.bogus' is unknown (expected one of: " + ", ".join(TuneSettings.__dataclass_fields__) + ")"),
-    (TUNE, "holdout.payload_kg", [2.0, 1.0], "key 'holdout.payload_kg' must be [lo, hi] with 0 <= lo <= hi [kg], got [2.0, 1.0]"),
-    (TUNE, "train.payload_kg", [0.0, 1.0], "key 'train.payload_kg' needs study.nric = true (the payload is the real plant's)"),
+    (TUNE, "tune.constraint", "barrier",
+     "key 'tune.constraint' must be one of penalty, augmented_lagrangian, got 'barrier'"),
+    (TUNE, "tune.line_search_keep_inside", "next",
+     "key 'tune.line_search_keep_inside' must be true or false, got 'next'"),
+    (TUNE, "tune.bogus", 1, f"key 'tune.bogus' is unknown (expected one of: {_keys(TuneSettings)})"),
+    (TUNE, "holdout.payload_kg", [2.0, 1.0],
+     "key 'holdout.payload_kg' must be [lo, hi] with 0 <= lo <= hi [kg], got [2.0, 1.0]"),
+    (TUNE, "train.payload_kg", [0.0, 1.0],
+     "key 'train.payload_kg' needs study.nric = true (the payload is the real plant's)"),
 ]
 
 
