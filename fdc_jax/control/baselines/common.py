@@ -13,11 +13,16 @@ from fdc_jax.control.config import DT, STARTS, Start, check_choice, check_dt
 from fdc_jax.control.controller import StepLog
 from fdc_jax.control.impedance import pose_error
 from fdc_jax.control.nric import follow_reference, held_integral
+from fdc_jax.control.nullspace import has_null_space, null_space_projector_T, posture_torque
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model.robot import Robot, RobotTerms
 from fdc_jax.model.terms import check_backend, robot_terms
 
 PLANTS = ("real", "nominal")
+# Self-motion of a redundant arm (nv > 6) in the velocity-level peers: the pull of
+# `fdc_jax.control.nullspace.posture_torque` read as a joint velocity, -k (q - q_rest), k in 1/s.
+# 1 1/s: the posture error decays in about a second, a decade below the 10 1/s task loops.
+NULL_GAIN = 1.0  # [1/s]
 
 
 class _Replace:
@@ -36,6 +41,7 @@ class BaselineConfig:
     internal_dt: float = 0.02  # [s] JT: virtual-model step, independent of dt (as cartesian_controllers)
     iterations: int = 10  # JT: virtual-model steps per control period
     start: Start = "rest"  # "held": the real plant starts holding q0, like ControllerConfig.start
+    null_gain: float = NULL_GAIN  # [1/s] self-motion pull to the rest posture q0 (nv > 6 only), ours
 
     def __post_init__(self):
         check_dt(self.dt)
@@ -43,6 +49,8 @@ class BaselineConfig:
         if not (self.internal_dt > 0 and math.isfinite(self.internal_dt)):
             raise ValueError(f"internal_dt must be a finite positive time step [s], got {self.internal_dt}")
         check_backend(self.backend)
+        if not (self.null_gain >= 0 and math.isfinite(self.null_gain)):
+            raise ValueError(f"null_gain must be a finite gain >= 0 [1/s], got {self.null_gain}")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
             raise ValueError(f"iterations must be a positive integer, got {self.iterations!r}")
 
@@ -60,10 +68,11 @@ class TrackingState(NamedTuple):
     qr: jax.Array  # (nv,) real-plant joint angles (a copy of q without a real plant)
     qdr: jax.Array  # (nv,) real-plant joint velocities
     integral: jax.Array  # (nv,) NRIC integral of q_ref - q_r [rad s]
+    q_rest: jax.Array | None = None  # (nv,) rest posture of the null-space term (nv > 6): q0
 
 
 def init_tracking_state(q0: jax.Array) -> TrackingState:
-    """Reference and real plant at rest at q0; integrals and the JT memory zero.
+    """Reference and real plant at rest at q0 (also the rest posture); integrals and the JT memory zero.
 
     Args:
       q0: (nv,) start posture [rad].
@@ -72,7 +81,7 @@ def init_tracking_state(q0: jax.Array) -> TrackingState:
       The `TrackingState`.
     """
     z = jnp.zeros_like(q0)
-    return TrackingState(q=q0, qd=z, v=z, e_prev=jnp.zeros(6, q0.dtype), qr=q0, qdr=z, integral=z)
+    return TrackingState(q=q0, qd=z, v=z, e_prev=jnp.zeros(6, q0.dtype), qr=q0, qdr=z, integral=z, q_rest=q0)
 
 
 def tracking_init(nominal: Robot, real: Robot | None, gains, config: BaselineConfig):
@@ -96,6 +105,49 @@ def tracking_init(nominal: Robot, real: Robot | None, gains, config: BaselineCon
             state = state._replace(integral=held_integral(nominal, real, q0, gains.Ka, gains.Ki, config.backend))
         return state
     return init
+
+
+def pseudo_inverse_solve(J, u) -> jax.Array:
+    """x = J^+ u: J^{-1} u by a plain solve for a square J (nv = 6), else J^T (J J^T)^{-1} u.
+
+    The Moore-Penrose inverse of a full-row-rank 6 x nv Jacobian: the least-norm joint velocity.
+    Neither is damped: both blow up at a singularity (the behaviour of the undamped peers). The
+    branch is on the static shape, so a 6-joint arm runs exactly the plain solve.
+
+    Args:
+      J: (6, nv) Jacobian.
+      u: (6,) task vector.
+
+    Returns:
+      (nv,) x.
+    """
+    if not has_null_space(J):
+        return jnp.linalg.solve(J, u)
+    return J.T @ jnp.linalg.solve(J @ J.T, u)
+
+
+def null_space_velocity(J, q, q_rest, k) -> jax.Array:
+    """N (-k (q - q_rest)): the posture pull of FDC's null-space term, as a joint velocity [rad/s].
+
+    .. math::
+        \\dot q_N = N \\dot q_0, \\quad \\dot q_0 = -k (q - q_{rest}), \\quad N = I - J^+ J
+
+    N is `fdc_jax.control.nullspace.null_space_projector_T` with the identity metric (M = I: the
+    kinematic projector, J^+ the pseudo-inverse, with its relative floor near a singularity), so
+    J qd_N = 0: the term moves no task coordinate. Ours (the paper's arm has no null space); only
+    for nv > 6 (callers skip it statically otherwise).
+
+    Args:
+      J: (6, nv) Jacobian.
+      q: (nv,) joint angles [rad].
+      q_rest: (nv,) rest posture [rad].
+      k: () pull [1/s].
+
+    Returns:
+      (nv,) qd_N [rad/s].
+    """
+    eye = jnp.eye(J.shape[1], dtype=J.dtype)
+    return null_space_projector_T(J, eye).T @ posture_torque(q, jnp.zeros_like(q), q_rest, k, 0.0)
 
 
 def task_rates(target: TargetSample) -> tuple[jax.Array, jax.Array]:

@@ -12,10 +12,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fdc_jax.control.baselines.common import BaselineConfig, TrackingState, _Replace, tracking_init, task_rates, track_reference
+from fdc_jax.control.baselines.common import (BaselineConfig, TrackingState, _Replace, null_space_velocity, tracking_init,
+                                              task_rates, track_reference)
 from fdc_jax.control.config import DT
 from fdc_jax.control.controller import Controller, StepLog
-from fdc_jax.control.gains import NRIC_KA, NRIC_KI, NRIC_KP, NV, _vec, pytree_dataclass
+from fdc_jax.control.gains import NV, TASK_DIM, _vec, nric_defaults, pytree_dataclass
+from fdc_jax.control.nullspace import has_null_space
 from fdc_jax.control.impedance import pose_error
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model.robot import Robot
@@ -37,23 +39,24 @@ class DLSGains(_Replace):
     K_ik: jax.Array  # (6,) closed-loop IK gain on the pose error [1/s]
     lam: jax.Array  # () damping lambda (constant) or lambda_max (adaptive), in J's units [m]
     w0: jax.Array  # () manipulability below which the adaptive damping acts [m^3]
-    Ka: jax.Array  # (6,) NRIC gain [N m s/rad] (eq. 6)
-    Kp: jax.Array  # (6,) NRIC proportional [1/s]
-    Ki: jax.Array  # (6,) NRIC integral [1/s^2]
+    Ka: jax.Array  # (nv,) NRIC gain [N m s/rad] (eq. 6)
+    Kp: jax.Array  # (nv,) NRIC proportional [1/s]
+    Ki: jax.Array  # (nv,) NRIC integral [1/s^2]
 
 
-def make_dls_gains(K_ik=DLS_K_IK, lam=DLS_LAMBDA, w0=DLS_ADAPTIVE_W0, Ka=NRIC_KA, Kp=NRIC_KP,
-                   Ki=NRIC_KI, dt: float = DT) -> DLSGains:
+def make_dls_gains(K_ik=DLS_K_IK, lam=DLS_LAMBDA, w0=DLS_ADAPTIVE_W0, Ka=None, Kp=None,
+                   Ki=None, dt: float = DT, nv: int = NV) -> DLSGains:
     """Validated `DLSGains`. lam = 0 is the plain (pseudo-)inverse. Needs dt K_ik < 2 (stable CLIK).
 
     Args:
       K_ik: (6,) or one value, closed-loop IK gain on the pose error [1/s].
       lam: () damping lambda (constant) or lambda_max (adaptive), in J's units [m].
       w0: () manipulability below which the adaptive damping acts [m^3].
-      Ka: (6,) or one value, NRIC gain [N m s/rad] (eq. 6).
-      Kp: (6,) or one value, NRIC proportional [1/s].
-      Ki: (6,) or one value, NRIC integral [1/s^2].
+      Ka: (nv,) or one value, NRIC gain [N m s/rad] (eq. 6); None: `nric_defaults(nv)`.
+      Kp: (nv,) or one value, NRIC proportional [1/s]; None: `nric_defaults(nv)`.
+      Ki: (nv,) or one value, NRIC integral [1/s^2]; None: `nric_defaults(nv)`.
       dt: control period [s].
+      nv: joints of the arm.
 
     Returns:
       The `DLSGains`.
@@ -62,12 +65,14 @@ def make_dls_gains(K_ik=DLS_K_IK, lam=DLS_LAMBDA, w0=DLS_ADAPTIVE_W0, Ka=NRIC_KA
       ValueError: naming the field for wrong shapes, non-finite or out-of-range values, and for
         dt K_ik >= 2.
     """
-    K_ik = _vec("K_ik", K_ik, NV)
+    ka, kp, ki = nric_defaults(nv)
+    Ka, Kp, Ki = (ka if Ka is None else Ka), (kp if Kp is None else Kp), (ki if Ki is None else Ki)
+    K_ik = _vec("K_ik", K_ik, TASK_DIM)
     if np.any(dt * np.asarray(K_ik) >= 2):
         raise ValueError(f"gain 'K_ik' must satisfy dt*K_ik < 2 at dt = {dt}, got {np.asarray(K_ik).tolist()}")
     return DLSGains(K_ik=K_ik, lam=_vec("lam", lam, None, allow_zero=True), w0=_vec("w0", w0, None),
-                    Ka=_vec("Ka", Ka, NV, allow_zero=True), Kp=_vec("Kp", Kp, NV, allow_zero=True),
-                    Ki=_vec("Ki", Ki, NV, allow_zero=True))
+                    Ka=_vec("Ka", Ka, nv, allow_zero=True), Kp=_vec("Kp", Kp, nv, allow_zero=True),
+                    Ki=_vec("Ki", Ki, nv, allow_zero=True))
 
 
 def manipulability_damping(w, lam_max, w0) -> jax.Array:
@@ -111,7 +116,9 @@ def dls_step(nominal: Robot, real: Robot | None, gains: DLSGains, config: Baseli
         \\quad q_{ref} \\leftarrow q_{ref} + \\Delta t\\, \\dot q_{ref},
         \\quad \\ddot q_{ref} = (\\dot q_{ref,t} - \\dot q_{ref,t-1}) / \\Delta t
 
-    with J, e at q_ref and lambda^2 constant or `manipulability_damping` (config.adaptive).
+    with J, e at q_ref and lambda^2 constant or `manipulability_damping` (config.adaptive). For
+    nv > 6 the damped pseudo-inverse leaves the self-motion free; ours, as FDC's null-space term,
+    the posture pull `null_space_velocity` (rest posture q0, config.null_gain) is added to qd_ref.
 
     Args:
       nominal: the nominal arm.
@@ -132,6 +139,8 @@ def dls_step(nominal: Robot, real: Robot | None, gains: DLSGains, config: Baseli
     else:
         lam2 = gains.lam**2
     qd_ref = damped_least_squares(t.J, pd_des + gains.K_ik * e, lam2)
+    if has_null_space(t.J):
+        qd_ref = qd_ref + null_space_velocity(t.J, state.q, state.q_rest, config.null_gain)
     qdd_ref = (qd_ref - state.qd) / config.dt
     (qr, qdr, integral), log = track_reference(nominal, real, gains, config, state, state.q, qd_ref, qdd_ref, target)
     q_next = state.q + config.dt * qd_ref
@@ -140,30 +149,32 @@ def dls_step(nominal: Robot, real: Robot | None, gains: DLSGains, config: Baseli
     return state._replace(q=q_next, qd=qd_ref, qr=qr, qdr=qdr, integral=integral), log
 
 
-def default_dls_gains(plant: str = "real", dt: float = DT) -> DLSGains:
+def default_dls_gains(plant: str = "real", dt: float = DT, robot: Robot | None = None) -> DLSGains:
     """Default gains, constant damping lambda = DLS_LAMBDA (the same for either plant).
 
     Args:
       plant: "real" or "nominal" (unused: the same gains).
       dt: control period [s].
+      robot: the arm, for its nv (default: 6 joints, eq. (25)'s NRIC gains).
 
     Returns:
       The `DLSGains`.
     """
-    return make_dls_gains(lam=DLS_LAMBDA, dt=dt)
+    return make_dls_gains(lam=DLS_LAMBDA, dt=dt, nv=NV if robot is None else robot.nv)
 
 
-def default_dls_adaptive_gains(plant: str = "real", dt: float = DT) -> DLSGains:
+def default_dls_adaptive_gains(plant: str = "real", dt: float = DT, robot: Robot | None = None) -> DLSGains:
     """Default gains, adaptive damping up to DLS_ADAPTIVE_LAMBDA_MAX below w0 = DLS_ADAPTIVE_W0.
 
     Args:
       plant: "real" or "nominal" (unused: the same gains).
       dt: control period [s].
+      robot: the arm, for its nv (default: 6 joints, eq. (25)'s NRIC gains).
 
     Returns:
       The `DLSGains`.
     """
-    return make_dls_gains(lam=DLS_ADAPTIVE_LAMBDA_MAX, w0=DLS_ADAPTIVE_W0, dt=dt)
+    return make_dls_gains(lam=DLS_ADAPTIVE_LAMBDA_MAX, w0=DLS_ADAPTIVE_W0, dt=dt, nv=NV if robot is None else robot.nv)
 
 
 def dls(nominal: Robot, real: Robot | None = None, gains: DLSGains | None = None,
@@ -179,7 +190,7 @@ def dls(nominal: Robot, real: Robot | None = None, gains: DLSGains | None = None
     Returns:
       The `Controller(init, step, dt)`.
     """
-    gains = default_dls_gains(plant="nominal" if real is None else "real") if gains is None else gains
+    gains = default_dls_gains(plant="nominal" if real is None else "real", robot=nominal) if gains is None else gains
     config = BaselineConfig() if config is None else config
     return Controller(init=tracking_init(nominal, real, gains, config), step=functools.partial(dls_step, nominal, real, gains, config), dt=config.dt)
 
@@ -197,6 +208,6 @@ def dls_adaptive(nominal: Robot, real: Robot | None = None, gains: DLSGains | No
     Returns:
       The `Controller(init, step, dt)`.
     """
-    gains = default_dls_adaptive_gains(plant="nominal" if real is None else "real") if gains is None else gains
+    gains = default_dls_adaptive_gains(plant="nominal" if real is None else "real", robot=nominal) if gains is None else gains
     config = BaselineConfig(adaptive=True) if config is None else config
     return Controller(init=tracking_init(nominal, real, gains, config), step=functools.partial(dls_step, nominal, real, gains, config), dt=config.dt)

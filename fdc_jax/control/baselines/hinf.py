@@ -17,9 +17,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fdc_jax.control.baselines.common import BaselineConfig, _Replace, no_reshaping, task_rates
+from fdc_jax.control.baselines.common import (BaselineConfig, _Replace, no_reshaping, null_space_velocity,
+                                              pseudo_inverse_solve, task_rates)
 from fdc_jax.control.controller import Controller, StepLog
-from fdc_jax.control.gains import NRIC_KA, NV, _vec, pytree_dataclass
+from fdc_jax.control.gains import NRIC_KA, NV, TASK_DIM, _vec, nric_defaults, pytree_dataclass
+from fdc_jax.control.nullspace import has_null_space
 from fdc_jax.control.impedance import pose_error
 from fdc_jax.control.plants import real_plant_step
 from fdc_jax.control.targets import TargetSample
@@ -38,23 +40,26 @@ HINF_KP = 10.0  # [1/s]
 # the explicit step unstable (dt K / M_ii = 500 >> 2), so K = 200 1/s * diag M_n(home).
 HINF_K_REAL = NRIC_KA
 HINF_K_NOMINAL = (231.0, 655.0, 165.0, 36.7, 13.0, 0.12)  # [N m s/rad]
+# Another arm's nominal-plant K: the same rule, HINF_K_RATE * diag M_n at its home posture (ours).
+HINF_K_RATE = 200.0  # [1/s]
 
 @pytree_dataclass
 class HinfGains(_Replace):
     """H-infinity PID, eqs. (26)-(27); diagonal matrices as their diagonals."""
 
-    K: jax.Array  # (6,) joint gain on qd_ref - qd [N m s/rad] (eq. 26)
+    K: jax.Array  # (nv,) joint gain on qd_ref - qd [N m s/rad] (eq. 26)
     Kp: jax.Array  # (6,) task-space proportional [1/s] (eq. 27)
     Ki: jax.Array  # (6,) task-space integral [1/s^2] (eq. 27)
 
 
-def make_hinf_gains(Kp=HINF_KP, Ki=None, K=HINF_K_REAL) -> HinfGains:
+def make_hinf_gains(Kp=HINF_KP, Ki=None, K=HINF_K_REAL, nv: int = NV) -> HinfGains:
     """Validated `HinfGains`; Ki defaults to the critically damped Kp^2 / 4.
 
     Args:
       Kp: (6,) or one value, task-space proportional [1/s] (eq. 27).
       Ki: (6,) or one value, task-space integral [1/s^2] (eq. 27), or None for Kp^2 / 4.
-      K: (6,) or one value, joint gain on qd_ref - qd [N m s/rad] (eq. 26).
+      K: (nv,) or one value, joint gain on qd_ref - qd [N m s/rad] (eq. 26).
+      nv: joints of the arm.
 
     Returns:
       The `HinfGains`.
@@ -63,12 +68,12 @@ def make_hinf_gains(Kp=HINF_KP, Ki=None, K=HINF_K_REAL) -> HinfGains:
       ValueError: naming the field for wrong shapes, non-finite or non-positive values, and for
         Kp^2 <= 2 Ki (the stability condition of the H-infinity PID [22]).
     """
-    Kp = _vec("Kp", Kp, NV)
-    Ki = Kp**2 / 4 if Ki is None else _vec("Ki", Ki, NV, allow_zero=True)
+    Kp = _vec("Kp", Kp, TASK_DIM)
+    Ki = Kp**2 / 4 if Ki is None else _vec("Ki", Ki, TASK_DIM, allow_zero=True)
     if np.any(np.asarray(Kp) ** 2 <= 2 * np.asarray(Ki)):
         raise ValueError(f"gain 'Ki' must satisfy Kp^2 > 2 Ki, got Kp^2/Ki = "
                          f"{(np.asarray(Kp) ** 2 / np.asarray(Ki)).round(3).tolist()}")
-    return HinfGains(K=_vec("K", K, NV), Kp=Kp, Ki=jnp.asarray(Ki))
+    return HinfGains(K=_vec("K", K, nv), Kp=Kp, Ki=jnp.asarray(Ki))
 
 
 class HinfState(NamedTuple):
@@ -77,10 +82,11 @@ class HinfState(NamedTuple):
     q: jax.Array  # (nv,) plant joint angles [rad]
     qd: jax.Array  # (nv,) plant joint velocities [rad/s]
     integral: jax.Array  # (6,) int e dt [m s] x3, [rad s] x3
+    q_rest: jax.Array | None = None  # (nv,) rest posture of the null-space term (nv > 6): q0
 
 
 def init_hinf_state(q0: jax.Array) -> HinfState:
-    """Plant at rest at q0, integral zero.
+    """Plant at rest at q0 (also the rest posture), integral zero.
 
     Args:
       q0: (nv,) start posture [rad].
@@ -88,7 +94,7 @@ def init_hinf_state(q0: jax.Array) -> HinfState:
     Returns:
       The `HinfState`.
     """
-    return HinfState(q=q0, qd=jnp.zeros_like(q0), integral=jnp.zeros(6, q0.dtype))
+    return HinfState(q=q0, qd=jnp.zeros_like(q0), integral=jnp.zeros(6, q0.dtype), q_rest=q0)
 
 
 def held_hinf_integral(nominal: Robot, real: Robot, gains: HinfGains, q0: jax.Array, backend: str = "auto"):
@@ -96,7 +102,9 @@ def held_hinf_integral(nominal: Robot, real: Robot, gains: HinfGains, q0: jax.Ar
 
     At rest on the target, eq. (26) leaves tau = g_n + K J^{-1} Ki int e; it holds the real plant
     when that equals g_r(q0): int e = J(q0) K^{-1} (g_r - g_n) / Ki (the held start of
-    `fdc_jax.control.nric.held_integral`, through the task-space integral).
+    `fdc_jax.control.nric.held_integral`, through the task-space integral). For nv > 6, J^+ takes
+    J^{-1}'s place and only the part of K^{-1} (g_r - g_n) in J's row space is held (the
+    null-space part is not reachable through a task-space integral).
 
     Args:
       nominal: the nominal arm (the controller's model).
@@ -199,6 +207,9 @@ def hinf_step(nominal: Robot, real: Robot | None, gains: HinfGains, config: Base
     qd_ref = J^{-1} pd_ref and qdd_ref = J^{-1} (pdd_ref - Jdot qd_ref) by plain solves (eq. 27
     prints J^{-1} pdd_ref - Jdot qd_ref; the form here is the derivative of J qd_ref = pd_ref). The
     controller knows only the nominal model; the plant is `real` if given, else the nominal model.
+    For nv > 6, J^{-1} becomes the (undamped) pseudo-inverse J^+ (`pseudo_inverse_solve`) and, ours
+    as FDC's null-space term, qd_ref gains the posture pull `null_space_velocity` (rest posture q0,
+    config.null_gain), which K then drives the plant along.
 
     Args:
       nominal: the nominal arm.
@@ -215,8 +226,10 @@ def hinf_step(nominal: Robot, real: Robot | None, gains: HinfGains, config: Base
     tn, Jdot = terms_and_jacobian_rate(nominal, state.q, state.qd, bk)
     e, edot = pose_error(target, tn, state.qd)
     pd_ref, pdd_ref = task_reference(target, e, edot, state.integral, gains.Kp, gains.Ki)
-    qd_ref = jnp.linalg.solve(tn.J, pd_ref)
-    qdd_ref = jnp.linalg.solve(tn.J, pdd_ref - Jdot @ qd_ref)
+    qd_ref = pseudo_inverse_solve(tn.J, pd_ref)
+    qdd_ref = pseudo_inverse_solve(tn.J, pdd_ref - Jdot @ qd_ref)
+    if has_null_space(tn.J):
+        qd_ref = qd_ref + null_space_velocity(tn.J, state.q, state.q_rest, config.null_gain)
     C_qd_ref = coriolis_matrix_times(nominal, state.q, state.qd, qd_ref, bk)
     tau = hinf_pid_torque(tn, C_qd_ref, qd_ref, qdd_ref, state.qd, gains.K)
 
@@ -227,19 +240,31 @@ def hinf_step(nominal: Robot, real: Robot | None, gains: HinfGains, config: Base
     b, sat = no_reshaping(tp)
     log = StepLog(q=state.q, qd=state.qd, qdd=qdd, q_n=state.q, qd_n=qd_ref, qdd_n=qdd_ref, e_pos=e_p[:3],
                   e_rot=e_p[3:], det_J=tp.det_J, tau=tau, b=b, sat=sat, gov=jnp.zeros_like(sat))
-    return HinfState(q_next, qd_next, state.integral + dt * e), log
+    return state._replace(q=q_next, qd=qd_next, integral=state.integral + dt * e), log
 
 
-def default_hinf_gains(plant: str = "real") -> HinfGains:
+def default_hinf_gains(plant: str = "real", robot: Robot | None = None) -> HinfGains:
     """Default gains for the plant driven: see HINF_K_REAL, HINF_K_NOMINAL.
+
+    A 6-joint arm (or no robot) gets the Indy7's numbers above. Another arm gets, on the real
+    plant, the NRIC Ka of `nric_defaults(nv)` and, on the nominal plant, HINF_K_RATE * diag M_n at
+    its home posture (`fdc_jax.model.ik.home_posture`), the rule HINF_K_NOMINAL was made by.
 
     Args:
       plant: "real" or "nominal".
+      robot: the nominal arm (for nv and, off six joints, its inertia).
 
     Returns:
       The `HinfGains`.
     """
-    return make_hinf_gains(K=HINF_K_REAL if plant == "real" else HINF_K_NOMINAL)
+    if robot is None or robot.nv == NV:
+        return make_hinf_gains(K=HINF_K_REAL if plant == "real" else HINF_K_NOMINAL)
+    if plant == "real":
+        return make_hinf_gains(K=nric_defaults(robot.nv)[0], nv=robot.nv)
+    from fdc_jax.model.ik import home_posture
+    q = jnp.asarray(home_posture(robot), robot.model.body_mass.dtype)
+    M = robot_terms(robot, q, jnp.zeros_like(q)).M
+    return make_hinf_gains(K=HINF_K_RATE * np.diag(np.asarray(M)), nv=robot.nv)
 
 
 def hinf(nominal: Robot, real: Robot | None = None, gains: HinfGains | None = None,
@@ -255,7 +280,7 @@ def hinf(nominal: Robot, real: Robot | None = None, gains: HinfGains | None = No
     Returns:
       The `Controller(init, step, dt)`.
     """
-    gains = default_hinf_gains(plant="nominal" if real is None else "real") if gains is None else gains
+    gains = default_hinf_gains(plant="nominal" if real is None else "real", robot=nominal) if gains is None else gains
     config = BaselineConfig() if config is None else config
 
     def init(q0):

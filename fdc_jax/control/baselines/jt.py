@@ -12,9 +12,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fdc_jax.control.baselines.common import BaselineConfig, TrackingState, _Replace, tracking_init, track_reference
+from fdc_jax.control.baselines.common import (BaselineConfig, TrackingState, _Replace, null_space_velocity, tracking_init,
+                                              track_reference)
 from fdc_jax.control.controller import Controller, StepLog
-from fdc_jax.control.gains import NRIC_KA, NRIC_KI, NRIC_KP, NV, _vec, pytree_dataclass
+from fdc_jax.control.gains import NV, TASK_DIM, _vec, nric_defaults, pytree_dataclass
 from fdc_jax.control.targets import TargetSample
 from fdc_jax.model import so3
 from fdc_jax.model.robot import Robot
@@ -40,13 +41,13 @@ class JTGains(_Replace):
     ee_mass: jax.Array  # () virtual point mass at the end effector [kg]
     ee_inertia: jax.Array  # () its isotropic rotational inertia [kg m^2]
     decay: jax.Array  # () velocity factor per internal step (0.9: 10 % damping)
-    Ka: jax.Array  # (6,) NRIC gain [N m s/rad] (eq. 6)
-    Kp: jax.Array  # (6,) NRIC proportional [1/s]
-    Ki: jax.Array  # (6,) NRIC integral [1/s^2]
+    Ka: jax.Array  # (nv,) NRIC gain [N m s/rad] (eq. 6)
+    Kp: jax.Array  # (nv,) NRIC proportional [1/s]
+    Ki: jax.Array  # (nv,) NRIC integral [1/s^2]
 
 
 def make_jt_gains(P=JT_P, D=0.0, link_mass=0.1, link_inertia=1e-6, ee_mass=1.0, ee_inertia=1.0,
-                  decay=0.9, Ka=NRIC_KA, Kp=NRIC_KP, Ki=NRIC_KI) -> JTGains:
+                  decay=0.9, Ka=None, Kp=None, Ki=None, nv: int = NV) -> JTGains:
     """Validated `JTGains` (defaults: cartesian_controllers' solver and example PD gains, eq. (25)).
 
     Args:
@@ -57,9 +58,10 @@ def make_jt_gains(P=JT_P, D=0.0, link_mass=0.1, link_inertia=1e-6, ee_mass=1.0, 
       ee_mass: () virtual point mass at the end effector [kg].
       ee_inertia: () its isotropic rotational inertia [kg m^2].
       decay: () velocity factor per internal step, in (0, 1] (0.9: 10 % damping).
-      Ka: (6,) or one value, NRIC gain [N m s/rad] (eq. 6).
-      Kp: (6,) or one value, NRIC proportional [1/s].
-      Ki: (6,) or one value, NRIC integral [1/s^2].
+      Ka: (nv,) or one value, NRIC gain [N m s/rad] (eq. 6); None: `nric_defaults(nv)`.
+      Kp: (nv,) or one value, NRIC proportional [1/s]; None: `nric_defaults(nv)`.
+      Ki: (nv,) or one value, NRIC integral [1/s^2]; None: `nric_defaults(nv)`.
+      nv: joints of the arm.
 
     Returns:
       The `JTGains`.
@@ -67,14 +69,16 @@ def make_jt_gains(P=JT_P, D=0.0, link_mass=0.1, link_inertia=1e-6, ee_mass=1.0, 
     Raises:
       ValueError: naming the field for wrong shapes, non-finite or out-of-range values.
     """
+    ka, kp, ki = nric_defaults(nv)
+    Ka, Kp, Ki = (ka if Ka is None else Ka), (kp if Kp is None else Kp), (ki if Ki is None else Ki)
     decay_ = _vec("decay", decay, None)
     if not float(decay_) <= 1.0:
         raise ValueError(f"gain 'decay' must be in (0, 1], got {float(decay_)}")
-    return JTGains(P=_vec("P", P, NV, allow_zero=True), D=_vec("D", D, NV, allow_zero=True),
+    return JTGains(P=_vec("P", P, TASK_DIM, allow_zero=True), D=_vec("D", D, TASK_DIM, allow_zero=True),
                    link_mass=_vec("link_mass", link_mass, None), link_inertia=_vec("link_inertia", link_inertia, None),
                    ee_mass=_vec("ee_mass", ee_mass, None), ee_inertia=_vec("ee_inertia", ee_inertia, None),
-                   decay=decay_, Ka=_vec("Ka", Ka, NV, allow_zero=True), Kp=_vec("Kp", Kp, NV, allow_zero=True),
-                   Ki=_vec("Ki", Ki, NV, allow_zero=True))
+                   decay=decay_, Ka=_vec("Ka", Ka, nv, allow_zero=True), Kp=_vec("Kp", Kp, nv, allow_zero=True),
+                   Ki=_vec("Ki", Ki, nv, allow_zero=True))
 
 
 def virtual_model(robot: Robot, link_mass, link_inertia, ee_mass, ee_inertia) -> Robot:
@@ -178,7 +182,9 @@ def jt_step(nominal: Robot, real: Robot | None, gains: JTGains, config: Baseline
     what lets a 1 N/m spring on a 1 kg arm track at all. Two departures from the ROS package: the
     virtual arm is not reset to the measured joint positions each cycle (it is the reference, like
     FDC's nominal plant), and no joint-limit clamp is applied. e_prev starts at zero, as in its PD
-    (a non-zero D kicks on the first step if the robot starts off the target).
+    (a non-zero D kicks on the first step if the robot starts off the target). For nv > 6 the
+    virtual arm's self-motion is only damped (by the decay); ours, as FDC's null-space term, q_ref
+    gains dt times the posture pull `null_space_velocity` (rest posture q0, config.null_gain).
 
     Args:
       nominal: the nominal arm.
@@ -194,22 +200,26 @@ def jt_step(nominal: Robot, real: Robot | None, gains: JTGains, config: Baseline
     virtual = virtual_model(nominal, gains.link_mass, gains.link_inertia, gains.ee_mass, gains.ee_inertia)
     body = lambda _, c: jt_virtual_step(virtual, gains, config.internal_dt, config.backend, target, *c)  # noqa: E731
     q_ref, v, e_prev = jax.lax.fori_loop(0, config.iterations, body, (state.q, state.v, state.e_prev))
+    if nominal.nv > TASK_DIM:
+        J = robot_terms(nominal, q_ref, jnp.zeros_like(q_ref), config.backend).J
+        q_ref = q_ref + config.dt * null_space_velocity(J, q_ref, state.q_rest, config.null_gain)
     qd_ref = (q_ref - state.q) / config.dt
     qdd_ref = (qd_ref - state.qd) / config.dt
     (qr, qdr, integral), log = track_reference(nominal, real, gains, config, state, q_ref, qd_ref, qdd_ref, target)
-    return TrackingState(q=q_ref, qd=qd_ref, v=v, e_prev=e_prev, qr=qr, qdr=qdr, integral=integral), log
+    return state._replace(q=q_ref, qd=qd_ref, v=v, e_prev=e_prev, qr=qr, qdr=qdr, integral=integral), log
 
 
-def default_jt_gains(plant: str = "real") -> JTGains:
+def default_jt_gains(plant: str = "real", robot: Robot | None = None) -> JTGains:
     """Default gains: cartesian_controllers' solver and example PD gains, eq. (25) for NRIC.
 
     Args:
       plant: "real" or "nominal" (unused: the same gains).
+      robot: the arm, for its nv (default: 6 joints).
 
     Returns:
       The `JTGains`.
     """
-    return make_jt_gains()
+    return make_jt_gains(nv=NV if robot is None else robot.nv)
 
 
 def jt(nominal: Robot, real: Robot | None = None, gains: JTGains | None = None,
@@ -225,6 +235,6 @@ def jt(nominal: Robot, real: Robot | None = None, gains: JTGains | None = None,
     Returns:
       The `Controller(init, step, dt)`.
     """
-    gains = default_jt_gains(plant="nominal" if real is None else "real") if gains is None else gains
+    gains = default_jt_gains(plant="nominal" if real is None else "real", robot=nominal) if gains is None else gains
     config = BaselineConfig() if config is None else config
     return Controller(init=tracking_init(nominal, real, gains, config), step=functools.partial(jt_step, nominal, real, gains, config), dt=config.dt)
