@@ -15,6 +15,9 @@ StepLog)``, and a factory that packs it as a `Controller` (`hinf(...)`, `dls(...
   reference: its logs carry q_n = q and (qd_n, qdd_n) = (qd_ref, qdd_ref).
 - ``"dls"``, ``"dls_adaptive"``: closed-loop damped-least-squares inverse kinematics with constant or
   manipulability-adaptive damping, integrated at the control period into a joint reference.
+- ``"qp"``, ``"pink"`` (`QP_PEERS`, ours): QP differential IK keeping the joint limits (velocity,
+  acceleration, the braking bound to the joint ranges), in JAX (`qp_ik`) and through Pink
+  (`pink_ik`, a Python loop; the optional `peers` extra).
 - ``"jt"``: the Jacobian-transpose "forward dynamics solver" of the ROS cartesian_controllers
   package: a light virtual arm pulled by a Cartesian PD spring, explicit Euler with 10 % velocity
   damping per internal step.
@@ -40,6 +43,8 @@ from fdc_jax.control.baselines.hinf import (HINF_K_NOMINAL, HINF_K_REAL, HINF_KP
                                             coriolis_matrix_times, default_hinf_gains, hinf, hinf_pid_torque,
                                             hinf_step, init_hinf_state, make_hinf_gains, task_reference,
                                             terms_and_jacobian_rate)
+from fdc_jax.control.baselines.box_qp import box_qp, box_qp_residual
+from fdc_jax.control.baselines.qp_ik import QPGains, displacement_bounds, ik_qp, make_qp_gains, qp_ik, qp_ik_step
 from fdc_jax.control.baselines.jt import (JT_MAX_ANGLE, JT_MAX_DISTANCE, JT_P, JTGains, clamp_norm,
                                           default_jt_gains, jt, jt_step, jt_virtual_step, make_jt_gains,
                                           virtual_model)
@@ -67,19 +72,25 @@ BASELINES = {
 }
 
 
+# The limits-aware QP differential-IK peers (ours, after Pink): their gains carry the judged limits
+# (`make_qp_gains(limits, nominal)`), so they are rolled out by `fdc_jax.sim.qp_peers`.
+QP_PEERS = ("qp", "pink")
+
+
 def _baseline(name: str) -> Baseline:
     if name not in BASELINES:
         raise ValueError(f"unknown baseline '{name}': expected one of {', '.join(BASELINES)}")
     return BASELINES[name]
 
 
-def default_gains(name: str, dt: float = DT, plant: str = "real"):
+def default_gains(name: str, dt: float = DT, plant: str = "real", robot: Robot | None = None):
     """The default gains of baseline `name`.
 
     Args:
       name: a key of `BASELINES`.
       dt: control period [s].
       plant: "real" or "nominal", the plant the step drives.
+      robot: the nominal arm, for joint-space gains of its size (default: a 6-joint arm).
 
     Returns:
       The baseline's gains pytree.
@@ -89,7 +100,7 @@ def default_gains(name: str, dt: float = DT, plant: str = "real"):
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant '{plant}': expected one of {', '.join(PLANTS)}")
-    return _baseline(name).make_gains(plant=plant)
+    return _baseline(name).make_gains(plant=plant, robot=robot)
 
 
 def default_config(name: str, **overrides) -> BaselineConfig:

@@ -1,0 +1,52 @@
+"""The Pinocchio chain rebuilt from a `Robot` (the Pink peer's model): forward kinematics, the
+frame Jacobian and the joint ranges against MuJoCo C, on the three arms of models/."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from fdc_jax.model.robot import MODELS_DIR, load_robot
+
+pin = pytest.importorskip("pinocchio")
+
+from fdc_jax.model.pinocchio_model import to_pinocchio  # noqa: E402
+
+_TOL_FK = 1e-9  # [m], rotation-matrix entries: Pinocchio FK vs mj_kinematics
+_TOL_JAC = 1e-9  # frame Jacobian (world-aligned) vs mj_jacSite
+
+
+@pytest.mark.parametrize("arm", ["indy7.xml", "ur5e.xml", "panda.xml"])
+def test_fk_jacobian_and_ranges_match_mujoco(arm):
+    robot = load_robot(MODELS_DIR / arm)
+    model, frame = to_pinocchio(robot)
+    data, fid = model.createData(), model.getFrameId(frame)
+    mj = mujoco.MjModel.from_xml_path(str(robot.path))
+    md = mujoco.MjData(mj)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = rng.uniform(-3.0, 3.0, robot.nv)
+        md.qpos[:] = q
+        mujoco.mj_kinematics(mj, md)
+        mujoco.mj_comPos(mj, md)
+        jp, jr = np.zeros((3, robot.nv)), np.zeros((3, robot.nv))
+        mujoco.mj_jacSite(mj, md, jp, jr, robot.site_id)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        T = data.oMf[fid]
+        np.testing.assert_allclose(T.translation, md.site_xpos[robot.site_id], rtol=0, atol=_TOL_FK)
+        np.testing.assert_allclose(T.rotation, md.site_xmat[robot.site_id].reshape(3, 3), rtol=0, atol=_TOL_FK)
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J, np.vstack([jp, jr]), rtol=0, atol=_TOL_JAC)
+    limited = mj.jnt_limited.astype(bool)
+    np.testing.assert_array_equal(model.lowerPositionLimit[limited], mj.jnt_range[limited, 0])
+    np.testing.assert_array_equal(model.upperPositionLimit[limited], mj.jnt_range[limited, 1])
+
+
+def test_rejects_a_non_hinge_joint(tmp_path):
+    xml = tmp_path / "slide.xml"
+    xml.write_text("""<mujoco><worldbody><body><joint type="slide" axis="1 0 0"/>
+      <geom size="0.1" mass="1"/><site name="tcp"/></body></worldbody></mujoco>""")
+    with pytest.raises(ValueError, match="hinge"):
+        to_pinocchio(load_robot(xml))
