@@ -16,6 +16,21 @@ from fdc_jax.control.gains import TASK_DIM
 from fdc_jax.sim.metrics import to_dict
 
 
+def _simulate_qp_peer(name, nominal, traj, limits, real):
+    """The limits-aware QP peers ("qp": JAX, "pink": Pink), keeping the judged limits."""
+    from fdc_jax.control.baselines.pink_ik import pink_available
+    from fdc_jax.control.baselines.qp_ik import make_qp_gains
+    from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit
+    gains = make_qp_gains(limits, nominal)
+    if name == "qp":
+        return simulate_qp_jit(nominal, gains, traj, limits, real=real)
+    why = pink_available()
+    if why is not None:
+        raise ValueError(why)
+    metrics, log, _ = simulate_pink(nominal, gains, traj, limits, real=real)
+    return metrics, log
+
+
 def run_simulate(args) -> int:
     """Run `fdc-jax simulate`: one rollout, its metrics as JSON, and the optional trace, plot and animation.
 
@@ -74,12 +89,15 @@ def run_simulate(args) -> int:
             if v is not None:
                 raise ValueError(f"{flag} applies to --controller fdc only")
         plant = "real" if args.nric else "nominal"
-        if nominal.nv != TASK_DIM:
-            raise ValueError(f"--controller {args.controller} is written for 6-joint arms (J^-1, 6-joint gains); "
+        if nominal.nv < TASK_DIM:
+            raise ValueError(f"--controller {args.controller} needs an arm of at least {TASK_DIM} joints; "
                              f"the model has {nominal.nv}: use --controller fdc")
-        gains = baselines.default_gains(args.controller, plant=plant)
-        metrics, log = simulate_baseline_jit(args.controller, nominal, gains, traj, limits,
-                                                       real=real if args.nric else None)
+        if args.controller in baselines.QP_PEERS:
+            metrics, log = _simulate_qp_peer(args.controller, nominal, traj, limits, real if args.nric else None)
+        else:
+            gains = baselines.default_gains(args.controller, plant=plant, robot=nominal)
+            metrics, log = simulate_baseline_jit(args.controller, nominal, gains, traj, limits,
+                                                 real=real if args.nric else None)
         label = args.controller + (" + real plant" if args.nric else "")
     result = {"controller": label, "trajectory": str(args.trajectory), "steps": int(traj.t.shape[0]),
               "model": nominal.path, "site": nominal.site, "nv": nominal.nv, "limits": limits_source,
