@@ -11,6 +11,7 @@ import pytest
 from fdc_jax import cli
 from fdc_jax.control import baselines as B
 from fdc_jax.control.baselines.pink_ik import pink_available
+from fdc_jax.control.baselines.qp_ik import joint_ranges
 from fdc_jax.model.robot import MODELS_DIR, load_robot
 from fdc_jax.sim.trajectories import SingularSpec, save_npz, singular_line
 
@@ -20,12 +21,16 @@ PEERS = (*B.BASELINES, *B.QP_PEERS)
 
 @pytest.fixture(scope="module")
 def crossing(tmp_path_factory):
-    """0.3 s of a line through the Panda's stretched elbow (q4 = -26.757 deg, q5 = 0)."""
+    """0.3 s of a line through the Panda's stretched elbow (q4 = -26.757 deg, q5 = 0), starting
+    inside the joint ranges (from outside them Pink's QP has no solution)."""
     robot = load_robot(PANDA)
     spec = SingularSpec("elbow", np.deg2rad([0, 20, 0, -26.757, 0, 100, 45.0]),
-                        np.deg2rad([10, -10, 5, 0, 10, 10, 10.0]), np.zeros(7), 0.05, 0.2, 1)
+                        np.deg2rad([10, -10, 5, 15, 10, 10, 10.0]), np.zeros(7), 0.05, 0.2, 1)
     path = tmp_path_factory.mktemp("panda") / "elbow.npz"
-    save_npz(singular_line(robot, spec, 0.3), path)
+    traj = singular_line(robot, spec, 0.3)
+    lo, hi = joint_ranges(robot)
+    assert np.all(np.asarray(traj.q0) > lo) and np.all(np.asarray(traj.q0) < hi)
+    save_npz(traj, path)
     return path
 
 

@@ -1,0 +1,75 @@
+"""Table and chart of studies/peers_compare.py's rows: per arm, limit scale and controller.
+
+    python studies/peers_summary.py [--dir studies/results/peers]
+
+Reads every rows.json under the directory (one per `peers_compare.py` run); writes table.md (fraction inside the limits, mean and max position error, mean time outside,
+wall time per path; and the same split by kind) and chart.png (mean error against the fraction
+inside, one panel per arm and scale).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+AGG = dict(paths=("inside", "size"), inside=("inside", "mean"), pos_mean_mm=("pos_mean_mm", "mean"),
+           pos_max_mm=("pos_max_mm", "max"), rot_mean_deg=("rot_mean_deg", "mean"),
+           time_outside_s=("time_outside_s", "mean"), diverged=("diverged", "sum"),
+           wall_ms=("wall_per_path_s", lambda x: 1e3 * x.mean()))
+
+
+def table(df: pd.DataFrame, keys) -> str:
+    g = df.groupby(keys, sort=False).agg(**AGG).reset_index()
+    g["inside"] = (100 * g["inside"]).round(0).astype(int).astype(str) + " %"
+    cell = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)  # noqa: E731
+    lines = ["| " + " | ".join(g.columns) + " |", "|" + "---|" * len(g.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in g.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dir", default="studies/results/peers")
+    a = ap.parse_args(argv)
+    d = Path(a.dir)
+    df = pd.DataFrame([r for f in sorted(d.rglob("rows.json")) for r in json.loads(f.read_text())])
+    text = ["# FDC with the governor beside its peers (studies/peers_compare.py)", "",
+            "Inside: not diverged and every joint within 1 x the limits of the scale at every step.",
+            "Errors over valid steps; time outside: mean per path [s]; wall: per path, compile excluded.", "",
+            "## By arm, limit scale and controller", "", table(df, ["arm", "scale", "controller"]), "",
+            "## By arm, kind, limit scale and controller", "",
+            table(df, ["arm", "kind", "scale", "controller"]), ""]
+    (d / "table.md").write_text("\n".join(text))
+    g = df.groupby(["arm", "scale", "controller"], sort=False).agg(**AGG).reset_index()
+    arms, scales = list(dict.fromkeys(g["arm"])), list(dict.fromkeys(g["scale"]))
+    fig, axes = plt.subplots(len(scales), len(arms), figsize=(4.2 * len(arms), 3.6 * len(scales)), squeeze=False)
+    names = list(dict.fromkeys(g["controller"]))
+    colors = {n: plt.cm.tab10(i) for i, n in enumerate(names)}
+    for i, s in enumerate(scales):
+        for j, arm in enumerate(arms):
+            ax = axes[i][j]
+            for _, r in g[(g["arm"] == arm) & (g["scale"] == s)].iterrows():
+                ax.scatter(100 * r["inside"], r["pos_mean_mm"], color=colors[r["controller"]], s=40,
+                           marker="*" if r["controller"].startswith("fdc") else "x" if r["diverged"] else "o",
+                           label=r["controller"])  # x: some paths diverged (errors only up to there)
+            ax.set_yscale("log")
+            ax.set_title(f"{arm}, {s} x limits")
+            ax.set_xlabel("paths inside the limits [%]")
+            ax.set_ylabel("mean position error [mm]")
+            ax.grid(alpha=0.3)
+    handles = {h.get_label(): h for ax in axes.ravel() for h in ax.collections}
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=len(handles), fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(d / "chart.png", dpi=110)
+    print(f"wrote {d / 'table.md'}, {d / 'chart.png'}")
+
+
+if __name__ == "__main__":
+    main()
