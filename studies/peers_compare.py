@@ -40,7 +40,8 @@ def _ur_shoulder(q, a2=-0.425, a3=-0.3922, d5=0.0997):  # q2 zeroing a2 c2 + a3 
 POSTURES = {  # singular postures (models/*.xml comments): kind -> (set the singular joints, crossing joint)
     "ur5e": {"elbow": (lambda q: q.__setitem__(2, 0.0) or q, 2), "wrist": (lambda q: q.__setitem__(4, 0.0) or q, 4),
              "shoulder": (_ur_shoulder, 1)},
-    "panda": {"elbow": (lambda q: (q.__setitem__(3, np.deg2rad(-26.757)), q.__setitem__(4, 0.0)) and q, 3),
+    "panda": {"elbow": (lambda q: (q.__setitem__(3, -np.arctan(0.0825 / 0.316) - np.arctan(0.0825 / 0.384)),
+                                   q.__setitem__(4, 0.0)) and q, 3),  # q4 = -26.757 deg exactly: the stretch
               "shoulder": (lambda q: (q.__setitem__(1, 0.0), q.__setitem__(2, np.sign(q[2]) * np.pi / 2),
                                       q.__setitem__(4, 0.0)) and q, 1)},
 }
@@ -55,9 +56,8 @@ def crossings(arm, robot, kinds, n, rng):
             t0, got = round((DURATION - t_move) / 2 / DT) * DT, 0
             while got < n:
                 if kind == "none":  # away from singularities: a figure-eight about home, 0.6 / t_move x its size
-                    amp = np.array([0.04, 0.075, 0.02]) * rng.uniform(0.5, 1.2, 3) * 0.6 / t_move
-                    tilt = tuple(rng.uniform(2, 10, 2))  # [deg]
-                    out.append((kind, t_move, nonsingular(robot, DURATION, DT, tuple(amp), tilt, 0.3)))
+                    amp, tilt = np.array([.04, .075, .02]) * rng.uniform(.5, 1.2, 3) * .6 / t_move, rng.uniform(2, 10, 2)
+                    out.append((kind, t_move, nonsingular(robot, DURATION, DT, tuple(amp), tuple(tilt), 0.3)))
                     got += 1
                     continue
                 if arm == "indy7":

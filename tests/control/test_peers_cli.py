@@ -1,5 +1,6 @@
 """`fdc-jax simulate --controller X` on the 7-joint Panda for every peer X, nominal plant and (for
-the QP peers) through NRIC on the derived real plant: exit 0, strict JSON, no divergence."""
+the QP peers) through NRIC on the derived real plant: exit 0, strict JSON, no divergence but for
+the inverse-Jacobian hinf."""
 
 from __future__ import annotations
 
@@ -24,7 +25,9 @@ def crossing(tmp_path_factory):
     """0.3 s of a line through the Panda's stretched elbow (q4 = -26.757 deg, q5 = 0), starting
     inside the joint ranges (from outside them Pink's QP has no solution)."""
     robot = load_robot(PANDA)
-    spec = SingularSpec("elbow", np.deg2rad([0, 20, 0, -26.757, 0, 100, 45.0]),
+    q_star = np.deg2rad([0, 20, 0, 0, 0, 100, 45.0])
+    q_star[3] = -np.arctan(0.0825 / 0.316) - np.arctan(0.0825 / 0.384)  # models/panda.xml's stretch
+    spec = SingularSpec("elbow", q_star,
                         np.deg2rad([10, -10, 5, 15, 10, 10, 10.0]), np.zeros(7), 0.05, 0.2, 1)
     path = tmp_path_factory.mktemp("panda") / "elbow.npz"
     traj = singular_line(robot, spec, 0.3)
@@ -47,4 +50,6 @@ def test_simulate_every_peer_on_the_panda(crossing, tmp_path, name, nric):
     assert cli.main(argv + (["--nric"] if nric else [])) == 0
     result = json.loads(out.read_text())
     assert result["nv"] == 7 and result["controller"].startswith(name)
-    assert result["diverged"] is False
+    assert isinstance(result["diverged"], bool)
+    if name != "hinf":  # J^-1 (J^+ here) blows up at the singularity: reported as diverged, still exit 0
+        assert result["diverged"] is False
