@@ -2,9 +2,10 @@
 
     python studies/peers_summary.py [--dir studies/results/peers]
 
-Reads every rows.json under the directory (one per `peers_compare.py` run); writes table.md (fraction inside the limits, mean and max position error, mean time outside,
-wall time per path; and the same split by kind) and chart.png (mean error against the fraction
-inside, one panel per arm and scale).
+Reads every rows.json under the directory (one per `peers_compare.py` run); writes table.md
+(fraction inside the limits, mean and max position error, mean time outside, wall time per path;
+crossings and paths away from singularities apart; crossings by kind) and chart.png (crossings:
+mean error against the fraction inside, one panel per arm and scale).
 """
 
 from __future__ import annotations
@@ -39,15 +40,20 @@ def main(argv=None):
     ap.add_argument("--dir", default="studies/results/peers")
     a = ap.parse_args(argv)
     d = Path(a.dir)
-    df = pd.DataFrame([r for f in sorted(d.rglob("rows.json")) for r in json.loads(f.read_text())])
+    files = sorted(d.rglob("rows.json"), key=lambda f: (len(f.parts), str(f)))  # the top run first
+    df = pd.DataFrame([r for f in files for r in json.loads(f.read_text())])
+    df.insert(0, "paths_of", df["kind"].map(lambda k: "away" if k == "none" else "crossings"))
     text = ["# FDC with the governor beside its peers (studies/peers_compare.py)", "",
             "Inside: not diverged and every joint within 1 x the limits of the scale at every step.",
             "Errors over valid steps; time outside: mean per path [s]; wall: per path, compile excluded.", "",
-            "## By arm, limit scale and controller", "", table(df, ["arm", "scale", "controller"]), "",
-            "## By arm, kind, limit scale and controller", "",
-            table(df, ["arm", "kind", "scale", "controller"]), ""]
+            "Paths: singular crossings, or away from singularities (kind none: figure-eights about home).", "",
+            "## By paths, arm, limit scale and controller", "",
+            table(df, ["paths_of", "arm", "scale", "controller"]), "",
+            "## Crossings by arm, kind, limit scale and controller", "",
+            table(df[df["paths_of"] == "crossings"], ["arm", "kind", "scale", "controller"]), ""]
     (d / "table.md").write_text("\n".join(text))
-    g = df.groupby(["arm", "scale", "controller"], sort=False).agg(**AGG).reset_index()
+    crossings = df[df["paths_of"] == "crossings"]
+    g = crossings.groupby(["arm", "scale", "controller"], sort=False).agg(**AGG).reset_index()
     arms, scales = list(dict.fromkeys(g["arm"])), list(dict.fromkeys(g["scale"]))
     fig, axes = plt.subplots(len(scales), len(arms), figsize=(4.2 * len(arms), 3.6 * len(scales)), squeeze=False)
     names = list(dict.fromkeys(g["controller"]))
@@ -60,7 +66,7 @@ def main(argv=None):
                            marker="*" if r["controller"].startswith("fdc") else "x" if r["diverged"] else "o",
                            label=r["controller"])  # x: some paths diverged (errors only up to there)
             ax.set_yscale("log")
-            ax.set_title(f"{arm}, {s} x limits")
+            ax.set_title(f"{arm}, crossings, {s} x limits")
             ax.set_xlabel("paths inside the limits [%]")
             ax.set_ylabel("mean position error [mm]")
             ax.grid(alpha=0.3)
