@@ -1,7 +1,13 @@
-"""Test session setup: float64, JAX's persistent compilation cache, and the two Indy7 robots.
+"""Test session setup: float64, JAX's persistent compilation cache, hypothesis profiles, and the
+two Indy7 robots.
 
 Compilation dominates the test time, so the cache directory (``$FDC_JAX_CACHE_DIR``, default
-``<repo>/.jax_cache``) keeps every compiled program, however small, between runs.
+``~/.cache/fdc_jax/jax-<jax>-<jaxlib>-<mujoco>``, outside the clone: `jax_cache.py`) keeps every
+compiled program, however small, between runs. The suite passes with it empty.
+
+Under CI (``CI=true``) hypothesis runs the "ci" profile: derandomized (the examples follow from
+each test's code, so a CI failure reproduces locally with ``CI=true``), no deadline (a shared
+2-core machine's timing is noise) and no example database.
 """
 
 from __future__ import annotations
@@ -11,6 +17,9 @@ import sys
 from pathlib import Path
 
 import jax
+from hypothesis import settings
+
+from jax_cache import default_cache_dir
 
 REPO = Path(__file__).resolve().parents[1]
 # Test modules share helpers across the layer folders (e.g. the MuJoCo C references of
@@ -19,9 +28,15 @@ sys.path[:0] = [str(p) for p in sorted(Path(__file__).resolve().parent.iterdir()
                 and not p.name.startswith((".", "_"))]
 
 jax.config.update("jax_enable_x64", True)
-jax.config.update("jax_compilation_cache_dir", os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache")))
+# Set for the child processes too (the CLI and the scripts the tests start read it).
+os.environ["FDC_JAX_CACHE_DIR"] = os.environ.get("FDC_JAX_CACHE_DIR") or str(default_cache_dir())
+jax.config.update("jax_compilation_cache_dir", os.environ["FDC_JAX_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+settings.register_profile("ci", derandomize=True, deadline=None, database=None, print_blob=True)
+settings.register_profile("dev", deadline=None)
+settings.load_profile("ci" if os.environ.get("CI", "").lower() == "true" else "dev")
 
 import pytest  # noqa: E402
 

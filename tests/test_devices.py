@@ -102,31 +102,53 @@ def test_vmap_sharded_splits_the_batch_and_pads():
     assert _child(code) == ["5", "3", "ndarray", "False", "True", "True"]
 
 
-def test_several_devices_survive_a_long_wait_in_a_collective():
-    """A device stalled 70 s before an all-reduce: past XLA's default timeout (the process aborts
-    after about 60 s), within the one `set_cpu_devices` sets. The child's exit status is the check."""
-    out = _child("""
-        import os, time
-        from fdc_jax.common.devices import COLLECTIVE_TIMEOUT_S, set_cpu_devices
-        set_cpu_devices(2)
-        import jax, jax.numpy as jnp, numpy as np
-        from jax.sharding import Mesh, PartitionSpec as P
+_STALL = """
+    import os, sys, time
+    from fdc_jax.common.devices import COLLECTIVE_TIMEOUT_S, set_cpu_devices
+    set_cpu_devices(2)
+    import jax, jax.numpy as jnp, numpy as np
+    from jax.sharding import Mesh, PartitionSpec as P
 
-        def stall(x, i):  # device 0 arrives late
-            if int(np.asarray(i)) == 0:
-                time.sleep(70)
-            return x
+    def stall(x, i):  # device 0 arrives late
+        if int(np.asarray(i)) == 0:
+            time.sleep(float(sys.argv[1]))
+        return x
 
-        def body(x):
-            y = jax.pure_callback(stall, jax.ShapeDtypeStruct(x.shape, x.dtype), x, jax.lax.axis_index("b"))
-            return jax.lax.psum(y, "b")
+    def body(x):
+        y = jax.pure_callback(stall, jax.ShapeDtypeStruct(x.shape, x.dtype), x, jax.lax.axis_index("b"))
+        return jax.lax.psum(y, "b")
 
-        f = jax.jit(jax.shard_map(body, mesh=Mesh(jax.devices(), ("b",)), in_specs=P("b"), out_specs=P(),
-                                  check_vma=False))
-        total = float(f(jnp.ones(2))[0])
-        print(total, f"terminate_timeout_seconds={COLLECTIVE_TIMEOUT_S}" in os.environ.get("XLA_FLAGS", ""))
-    """)
-    assert out == ["2.0", "True"]
+    f = jax.jit(jax.shard_map(body, mesh=Mesh(jax.devices(), ("b",)), in_specs=P("b"), out_specs=P(),
+                              check_vma=False))
+    total = float(f(jnp.ones(2))[0])
+    print(total, COLLECTIVE_TIMEOUT_S, os.environ.get("XLA_FLAGS", ""))
+"""
+
+
+def _stall(seconds: float, **env) -> subprocess.CompletedProcess:
+    """`_STALL` in a fresh interpreter: device 0 sleeps `seconds` before an all-reduce on 2 CPU devices."""
+    clean = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FDC_JAX_CPU_DEVICES")}
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(_STALL), str(seconds)],
+                          env={**clean, **env, "JAX_PLATFORMS": "cpu"}, capture_output=True, text=True, timeout=300)
+
+
+def test_the_collective_timeout_decides_whether_a_long_wait_survives():
+    """A device stalled 4 s before an all-reduce: with a 1 s collective timeout the process aborts,
+    with a 30 s one it finishes. So the timeout is what a long wait must stay within; with none
+    given, `set_cpu_devices` sets COLLECTIVE_TIMEOUT_S, far past XLA's default (about 60 s, after
+    which a starved device aborts the run). No 60 s wait is needed to show it."""
+    # (XLA counts the terminate timeout only once the warn-stuck one has passed: set both)
+    flag = "--xla_cpu_collective_call_warn_stuck_timeout_seconds=1 --xla_cpu_collective_call_terminate_timeout_seconds={}"
+    short = _stall(4.0, XLA_FLAGS=flag.format(1))
+    assert short.returncode != 0, short.stdout  # aborted by the timeout it was given
+    long = _stall(4.0, XLA_FLAGS=flag.format(30))
+    assert long.returncode == 0, long.stderr[-2000:]
+    assert long.stdout.split()[0] == "2.0"
+    default = _stall(0.0)
+    assert default.returncode == 0, default.stderr[-2000:]
+    total, timeout, flags = default.stdout.split(maxsplit=2)
+    assert total == "2.0" and int(timeout) >= 600  # well past XLA's default of about 60 s
+    assert f"terminate_timeout_seconds={timeout}" in flags
 
 
 def test_a_collective_timeout_in_xla_flags_is_kept():

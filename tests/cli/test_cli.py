@@ -22,7 +22,7 @@ from fdc_jax.studies.recommended import recommended_gains
 from fdc_jax.studies.gains_file import gains_to_json
 
 REPO = Path(__file__).resolve().parents[2]
-CACHE = os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache"))
+CACHE = os.environ["FDC_JAX_CACHE_DIR"]  # set by conftest
 DT = 0.0005  # [s]
 T = 300  # samples of the test trajectories (0.15 s), as in test_reliability's extreme targets
 HOME = np.deg2rad([0.0, 0.0, -90.0, 0.0, -90.0, 0.0])

@@ -24,7 +24,7 @@ KEYS = ("pos_err_max_mm", "pos_err_mean_mm", "rot_err_max_deg", "rot_err_mean_de
 
 
 def _reproduce(out: Path, quick: bool) -> dict:
-    env = {**os.environ, "FDC_JAX_CACHE_DIR": os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache"))}
+    env = dict(os.environ)  # FDC_JAX_CACHE_DIR: set by conftest
     cmd = [sys.executable, "-m", "fdc_jax.cli", "reproduce", "--out", str(out), "--no-progress"]
     res = subprocess.run(cmd + (["--quick"] if quick else []), capture_output=True, text=True, env=env,
                          timeout=3000)

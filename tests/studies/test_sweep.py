@@ -204,7 +204,7 @@ def _script(tmp_path: Path) -> Path:
         from fdc_jax.common.devices import set_cpu_devices
         set_cpu_devices(sys.argv[3] if len(sys.argv) > 3 else 1)
         jax.config.update("jax_enable_x64", True)
-        jax.config.update("jax_compilation_cache_dir", {os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache"))!r})
+        jax.config.update("jax_compilation_cache_dir", {os.environ["FDC_JAX_CACHE_DIR"]!r})
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
         import fdc_jax.studies.sweep as sw
