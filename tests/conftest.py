@@ -43,23 +43,36 @@ import pytest  # noqa: E402
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
 
 # Seconds each of the longest test files took in one process from a clean clone (`.ci/run` with
-# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU). `pytest -n auto --dist
-# loadfile` hands files to the workers in collection order, so the longest files go first: a long
-# file dealt last would run alone while the other worker sits idle. Files not listed keep their
-# order after these.
+# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU; the files split or merged
+# since, from their parts' durations). `.ci/run` deals work units to the xdist workers in collection
+# order (`--dist loadgroup --no-loadscope-reorder`), so the longest go first: a long unit dealt last
+# would run alone while the other worker sits idle. Units not listed keep their order after these.
 LONGEST_FILES = {
-    "paper/test_reproduce.py": 660, "control/test_constraint.py": 463, "sim/test_precision.py": 329,
-    "studies/test_tune_checkpoint.py": 321, "test_notebooks.py": 312, "cli/test_cli.py": 214,
-    "control/test_governor.py": 192, "model/test_arms.py": 191,
+    "paper/test_reproduce.py": 450, "sim/test_precision.py": 329, "studies/test_tune_checkpoint.py": 300,
+    "test_notebooks.py": 312, "control/test_constraint.py": 250, "cli/test_cli.py": 214,
+    "model/test_arms.py": 191, "control/test_governor.py": 120, "paper/test_fig8_jd_cfs.py": 110,
+    "paper/test_fig8_simple.py": 110,
 }
+# Files whose tests share session fixtures run as one xdist work unit (one process computes them
+# once): the hard paths of tests/control/hard_cases.py.
+SHARED_GROUPS = {"control/test_constraint.py": "control/hard_cases", "control/test_governor.py": "control/hard_cases"}
+
+
+def _rel(item) -> str:
+    return Path(str(item.fspath)).resolve().relative_to(Path(__file__).resolve().parent).as_posix()
 
 
 def pytest_collection_modifyitems(config, items):
-    """Longest files first (a stable sort, so every worker collects the same order)."""
-    def weight(item):
-        rel = Path(str(item.fspath)).resolve().relative_to(Path(__file__).resolve().parent).as_posix()
-        return -LONGEST_FILES.get(rel, 0)
-    items.sort(key=weight)
+    """Each file is an xdist group (`--dist loadgroup`), or the group of `SHARED_GROUPS` it shares;
+    the groups longest first (a stable sort, so every worker collects the same order)."""
+    group = {rel: SHARED_GROUPS.get(rel, rel) for rel in {_rel(item) for item in items}}
+    weight: dict[str, int] = {}
+    for rel, g in group.items():
+        weight[g] = weight.get(g, 0) + LONGEST_FILES.get(rel, 0)
+    items.sort(key=lambda item: -weight[group[_rel(item)]])
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            item.add_marker(pytest.mark.xdist_group(group[_rel(item)]))
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from pathlib import Path
 
 import jax
@@ -51,7 +52,7 @@ def checkpoint_step(path: Path) -> int:
     try:
         with np.load(path) as z:
             return int(json.loads(z["meta"].tobytes().decode())["step"])
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):  # BadZipFile: a truncated or foreign file
         return 0
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from fdc_jax.studies.frontier import ERROR, PEAK, front, headline, nearest, pareto_front, plot
+from testlib import assert_drawn
 
 
 def _summary(n=300, seed=0) -> pd.DataFrame:
@@ -49,8 +50,22 @@ def test_front_headline_and_nearest():
 
 
 def test_plot(tmp_path):
+    """The chart's data are the summary's: every set at (error, worst peak) coloured by f_cut, the
+    front as a step line, the limit at 1, the star at the nearest set; and the PNG shows them."""
     s = _summary()
-    fig = plot(s, nearest(s, {"f_cut": 300.0, "b0": 50.0, "a": 0.04}), "t")
+    near = nearest(s, {"f_cut": 300.0, "b0": 50.0, "a": 0.04})
+    fig = plot(s, near, "t")
     assert len(fig.axes) == 2  # the scatter and its colour bar
+    ax = fig.axes[0]
+    peak = np.maximum(s["qd_ratio_max_max"], s["qdd_ratio_max_max"]).to_numpy()
+    sets, star = ax.collections[0], ax.collections[1]
+    np.testing.assert_allclose(sets.get_offsets(), np.c_[s[ERROR], peak])
+    np.testing.assert_allclose(sets.get_array(), s["f_cut"])
+    np.testing.assert_allclose(star.get_offsets(), [[near[ERROR], max(near["qd_ratio_max_max"], near["qdd_ratio_max_max"])]])
+    f = front(s)
+    step = next(line for line in ax.lines if "Pareto front" in line.get_label())
+    np.testing.assert_allclose(step.get_xdata(), f[ERROR])
+    np.testing.assert_allclose(step.get_ydata(), f[PEAK])
+    assert any(np.all(np.asarray(line.get_ydata()) == 1.0) for line in ax.lines)  # eq. (3)
     fig.savefig(tmp_path / "f.png")
-    assert (tmp_path / "f.png").stat().st_size > 10_000
+    assert_drawn(tmp_path / "f.png")

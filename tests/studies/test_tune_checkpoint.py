@@ -5,10 +5,10 @@ smooth maximum over paths combine as documented."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
-import time
 import tomllib
 from pathlib import Path
 
@@ -49,44 +49,62 @@ N_STEPS = 6
 
 
 def _child(tmp_path: Path) -> Path:
-    """`fdc-jax tune` in a child process, slowed down after each checkpoint so that kills land mid-run."""
+    """`fdc-jax tune` in a child process that SIGKILLs itself at its `KILL_AT`-th checkpoint save:
+    just after it (`KILL_HOW=after`) or halfway through writing it (`KILL_HOW=during`). A kill at a
+    chosen save, not after a sleep: the test waits for nothing."""
     path = tmp_path / "child.py"
     path.write_text(textwrap.dedent("""
-        import sys, time
+        import io, os, signal, sys
+        import numpy as np
+        import fdc_jax.studies.tune_checkpoint as tc
         import fdc_jax.studies.tune_run as tr
-        save = tr.save_checkpoint
-        def slow_save(*a, **k):
+        at, how, saves = int(os.environ.get("KILL_AT", "0")), os.environ.get("KILL_HOW", "after"), [0]
+        save, savez = tr.save_checkpoint, np.savez
+
+        def half_savez(f, **arrays):  # the write is cut off: half the bytes reach the temporary file
+            buf = io.BytesIO()
+            savez(buf, **arrays)
+            f.write(buf.getvalue()[: len(buf.getvalue()) // 2])
+            f.flush()
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        def killing_save(*a, **k):
+            saves[0] += 1
+            if saves[0] == at and how == "during":
+                tc.np = type(sys)("np_cut")
+                tc.np.__dict__.update(np.__dict__, savez=half_savez)
             save(*a, **k)
-            time.sleep(1.0)
-        tr.save_checkpoint = slow_save
+            if saves[0] == at:
+                os.kill(os.getpid(), signal.SIGKILL)  # no handler runs
+        tr.save_checkpoint = killing_save
         from fdc_jax.cli import main
         sys.exit(main(sys.argv[1:]))
     """))
     return path
 
 
-def _tune(child: Path, cfg: Path, out: Path, *extra) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.Popen([sys.executable, str(child), "tune", str(cfg), "--out", str(out), "--no-progress",
-                             *extra], env=env, cwd=REPO)
+def _tune(child: Path, cfg: Path, out: Path, *extra, kill_at: int = 0, how: str = "after") -> int:
+    env = {**os.environ, "PYTHONPATH": str(REPO), "KILL_AT": str(kill_at), "KILL_HOW": how}
+    return subprocess.run([sys.executable, str(child), "tune", str(cfg), "--out", str(out), "--no-progress", *extra],
+                          env=env, cwd=REPO, timeout=900).returncode
 
 
 def test_killed_and_resumed_equals_uninterrupted(tmp_path):
+    """SIGKILL just after the first save, then SIGKILL halfway through writing the second save of the
+    resumed run (the old checkpoint stays whole), then resume to the end: the files of an
+    uninterrupted run, bit for bit."""
     cfg, child = tmp_path / "resume.toml", _child(tmp_path)
     cfg.write_text(CONFIG)
     ref = tmp_path / "ref"
-    assert _tune(child, cfg, ref).wait(timeout=900) == 0
-    out, killed_at = tmp_path / "killed", []
-    for i, steps in enumerate((1, 3)):
-        proc = _tune(child, cfg, out, *(["--resume"] if i else []))
-        deadline = time.time() + 600
-        while checkpoint_step(out / CHECKPOINT) < steps and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.01)
-        proc.kill()  # SIGKILL: no handler runs
-        proc.wait()
-        killed_at.append(checkpoint_step(out / CHECKPOINT))
-    assert 0 < killed_at[-1] < N_STEPS, f"kills did not land mid-run: {killed_at}"
-    assert _tune(child, cfg, out, "--resume").wait(timeout=900) == 0
+    assert _tune(child, cfg, ref) == 0
+    out = tmp_path / "killed"
+    assert _tune(child, cfg, out, kill_at=1) == -signal.SIGKILL
+    assert checkpoint_step(out / CHECKPOINT) == 1
+    assert _tune(child, cfg, out, "--resume", kill_at=2, how="during") == -signal.SIGKILL
+    assert checkpoint_step(out / CHECKPOINT) == 2  # the cut-off write of step 3 never replaced it
+    assert list(out.glob(f".{CHECKPOINT}.*.tmp")), "the kill did not land inside the write"
+    assert 0 < checkpoint_step(out / CHECKPOINT) < N_STEPS
+    assert _tune(child, cfg, out, "--resume") == 0
     for name in ("gains.json", "history.csv", "holdout.csv"):
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
     with np.load(out / CHECKPOINT) as a, np.load(ref / CHECKPOINT) as b:
@@ -104,6 +122,22 @@ def test_checkpoint_needs_resume_and_the_same_config(tmp_path):
     other = {**data, "tune": {**data["tune"], "learning_rate": 0.01}}
     with pytest.raises(ValueError, match="another config"):
         run_tune(other, tmp_path, progress=False, resume=True)
+
+
+def test_a_missing_or_corrupt_checkpoint_is_a_clear_error_and_nothing_is_overwritten(tmp_path):
+    data = tomllib.loads(CONFIG)
+    data["tune"]["epochs"] = 1
+    with pytest.raises(ValueError, match="does not exist"):  # --resume with nothing to resume
+        run_tune(data, tmp_path / "empty", progress=False, resume=True)
+    out = tmp_path / "run"
+    run_tune(data, out, progress=False)
+    whole = (out / CHECKPOINT).read_bytes()
+    for broken in (whole[: len(whole) // 2], b"", b"not a checkpoint"):  # truncated, empty, foreign
+        (out / CHECKPOINT).write_bytes(broken)
+        with pytest.raises(ValueError, match="not a readable tuning checkpoint"):
+            run_tune(data, out, progress=False, resume=True)
+        assert (out / CHECKPOINT).read_bytes() == broken  # left as found, for the user to inspect
+        assert checkpoint_step(out / CHECKPOINT) == 0
 
 
 def _terms():
