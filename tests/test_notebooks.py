@@ -3,6 +3,7 @@ settings (FDC_NB_QUICK=1), and each committed .ipynb holds the same cells as its
 
 from __future__ import annotations
 
+import base64
 import os
 import time
 from pathlib import Path
@@ -12,6 +13,8 @@ import jupytext
 import nbformat
 import pytest
 from nbclient import NotebookClient
+
+from testlib import assert_drawn
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = REPO / "notebooks"
@@ -43,8 +46,12 @@ def outputs_text(nb) -> str:
 
 
 def images(nb) -> int:
-    """Number of figures the code cells displayed."""
-    return sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    """Number of figures the code cells displayed; each must show its data (`testlib.assert_drawn`)."""
+    pngs = [o["data"]["image/png"] for c in nb.cells if c.cell_type == "code" for o in c.outputs
+            if "image/png" in o.get("data", {})]
+    for png in pngs:
+        assert_drawn(base64.b64decode(png), min_colours=1)
+    return len(pngs)
 
 
 @pytest.fixture

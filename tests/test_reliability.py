@@ -32,7 +32,7 @@ from fdc_jax.sim import trajectories as tj
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import Gains, paper
 from fdc_jax.control.limits import paper_limits
-from fdc_jax.sim.metrics import to_dict
+from fdc_jax.sim.metrics import BLOWUP_QD, to_dict
 from fdc_jax.sim.rollout import simulate, simulate_jit
 from fdc_jax.studies.config import BaseGains, Study, TuneSettings, VARIABLES
 from fdc_jax.studies.config_reader import parse_study_config
@@ -207,9 +207,13 @@ def extreme(nominal):
 
 @pytest.mark.parametrize("name", ["2 m away", "step of 1 m", "through a joint limit", "flipped"])
 def test_extreme_targets_run_to_the_end_with_finite_metrics(extreme, name):
+    """JD+CFS saturates the spring force, so however far the target, the rollout is not flagged
+    diverged: it runs every step, the state moving to the last one, the peak speed under the guard."""
     m, log = extreme[name]
-    if m["diverged"]:
-        assert 0.0 <= m["diverged_at_s"] <= _T_EXTREME * DT
+    assert m["diverged"] is False and m["diverged_at_s"] is None
+    q = np.asarray(log.q)
+    assert np.any(q[-1] != q[-2])  # still moving at the end: not frozen by the blow-up guard
+    assert np.abs(np.asarray(log.qd)).max() < BLOWUP_QD
     for field, x in log._asdict().items():
         assert np.all(np.isfinite(x)), field
     assert np.asarray(log.q).shape == (_T_EXTREME, 6)
@@ -449,15 +453,25 @@ def test_spd_regulation_is_stable(regulate, log_k, r):
     assert err[-1] <= err[0] and err[_T_REGULATION // 2:].max() <= err[:_T_REGULATION // 2].max()
 
 
-@pytest.mark.parametrize("log_k, r", [((7, 7, 7, 7, 2, 2), 1.5), ((7, 2, 7, 2, 7, 2), 1.5), ((2, 2, 2, 2, 2, 2), 50.0)])
-def test_extreme_spd_gains_are_contained(regulate, log_k, r):
-    """A 1.7 cm step at extreme gains runs to the end: finite metrics, divergence flagged, not NaN."""
+@pytest.mark.parametrize("log_k, r, diverges", [((7, 7, 7, 7, 2, 2), 1.5, True), ((7, 2, 7, 2, 7, 2), 1.5, True),
+                                                 ((2, 2, 2, 2, 2, 2), 50.0, False)])
+def test_extreme_spd_gains_are_contained(regulate, log_k, r, diverges):
+    """A 1.7 cm step at extreme gains runs to the end: finite metrics, not NaN. The two stiff
+    anisotropic K with r = 1.5 spin the wrist past the blow-up guard within a few steps: flagged
+    diverged at that step, the state held from there on; the soft K with r = 50 is not flagged."""
     K = 10.0 ** np.asarray(log_k, dtype=float)
     metrics, err, _ = regulate(jnp.asarray(K), jnp.asarray(r * DT * K), _regulation(0.01))
     m = _finite_metrics(metrics)
-    assert np.all(np.isfinite(np.asarray(err)))
-    if m["diverged"]:
-        assert 0.0 <= m["diverged_at_s"] < _T_REGULATION * DT
+    err = np.asarray(err)
+    assert np.all(np.isfinite(err))
+    assert m["diverged"] is diverges
+    if diverges:
+        k = round(m["diverged_at_s"] / DT)
+        assert 0 < k < _T_REGULATION // 4
+        assert np.all(err[k + 1:] == err[k + 1])  # contained: held at the last valid state
+        assert np.any(err[1:k + 1] != err[0])  # and it moved before
+    else:
+        assert m["diverged_at_s"] is None and err[-1] < err[0]
 
 
 _T_DECIMATION = 201  # steps: 7 and 64 leave a padded last chunk

@@ -193,7 +193,9 @@ def test_bad_tune_config(files):
 
 
 def test_target_outside_the_workspace_runs_to_the_end(files):
-    """A file whose target jumps 2 m out of reach: exit 0, finite metrics, divergence flagged or not."""
+    """A file whose target jumps 2 m out of reach in one sample: exit 0, every step in the trace,
+    finite metrics, and the divergence flagged at the jump. (The velocity np.gradient gives there is
+    2 m / 2 dt = 2 km/s: eq. (18) bounds the spring force, not the damping's feed-forward.)"""
     f = _hold()
     f["p"] = f["p"].copy()
     f["p"][10:, 0] += 2.0
@@ -201,7 +203,8 @@ def test_target_outside_the_workspace_runs_to_the_end(files):
     proc = _run(files, "simulate", "--trajectory", "far.npz", "--out", "far.json", "--trace", "far_trace.npz")
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
     result = json.loads((files / "far.json").read_text())
-    assert result["steps"] == T and isinstance(result["diverged"], bool)
+    assert result["steps"] == T and result["diverged"] is True
+    assert 8 * DT <= result["diverged_at_s"] <= 11 * DT  # at the jump (sample 10), not before or later
     for key, value in result.items():
         if key in ("controller", "trajectory", "diverged", "model", "site", "limits") or (
                 key == "diverged_at_s" and not result["diverged"]):

@@ -15,9 +15,9 @@ from fdc_jax.control.governor import acceleration_box, govern, governed_share, j
 from fdc_jax.control.limits import Limits, paper_limits
 from fdc_jax.sim.metrics import GOVERNED_SHARE
 from fdc_jax.sim.rollout import simulate
+from hard_cases import HARD_CONFIGS, MARGIN, half_limits
 
 DT = 0.0005
-MARGIN = 0.9
 _ROUNDING = 1e-12  # relative slack for qd + dt qdd
 
 
@@ -137,30 +137,15 @@ def test_inside_the_box_nothing_changes_and_scale_keeps_direction():
     np.testing.assert_allclose(g[vel_free], shortened[vel_free], rtol=1e-14)
 
 
-@pytest.fixture(scope="module")
-def hard_paths():
-    """A 3 s random crossing and the Fig. 8 elbow line (3 s), stacked: where the paper's JD+CFS, and
-    on the elbow line even the constraint saturation, leave 0.5 x eq. (24)."""
-    from fdc_jax.sim.trajectories import random_singular, singular_paths
-    crossing = jax.tree_util.tree_map(lambda x: np.asarray(x)[5], random_singular(5, 6, duration=3.0))
-    elbow = singular_paths(duration=3.0)["elbow"]
-    return jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), crossing, elbow)
-
-
-def _half_limits():
-    lim = paper_limits()
-    return Limits(lim.qd_max * 0.5, lim.qdd_max * 0.5)
-
-
 @pytest.mark.parametrize("governor", ["clip", "scale", "smooth", "jerk"])
-def test_guarantee_on_the_nominal_plant(nominal, hard_paths, governor):
-    limits, gains = _half_limits(), paper()
-    configs = [mode("JD+CFS"), mode("JD+CFS", saturation="constraint", margin=MARGIN),
-               mode("JD+CFS", governor=governor, margin=MARGIN)]
+def test_guarantee_on_the_nominal_plant(hard_rollouts, governor):
+    """The paths and rollouts are computed once per process and shared with test_constraint.py
+    (tests/control/hard_cases.py)."""
+    limits = half_limits()
     peaks = []
-    for config in configs:
-        run = jax.jit(jax.vmap(lambda tr, c=config: simulate(fdc(nominal, None, gains, c, limits), tr, limits)))
-        m, log = run(hard_paths)
+    for name in ("JD+CFS", "constraint", governor):
+        config = HARD_CONFIGS[name]
+        m, log = hard_rollouts[name]
         assert not np.any(np.asarray(m.diverged))
         qd = np.abs(np.asarray(log.qd)) / np.asarray(limits.qd_max)
         qdd = np.abs(np.asarray(log.qdd)) / np.asarray(limits.qdd_max)
@@ -202,7 +187,7 @@ def test_where_it_never_acts_results_are_bit_identical(nominal):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_gradient_through_a_governed_rollout_is_finite(nominal):
+def test_gradient_through_a_governed_rollout_matches_finite_differences(nominal):
     from testlib import wrist_line
     traj = jax.tree_util.tree_map(jnp.asarray, wrist_line(T=120, q5_end_deg=-60.0))
     lim = paper_limits()
@@ -216,15 +201,16 @@ def test_gradient_through_a_governed_rollout_is_finite(nominal):
         return m.pos_err_rms_mm, m.qdd_ratio_max
 
     x = jnp.log(jnp.asarray([50.0, 0.04, 300.0]))
-    _, peak = jax.jit(loss)(x)
-    assert float(peak) <= MARGIN * (1 + _ROUNDING) and float(peak) > 0.99 * MARGIN
+    value = jax.jit(loss)  # one forward program for the check and the differences
+    _, peak = value(x)
+    assert float(peak) <= MARGIN * (1 + _ROUNDING) and float(peak) > 0.99 * MARGIN  # the governor binds
     grad = np.asarray(jax.jit(jax.grad(lambda x: loss(x)[0]))(x))
     assert np.all(np.isfinite(grad)) and np.max(np.abs(grad)) > 0
-    f = jax.jit(lambda x: loss(x)[0])
-    h = 1e-4  # the sign of the largest component matches a central difference
-    i = int(np.argmax(np.abs(grad)))
-    e = jnp.zeros(3).at[i].set(h)
-    assert np.sign(float(f(x + e)) - float(f(x - e))) == np.sign(grad[i])
+    h = 1e-5  # every component against a central difference (the clip is active, not flat, here)
+    for i in range(3):
+        e = jnp.zeros(3).at[i].set(h)
+        fd = (float(value(x + e)[0]) - float(value(x - e)[0])) / (2 * h)
+        assert float(grad[i]) == pytest.approx(fd, rel=1e-4, abs=1e-9), i
 
 
 def test_governor_needs_limits_and_a_known_kind(nominal):

@@ -1,5 +1,7 @@
 """The README's main command: `fdc-jax reproduce` writes the figures and a summary whose numbers
-carry the paper's claims. `--quick` runs in the main suite, the full run in the slow job."""
+carry the paper's claims. `--quick` runs in the main suite, the full run in the slow job; Fig. 8's
+claim at full horizon has its own files in the main suite (test_fig8_jd_cfs.py, test_fig8_simple.py),
+so that xdist runs them beside this one."""
 
 from __future__ import annotations
 
@@ -9,14 +11,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import jax
 import pytest
 
-from fdc_jax.control.config import mode
-from fdc_jax.control.limits import paper_limits
-from fdc_jax.sim import trajectories
-from fdc_jax.sim.rollout import simulate
-from fdc_jax.studies.recommended import recommended_gains
+from testlib import assert_drawn
 
 REPO = Path(__file__).resolve().parents[2]
 KEYS = ("pos_err_max_mm", "pos_err_mean_mm", "rot_err_max_deg", "rot_err_mean_deg", "qd_ratio_max",
@@ -33,8 +30,8 @@ def _reproduce(out: Path, quick: bool) -> dict:
 
 
 def _check_shape(summary: dict, out: Path) -> None:
-    for name in summary["figures"]:
-        assert (out / name).stat().st_size > 10_000, name
+    for name in summary["figures"]:  # each shows its data: coloured lines in several hues, not a bare frame
+        assert_drawn(out / name)
     for case in summary["cases"].values():
         assert set(KEYS) <= set(case)
     assert set(summary["table1"]) == {"FDC", "FDC+SPD", "Hinf"}
@@ -67,28 +64,6 @@ def test_reproduce_quick(tmp_path):
     summary = _reproduce(out, quick=True)
     _check_shape(summary, out)
     _check_claims(summary["cases"], summary["table1"])
-
-
-@pytest.fixture(scope="module")
-def fig8_full(nominal, real):
-    """The three Fig. 8 lines at full horizon (6 s), real plant through NRIC, started held."""
-    paths = trajectories.singular_paths(nominal, duration=6.0)
-    stacked = trajectories.stack(list(paths.values()))
-    out, gains, limits = {}, recommended_gains(), paper_limits()
-    for name in ("JD+CFS", "Simple"):
-        cfg = mode(name, nric=True, start="held")
-        run = jax.jit(jax.vmap(lambda tr: simulate(nominal, gains, tr, cfg, limits, real=real, decimation=1000)[0]))
-        out[name] = dict(zip(paths, [jax.tree_util.tree_map(lambda x: x[i], jax.device_get(run(stacked)))
-                                     for i in range(len(paths))]))
-    return out
-
-
-@pytest.mark.parametrize("path", ["wrist", "elbow", "shoulder"])
-def test_fig8_jd_cfs_stays_inside_the_limits_and_simple_leaves_them(fig8_full, path):
-    """Fig. 8's claim in the main job: JD+CFS within eq. (24) on every line, Simple SPD outside."""
-    jd, simple = fig8_full["JD+CFS"][path], fig8_full["Simple"][path]
-    assert not bool(jd.diverged) and float(jd.qd_ratio_max) <= 1 and float(jd.qdd_ratio_max) <= 1
-    assert float(simple.qd_ratio_max) > 1 and float(simple.qdd_ratio_max) > 1
 
 
 @pytest.mark.slow
