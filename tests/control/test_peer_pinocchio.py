@@ -1,5 +1,6 @@
 """The Pinocchio peer (benchmarks/peer_pinocchio.py): its robot terms against MuJoCo C, and its
-clean skip when Pinocchio (the optional `bench` extra) is not installed."""
+clean skip when Pinocchio (the optional `bench` extra) is not installed. The reference URDF is
+shared data: under CI its absence fails the comparison (tests/conftest.py `shared_dir`)."""
 
 from __future__ import annotations
 
@@ -17,9 +18,14 @@ import peer_pinocchio  # noqa: E402
 _TOL = 1e-10  # every term, Pinocchio on the reference URDF vs MuJoCo C on models/indy7.xml
 
 
-@pytest.mark.skipif(peer_pinocchio.unavailable() is not None, reason="Pinocchio or the reference URDF absent")
-def test_terms_match_mujoco_c():
-    pt, mt = peer_pinocchio.PinocchioTerms(), peer_numpy.MujocoTerms()
+def test_terms_match_mujoco_c(shared_dir):
+    """Skips only without Pinocchio (the optional `bench` extra, which .ci/run installs); the reference
+    URDF follows the shared-data rule of `shared_dir`: missing under CI is a failure, not a skip."""
+    if peer_pinocchio.pin is None:
+        pytest.skip(peer_pinocchio.SKIP_MESSAGE)
+    urdf = shared_dir / "reference" / "indy7" / "indy7_nomesh.urdf"
+    assert urdf.is_file(), f"reference URDF missing: {urdf}"
+    pt, mt = peer_pinocchio.PinocchioTerms(urdf), peer_numpy.MujocoTerms()
     rng = np.random.default_rng(3)
     for _ in range(10):
         q, qd = rng.uniform(-2.5, 2.5, 6), rng.uniform(-2.0, 2.0, 6)
