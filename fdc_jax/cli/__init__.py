@@ -102,9 +102,17 @@ def _cmd_sweep(args) -> int:
     from fdc_jax.studies.sweep import init_distributed, run_sweep
     from fdc_jax.studies.config_reader import load_study_config
     distributed = args.distributed
+    if args.coordinator is None and (args.num_processes is not None or args.process_id is not None):
+        raise ValueError("--num-processes and --process-id need --coordinator HOST:PORT")
     if args.coordinator is not None:
         if args.num_processes is None or args.process_id is None:
             raise ValueError("--coordinator needs --num-processes and --process-id")
+        host, _, port = args.coordinator.rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"--coordinator must be HOST:PORT, got '{args.coordinator}'")
+        if not 0 <= args.process_id < args.num_processes:
+            raise ValueError(f"--process-id must be in [0, --num-processes), got process_id={args.process_id}, "
+                             f"num_processes={args.num_processes}")
         distributed = {"coordinator_address": args.coordinator, "num_processes": args.num_processes,
                        "process_id": args.process_id}
     if distributed:
