@@ -52,7 +52,7 @@ def checkpoint_step(path: Path) -> int:
     try:
         with np.load(path) as z:
             return int(json.loads(z["meta"].tobytes().decode())["step"])
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):  # BadZipFile: a truncated or foreign file
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile):  # a truncated, empty or foreign file
         return 0
 
 
