@@ -101,7 +101,7 @@ def test_spring_saturation_never_exceeds_f_cut(Ke, log_f_cut, kind):
         np.testing.assert_allclose(f, want, rtol=1e-12, atol=1e-12 * f_cut)
         return
     assert 0.0 < s <= 1.0
-    np.testing.assert_allclose(f, s * Ke, rtol=1e-12)  # a scale on K: parallel to Ke
+    np.testing.assert_allclose(f, s * Ke, rtol=1e-12, atol=1e-300)  # a scale on K (XLA flushes subnormals)
     assert np.linalg.norm(f) <= f_cut * (1 + 1e-12)
     if kind == "continuous":
         assert s == (1.0 if n <= f_cut else pytest.approx(f_cut / n, rel=1e-12))
