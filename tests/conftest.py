@@ -43,15 +43,16 @@ import pytest  # noqa: E402
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
 
 # Seconds each of the longest test files took in one process from a clean clone (`.ci/run` with
-# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU; the files split or merged
-# since, from their parts' durations). `.ci/run` deals work units to the xdist workers in collection
-# order (`--dist loadgroup --no-loadscope-reorder`), so the longest go first: a long unit dealt last
+# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU); files changed since are
+# scaled by their CPU seconds before and after (`-p cputime`, tests/cputime.py), new or split ones
+# estimated the same way. `.ci/run` deals work units to the xdist workers in collection order
+# (`--dist loadgroup --no-loadscope-reorder`), so the longest go first: a long unit dealt last
 # would run alone while the other worker sits idle. Units not listed keep their order after these.
 LONGEST_FILES = {
-    "paper/test_reproduce.py": 450, "sim/test_precision.py": 329, "studies/test_tune_checkpoint.py": 300,
-    "test_notebooks.py": 312, "control/test_constraint.py": 250, "cli/test_cli.py": 214,
-    "model/test_arms.py": 191, "control/test_governor.py": 120, "paper/test_fig8_jd_cfs.py": 110,
-    "paper/test_fig8_simple.py": 110,
+    "paper/test_reproduce.py": 600, "sim/test_precision.py": 329, "test_notebooks.py": 312,
+    "studies/test_tune_checkpoint.py": 290, "control/test_constraint.py": 277, "cli/test_cli.py": 214,
+    "model/test_arms.py": 191, "control/test_governor.py": 177, "paper/test_fig8_jd_cfs.py": 60,
+    "paper/test_fig8_simple.py": 60, "sim/test_precision_cli.py": 60, "control/test_nric_mujoco.py": 40,
 }
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
