@@ -1,7 +1,13 @@
-"""Test session setup: float64, JAX's persistent compilation cache, and the two Indy7 robots.
+"""Test session setup: float64, JAX's persistent compilation cache, hypothesis profiles, and the
+two Indy7 robots.
 
 Compilation dominates the test time, so the cache directory (``$FDC_JAX_CACHE_DIR``, default
-``<repo>/.jax_cache``) keeps every compiled program, however small, between runs.
+``~/.cache/fdc_jax/jax-<jax>-<jaxlib>-<mujoco>``, outside the clone: `jax_cache.py`) keeps every
+compiled program, however small, between runs. The suite passes with it empty.
+
+Under CI (``CI=true``) hypothesis runs the "ci" profile: derandomized (the examples follow from
+each test's code, so a CI failure reproduces locally with ``CI=true``), no deadline (a shared
+2-core machine's timing is noise) and no example database.
 """
 
 from __future__ import annotations
@@ -11,6 +17,9 @@ import sys
 from pathlib import Path
 
 import jax
+from hypothesis import settings
+
+from jax_cache import default_cache_dir
 
 REPO = Path(__file__).resolve().parents[1]
 # Test modules share helpers across the layer folders (e.g. the MuJoCo C references of
@@ -19,32 +28,52 @@ sys.path[:0] = [str(p) for p in sorted(Path(__file__).resolve().parent.iterdir()
                 and not p.name.startswith((".", "_"))]
 
 jax.config.update("jax_enable_x64", True)
-jax.config.update("jax_compilation_cache_dir", os.environ.get("FDC_JAX_CACHE_DIR", str(REPO / ".jax_cache")))
+# Set for the child processes too (the CLI and the scripts the tests start read it).
+os.environ["FDC_JAX_CACHE_DIR"] = os.environ.get("FDC_JAX_CACHE_DIR") or str(default_cache_dir())
+jax.config.update("jax_compilation_cache_dir", os.environ["FDC_JAX_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+settings.register_profile("ci", derandomize=True, deadline=None, database=None, print_blob=True)
+settings.register_profile("dev", deadline=None)
+settings.load_profile("ci" if os.environ.get("CI", "").lower() == "true" else "dev")
 
 import pytest  # noqa: E402
 
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
 
 # Seconds each of the longest test files took in one process from a clean clone (`.ci/run` with
-# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU). `pytest -n auto --dist
-# loadfile` hands files to the workers in collection order, so the longest files go first: a long
-# file dealt last would run alone while the other worker sits idle. Files not listed keep their
-# order after these.
+# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU); files changed since are
+# scaled by their CPU seconds before and after (`-p cputime`, tests/cputime.py), new or split ones
+# estimated the same way. `.ci/run` deals work units to the xdist workers in collection order
+# (`--dist loadgroup --no-loadscope-reorder`), so the longest go first: a long unit dealt last
+# would run alone while the other worker sits idle. Units not listed keep their order after these.
 LONGEST_FILES = {
-    "paper/test_reproduce.py": 660, "control/test_constraint.py": 463, "sim/test_precision.py": 329,
-    "studies/test_tune_checkpoint.py": 321, "test_notebooks.py": 312, "cli/test_cli.py": 214,
-    "control/test_governor.py": 192, "model/test_arms.py": 191,
+    "paper/test_reproduce.py": 600, "sim/test_precision.py": 329, "test_notebooks.py": 312,
+    "studies/test_tune_checkpoint.py": 290, "control/test_constraint.py": 277, "cli/test_cli.py": 214,
+    "model/test_arms.py": 191, "control/test_governor.py": 177, "paper/test_fig8_jd_cfs.py": 60,
+    "paper/test_fig8_simple.py": 60, "sim/test_precision_cli.py": 60, "control/test_nric_mujoco.py": 40,
 }
+# Files whose tests share session fixtures run as one xdist work unit (one process computes them
+# once): the hard paths of tests/control/hard_cases.py.
+SHARED_GROUPS = {"control/test_constraint.py": "control/hard_cases", "control/test_governor.py": "control/hard_cases"}
+
+
+def _rel(item) -> str:
+    return Path(str(item.fspath)).resolve().relative_to(Path(__file__).resolve().parent).as_posix()
 
 
 def pytest_collection_modifyitems(config, items):
-    """Longest files first (a stable sort, so every worker collects the same order)."""
-    def weight(item):
-        rel = Path(str(item.fspath)).resolve().relative_to(Path(__file__).resolve().parent).as_posix()
-        return -LONGEST_FILES.get(rel, 0)
-    items.sort(key=weight)
+    """Each file is an xdist group (`--dist loadgroup`), or the group of `SHARED_GROUPS` it shares;
+    the groups longest first (a stable sort, so every worker collects the same order)."""
+    group = {rel: SHARED_GROUPS.get(rel, rel) for rel in {_rel(item) for item in items}}
+    weight: dict[str, int] = {}
+    for rel, g in group.items():
+        weight[g] = weight.get(g, 0) + LONGEST_FILES.get(rel, 0)
+    items.sort(key=lambda item: -weight[group[_rel(item)]])
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            item.add_marker(pytest.mark.xdist_group(group[_rel(item)]))
 
 
 @pytest.fixture(scope="session")
