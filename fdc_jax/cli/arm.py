@@ -62,9 +62,12 @@ def load_arm(args, dtype=None) -> Arm:
     """
     from fdc_jax.control.gains import TASK_DIM
     from fdc_jax.control.limits import load_limits, paper_limits
+    from fdc_jax.model.published import notes_line
     from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     model = getattr(args, "model", None)
     robot = load_robot(model or NOMINAL_MODEL, site=args.site, dtype=dtype)
+    if robot.notes:
+        print(f"fdc-jax: note: model {Path(robot.path).name}: {notes_line(robot.notes)}", file=sys.stderr)
     if robot.nv < TASK_DIM:
         raise ValueError(f"model {robot.path}: {robot.nv} hinge joints; a 6-D task (position and "
                          f"orientation) needs at least 6")

@@ -19,6 +19,7 @@ import mujoco
 
 from fdc_jax.model import linalg
 from fdc_jax.model._mjx import mjx
+from fdc_jax.model.published import ArmModel, chain_joints, check_chain, compile_arm, site_or_error
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 NOMINAL_MODEL = MODELS_DIR / "indy7.xml"
@@ -66,7 +67,7 @@ FRICTION_VELOCITY = 0.01  # [rad/s] width of the smooth Coulomb friction, tanh(q
     jax.tree_util.register_dataclass,
     data_fields=["model"],
     meta_fields=["path", "site_id", "site_body", "dof_body", "carries", "body_parent", "name", "site",
-                 "friction_velocity"],
+                 "friction_velocity", "notes"],
 )
 @dataclasses.dataclass(frozen=True)
 class Robot:
@@ -82,6 +83,7 @@ class Robot:
     name: str
     site: str = "tcp"  # end-effector name: a site, or a body (URDF link) given a site at its origin
     friction_velocity: float = FRICTION_VELOCITY  # [rad/s] v of the smooth Coulomb friction tanh(qdot / v)
+    notes: tuple[str, ...] = ()  # what loading dropped to fit MJX and FDC (`fdc_jax.model.published`)
 
     @property
     def nv(self) -> int:
@@ -133,27 +135,27 @@ def _spec_without_meshes(path: str) -> mujoco.MjSpec:
 
 
 @functools.lru_cache(maxsize=16)
-def _load_mj_model(path: str, site: str = "tcp") -> mujoco.MjModel:
-    """The MuJoCo C model of `path` with an end-effector site named `site`.
+def _load_arm(path: str, site: str = "tcp", lock_tool_joints: bool = True) -> ArmModel:
+    """The MuJoCo C model of `path` with an end-effector site named `site`, fit for MJX and FDC.
 
-    An MJCF file with that site loads as written. Otherwise (a URDF, or an MJCF with a body of that
-    name but no site) the file goes through `mujoco.MjSpec` and a site `site` is added at the origin
-    of the body of that name (for a URDF, the link), so both backends and MuJoCo C see the same site.
+    The file goes through `model_spec` (a site `site` at the origin of the body of that name if the
+    file has no such site; for a URDF, the link) and `fdc_jax.model.published.compile_arm` (what
+    MJX cannot take and FDC does not use dropped, a tool's joints locked), so both backends and
+    MuJoCo C see the same model. A model that needs none of it compiles as the file says.
     """
-    if not path.lower().endswith(".urdf"):
-        m = mujoco.MjModel.from_xml_path(path)
-        if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site) >= 0:
-            return m
-        if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, site) < 0:
-            return m  # validation names the missing end effector
-    return model_spec(path, site).compile()
+    return compile_arm(model_spec(path, site), site, f"model {path}", lock_tool_joints)
+
+
+def _load_mj_model(path: str, site: str = "tcp") -> mujoco.MjModel:
+    """The compiled model of `_load_arm`."""
+    return _load_arm(path, site).model
 
 
 def model_spec(path: str, site: str = "tcp") -> mujoco.MjSpec:
     """The `MjSpec` of an MJCF or URDF file with an end-effector site `site`.
 
     The site is added at the origin of the body of that name if the file has no such site (URDF:
-    `_spec_without_meshes`).
+    `_spec_without_meshes`). The spec is the file as written: `_load_arm` compiles it for FDC.
 
     Args:
       path: MJCF or URDF file.
@@ -172,35 +174,14 @@ def model_spec(path: str, site: str = "tcp") -> mujoco.MjSpec:
 def _validate_chain(m: mujoco.MjModel, site: str, path: str) -> tuple[int, int]:
     """Check that `m` is a serial chain of hinge joints ending in `site`; return (site id, body)."""
     where = f"model {path}"
-    if m.njnt == 0 or m.nv != m.njnt or m.nq != m.njnt:
-        raise ValueError(f"{where}: expected only hinge joints, got njnt={m.njnt}, nq={m.nq}, nv={m.nv}")
-    bad = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or str(j)
-           for j in range(m.njnt) if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE]
-    if bad:
-        raise ValueError(f"{where}: joints {bad} are not hinges; fdc_jax needs a hinge chain")
-    bodies = list(m.jnt_bodyid)
-    if len(set(bodies)) != len(bodies):
-        raise ValueError(f"{where}: a body carries more than one joint; fdc_jax needs one hinge per link")
-    for prev, nxt in zip(bodies, bodies[1:]):
-        b = nxt
-        while b not in (prev, 0):
-            b = m.body_parentid[b]
-        if b != prev:
-            raise ValueError(f"{where}: joints do not form a serial chain (body {nxt} is not below {prev})")
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
-    if sid < 0:
-        raise ValueError(f"{where}: no end-effector site or body named '{site}'")
-    sbody = int(m.site_bodyid[sid])
-    b = sbody
-    while b not in (bodies[-1], 0):
-        b = m.body_parentid[b]
-    if b != bodies[-1]:
-        raise ValueError(f"{where}: site '{site}' is not carried by the last joint of the chain")
-    return int(sid), sbody
+    sid = site_or_error(m, site, where)
+    chain, tool, other = chain_joints(m, int(m.site_bodyid[sid]))
+    check_chain(m, chain, other + tool, site, where)
+    return int(sid), int(m.site_bodyid[sid])
 
 
 def load_robot(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp",
-               dtype=None, nv: int | None = None) -> Robot:
+               dtype=None, nv: int | None = None, lock_tool_joints: bool = True) -> Robot:
     """Load an MJCF/URDF hinge chain with end effector `site` as a `Robot`.
 
     `site` names a site, or else a body (a URDF link: URDF has no sites), whose origin becomes the
@@ -212,23 +193,34 @@ def load_robot(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp",
       dtype: float dtype of the model fields (float32 for speed, float64 for validation; default:
         JAX's default float).
       nv: expected joint count, or None for any.
+      lock_tool_joints: lock a tool's joints below the chain (a gripper's fingers) at qpos0; False:
+        refuse them (`fdc_jax.model.published.compile_arm`).
 
     Returns:
-      The `Robot`.
+      The `Robot`; `Robot.notes` lists what loading dropped to fit MJX and FDC (empty for a model
+      taken as written).
 
     Raises:
       ValueError: (one line, naming the problem) if the file is missing, malformed, or not a serial
-        chain of hinge joints carrying the end effector (with `nv` joints, if given).
+        chain of hinge joints carrying the end effector (with `nv` joints, if given): a missing end
+        effector lists the model's sites and bodies, extra joints are named.
     """
     path = str(Path(path).resolve())
+    arm = _checked_load(path, site, lock_tool_joints)
+    return _robot(arm.model, path, site, dtype, nv, arm.notes)
+
+
+def _checked_load(path: str, site: str, lock_tool_joints: bool = True) -> ArmModel:
+    """`_load_arm`, its errors as one line naming the file."""
     if not os.path.isfile(path):
         raise ValueError(f"model file not found: {path}")
     try:
-        m = _load_mj_model(path, site)
+        return _load_arm(path, site, lock_tool_joints)
     except Exception as exc:  # mujoco raises ValueError with a multi-line compiler message
         msg = " ".join(str(exc).split())
+        if isinstance(exc, ValueError) and msg.startswith(f"model {path}"):
+            raise ValueError(msg) from None
         raise ValueError(f"model {path} could not be loaded: {msg}") from None
-    return _robot(m, path, site, dtype, nv)
 
 
 def chain_nv(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp") -> int:
@@ -245,12 +237,7 @@ def chain_nv(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp") -> int:
       ValueError: as `load_robot`.
     """
     path = str(Path(path).resolve())
-    if not os.path.isfile(path):
-        raise ValueError(f"model file not found: {path}")
-    try:
-        m = _load_mj_model(path, site)
-    except Exception as exc:
-        raise ValueError(f"model {path} could not be loaded: {' '.join(str(exc).split())}") from None
+    m = _checked_load(path, site).model
     _validate_chain(m, site, path)
     return int(m.nv)
 
@@ -277,7 +264,7 @@ def robot_from_mj_model(m: mujoco.MjModel, key: str, site: str = "tcp", dtype=No
     return robot
 
 
-def _robot(m: mujoco.MjModel, path: str, site: str, dtype, nv: int | None) -> Robot:
+def _robot(m: mujoco.MjModel, path: str, site: str, dtype, nv: int | None, notes: tuple[str, ...] = ()) -> Robot:
     sid, sbody = _validate_chain(m, site, path)
     if nv is not None and m.nv != nv:
         raise ValueError(f"model {path}: expected a {nv}-DOF hinge chain, got {m.nv} hinge joints")
@@ -294,7 +281,7 @@ def _robot(m: mujoco.MjModel, path: str, site: str, dtype, nv: int | None) -> Ro
         carries.append(tuple(db in anc for db in dof_body))
     return Robot(model=mx, path=path, site_id=sid, site_body=sbody, dof_body=dof_body,
                  carries=tuple(carries), body_parent=tuple(int(p) for p in m.body_parentid),
-                 name=Path(path).stem, site=site)
+                 name=Path(path).stem, site=site, notes=notes)
 
 
 def cast_model(mx: mjx.Model, dtype) -> mjx.Model:

@@ -518,13 +518,13 @@ _VALID = """
 _INVALID = {
     # name: (edit of _VALID, pattern the one-line message must match)
     "malformed": (lambda s: s.replace("</worldbody>", ""), r"could not be loaded"),
-    "slide": (lambda s: s.replace('name="j1" type="hinge"', 'name="j1" type="slide"'), r"\['j1'\] are not hinges"),
+    "slide": (lambda s: s.replace('name="j1" type="hinge"', 'name="j1" type="slide"'), r"\['j1 \(slide\)'\] are not hinges"),
     "ball": (lambda s: s.replace('name="j1" type="hinge" axis="0 1 0"', 'name="j1" type="ball"'),
-             r"expected only hinge joints"),
+             r"\['j1 \(ball\)'\] are not hinges"),
     "no_tcp": (lambda s: s.replace('name="tcp"', 'name="flange"'), r"no end-effector site or body named 'tcp'"),
     "branched": (lambda s: s.replace("<!-- sibling -->", '<body name="c" pos="0 0.5 0"><joint name="j2"/>'
                                      '<geom type="sphere" size="0.1" mass="1"/></body>'),
-                 r"do not form a serial chain"),
+                 r"\['j2'\] are not on the chain .* second branch"),
 }
 
 
