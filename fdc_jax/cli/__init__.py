@@ -5,7 +5,7 @@
     fdc-jax gains [--out GAINS.json]              the recommended gains, to edit
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
-    fdc-jax terms                                 the Indy7's robot terms at home and singular poses
+    fdc-jax terms                                 an arm's robot terms at home (the Indy7's singular poses)
 
 Bad input ends with one line on stderr and exit code 2; no traceback.
 """
@@ -134,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
       The `argparse.ArgumentParser`; bad input prints one stderr line and exits with code 2.
     """
     p = _Parser(prog="fdc-jax", description="Forward dynamics-based control near singularities: "
-                "the paper's results, simulations, gain sweeps and tuning.")
+                "the paper's results, simulations, gain sweeps and tuning, for any serial arm.",
+                epilog="Compiled programs are cached in $FDC_JAX_CACHE_DIR (default ~/.cache/fdc_jax/jax).")
     p.add_argument("--dtype", choices=["float64", "float32"], default="float64",
                    help="floating point precision of reproduce/simulate (default float64); "
                         "sweep and tune take theirs from the config's study.dtype")
@@ -147,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(fn=_cmd_reproduce)
 
     s = sub.add_parser("simulate", help="run one controller on one trajectory file")
-    s.add_argument("--trajectory", required=True, help=".npz with t, p, quat [w,x,y,z] (optional v, w, q0)")
+    s.add_argument("--trajectory", required=True, help=".npz with t, p, quat [w,x,y,z] (optional v, w, q0 (nv,))")
     s.add_argument("--controller", default="fdc", choices=["fdc", "hinf", "dls", "dls_adaptive", "jt"])
     s.add_argument("--mode", default=None, help="FDC variant: Simple, JD, JD+CFS, FDC "
                    "(default: the --gains file's controller, else JD+CFS)")
@@ -159,7 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="governor jerk: seconds to ramp an acceleration from 0 to its limit (default 0.05)")
     s.add_argument("--margin", type=float, default=None,
                    help="fraction of the limits the governor and constraint saturations keep (default 0.95)")
-    s.add_argument("--nric", action="store_true", help="drive the real plant (models/indy7_real.xml) through NRIC")
+    s.add_argument("--governor-range-torque", action="store_true",
+                   help="ours: the governor also brakes before the joint ranges and keeps |tau| <= margin x tau_max "
+                        "(the model's or the --limits file's; control.governor_limits)")
+    s.add_argument("--nric", action="store_true", help="drive the arm's real plant through NRIC (--real-model, "
+                   "else derived from --model; the Indy7's models/indy7_real.xml)")
     s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: the recommended gains")
     add_arm_options(s, real=True)
     s.add_argument("--out", help="write the metrics JSON here (default: print it)")
@@ -195,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(fn=_cmd_tune)
 
-    m = sub.add_parser("terms", help="print the robot terms at the home and singular poses")
+    m = sub.add_parser("terms", help="print the arm's robot terms at its home posture (and the Indy7's singular poses)")
     add_arm_options(m)
     m.set_defaults(fn=_cmd_terms)
     return p

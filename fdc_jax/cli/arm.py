@@ -2,11 +2,14 @@
 
     --model FILE        nominal model, MJCF (.xml) or URDF (.urdf); default models/indy7.xml
     --site NAME         end effector: a site, or a body / URDF link of that name (default tcp)
-    --limits FILE.json  {"qd_max_deg": [...], "qdd_max_deg": [...]}, one value per joint or one for all;
+    --limits FILE.json  {"qd_max_deg": [...], "qdd_max_deg": [...]}, one value per joint or one for all,
+                        optionally "q_min_deg", "q_max_deg" (joint ranges) and "tau_max" [N m], which
+                        override the model's own (jnt_range, actuator force ranges);
                         default: <model>_limits.json beside the model if there is one, else eq. (24)
-                        for a 6-DOF arm (the Indy7's limits, with a warning for another arm)
-    --real-model FILE   real plant for NRIC and the baselines; default models/indy7_real.xml for the
-                        Indy7, else a real plant derived from the nominal one (fdc_jax.model.real_plant)
+                        for a 6-DOF arm (the paper's Indy7 limits, with a warning for another arm)
+    --real-model FILE   real plant for --nric; default: for models/indy7.xml its hand-written
+                        models/indy7_real.xml, for any other arm a real plant derived from the
+                        nominal model (fdc_jax.model.real_plant)
 """
 
 from __future__ import annotations
@@ -31,18 +34,20 @@ def add_arm_options(parser: argparse.ArgumentParser, limits: bool = True, real: 
     parser.add_argument("--model", help="nominal model, MJCF or URDF (default models/indy7.xml)")
     parser.add_argument("--site", default="tcp", help="end-effector site, or body / URDF link (default tcp)")
     if limits:
-        parser.add_argument("--limits", help="LIMITS.json with qd_max_deg, qdd_max_deg (default: "
-                            "<model>_limits.json beside the model, else eq. (24) for 6 joints)")
+        parser.add_argument("--limits", help="LIMITS.json with qd_max_deg, qdd_max_deg, optionally q_min_deg, "
+                            "q_max_deg, tau_max over the model's own (default: <model>_limits.json beside "
+                            "the model, else eq. (24) for 6 joints)")
     if real:
-        parser.add_argument("--real-model", help="real plant model (default models/indy7_real.xml for the "
-                            "Indy7, else derived from --model by fdc_jax.model.real_plant's rules)")
+        parser.add_argument("--real-model", help="real plant model for --nric (default: derived from --model "
+                            "by fdc_jax.model.real_plant's rules; models/indy7_real.xml for models/indy7.xml)")
 
 
 class Arm(NamedTuple):
     """The arm a command runs on."""
 
     nominal: Any  # fdc_jax.model.robot.Robot
-    limits: Any  # fdc_jax.control.limits.Limits, None where the command takes no limits
+    limits: Any  # fdc_jax.control.limits.Limits (with the model's joint ranges and torque limits where the
+    # limits file gives none), None where the command takes no limits
     limits_source: str  # the limits file, or "eq. (24)"
 
 
@@ -61,7 +66,7 @@ def load_arm(args, dtype=None) -> Arm:
         non-6-joint arm without --limits; a bad limits file).
     """
     from fdc_jax.control.gains import TASK_DIM
-    from fdc_jax.control.limits import load_limits, paper_limits
+    from fdc_jax.control.limits import load_limits, paper_limits, with_model_limits
     from fdc_jax.model.published import notes_line
     from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     model = getattr(args, "model", None)
@@ -78,13 +83,13 @@ def load_arm(args, dtype=None) -> Arm:
         beside = Path(robot.path).with_name(Path(robot.path).stem + "_limits.json")
         path = beside if beside.is_file() else None
     if path is not None:
-        return Arm(robot, load_limits(path, robot.nv), str(path))
+        return Arm(robot, with_model_limits(load_limits(path, robot.nv), robot), str(path))
     if robot.nv != len(paper_limits().qd_max):
         raise ValueError(f"model {robot.path} has {robot.nv} joints: give its limits with --limits LIMITS.json")
     if model is not None:
         print(f"fdc-jax: warning: no --limits for {Path(robot.path).name}: judging it by the Indy7's "
               f"eq. (24)", file=sys.stderr)
-    return Arm(robot, paper_limits(), "eq. (24)")
+    return Arm(robot, with_model_limits(paper_limits(), robot), "eq. (24)")
 
 
 def real_plant(args, nominal, dtype=None) -> tuple[Any, dict]:

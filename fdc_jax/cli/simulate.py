@@ -43,7 +43,7 @@ def run_simulate(args) -> int:
     if trajectories.starts_off_path(offset):
         print(f"fdc-jax simulate: warning: q0 starts {offset[0]:.3g} m, {offset[1]:.3g} rad off the first pose; "
               f"the controller regulates onto the path", file=sys.stderr)
-    real, real_info = real_plant(args, nominal) if (args.nric or args.controller != "fdc") else (None, None)
+    real, real_info = real_plant(args, nominal) if args.nric else (None, None)  # used (and reported) only with NRIC
 
     if args.controller == "fdc":
         saved = {}
@@ -53,7 +53,7 @@ def run_simulate(args) -> int:
         name = args.mode or saved.get("mode", "JD+CFS")
         saved.pop("mode", None)  # the rest are ControllerConfig fields
         given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin,
-                 "jerk_time": args.jerk_time}
+                 "jerk_time": args.jerk_time, "governor_range_torque": True if args.governor_range_torque else None}
         overrides = {**saved, **{k: v for k, v in given.items() if v is not None}, "nric": bool(args.nric)}
         config = mode(name, **overrides)
         if args.gains:
@@ -63,6 +63,7 @@ def run_simulate(args) -> int:
             gains = recommended_gains(robot=nominal)  # the paper's gains, NRIC gains sized to the arm
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
         label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != "none" else "") + \
+            (" (ours) with joint ranges and torque limits" if config.governor_range_torque else "") + \
             (" + NRIC" if args.nric else "")
     else:
         from fdc_jax.control import baselines
@@ -70,7 +71,8 @@ def run_simulate(args) -> int:
         if args.gains:
             raise ValueError("--gains applies to --controller fdc only; baselines use their documented defaults")
         for flag, v in (("--governor", args.governor), ("--margin", args.margin), ("--mode", args.mode),
-                        ("--saturation", args.saturation), ("--jerk-time", args.jerk_time)):
+                        ("--saturation", args.saturation), ("--jerk-time", args.jerk_time),
+                        ("--governor-range-torque", args.governor_range_torque or None)):
             if v is not None:
                 raise ValueError(f"{flag} applies to --controller fdc only")
         plant = "real" if args.nric else "nominal"

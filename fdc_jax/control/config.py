@@ -95,6 +95,8 @@ class ControllerConfig:
     f_cut_near: float | None = None  # f_cut(|J|) schedule: f_cut x this at |J| = 0 (None: constant f_cut)
     governor: Governor = "none"  # eq. (3) imposed on the nominal acceleration: "clip", "scale", "smooth", "jerk"
     jerk_time: float = JERK_TIME  # [s] governor "jerk": time to ramp an acceleration from 0 to margin x qddot_max
+    governor_range_torque: bool = False  # ours: the governor also brakes before the joint ranges and keeps
+    # |tau| <= margin x tau_max (Limits.q_min/q_max/tau_max; control.governor_limits)
 
     def __post_init__(self):
         check_choice("impedance", self.impedance, IMPEDANCES)
@@ -103,6 +105,10 @@ class ControllerConfig:
         check_choice("start", self.start, STARTS)
         check_choice("governor", self.governor, GOVERNORS)
         check_dt(self.dt)
+        if not isinstance(self.governor_range_torque, bool):
+            raise ValueError(f"governor_range_torque must be true or false, got {self.governor_range_torque!r}")
+        if self.governor_range_torque and self.governor == "none":
+            raise ValueError("governor_range_torque needs a governor (clip, scale, smooth or jerk)")
         if not self.sharpness >= 1:
             raise ValueError(f"sharpness must be >= 1, got {self.sharpness}")
         for name in ("null_stiffness", "null_damping"):

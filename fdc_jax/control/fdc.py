@@ -18,6 +18,7 @@ from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
 from fdc_jax.control.governor import govern, governed_share
+from fdc_jax.control.governor_limits import check_range_torque_limits, range_torque_box
 from fdc_jax.control.impedance import (explicit_pd_acceleration, pose_error, stable_pd_acceleration,
                                        stable_pd_affine)
 from fdc_jax.control.limits import Limits
@@ -122,8 +123,8 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
              limits: Limits | None = None) -> tuple[ControllerState, StepLog]:
     """One control period of FDC (Fig. 2(b)); pure, jit- and vmap-able.
 
-    impedance (eqs. 10-12/22, 16-18) -> [governor, eq. (3)] -> nominal plant (eq. 5) -> NRIC (eq. 6)
-    -> real plant.
+    impedance (eqs. 10-12/22, 16-18) -> [governor, eq. (3); with config.governor_range_torque also the
+    joint ranges and torque limits, our addition] -> nominal plant (eq. 5) -> NRIC (eq. 6) -> real plant.
     Without NRIC (config.nric False) the nominal robot is the output, as in the paper's simulations.
 
     Args:
@@ -144,8 +145,12 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
         asked = qdd
         if config.governor == "jerk" and state.qdd_prev is None:
             raise ValueError("governor 'jerk' carries the last acceleration in the state: start from fdc(...).init(q0)")
+        narrow = None
+        if config.governor_range_torque:  # ours: the joint ranges and torque limits too
+            narrow = functools.partial(range_torque_box, q=state.q, qd=state.qd, M=tn.M,
+                                       bias=tn.coriolis + tn.gravity, limits=limits, dt=dt, margin=config.margin)
         qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor,
-                     config.sharpness, state.qdd_prev, config.jerk_time)
+                     config.sharpness, state.qdd_prev, config.jerk_time, narrow)
         gov = governed_share(asked, qdd)
     qdd_prev = qdd if state.qdd_prev is not None else None
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input
@@ -185,6 +190,8 @@ def fdc(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConf
     if config.nric and real is None:
         raise ValueError("config.nric is set but no real plant was given")
     require_limits(config, limits)
+    if config.governor_range_torque:
+        check_range_torque_limits(limits)
 
     def init(q0):
         state = init_state(q0)

@@ -107,6 +107,19 @@ def smooth_clip(x: jax.Array, lo: jax.Array, hi: jax.Array, width: jax.Array) ->
     return jnp.clip(jnp.where(x <= 0.5 * (lo + hi), below, above), lo, hi)  # the clip only removes rounding
 
 
+def stopping_rate(room: jax.Array, j: jax.Array, dt: float) -> jax.Array:
+    """The largest x with dt x + max(x, 0)^2 / (2 j) <= room: room / dt where room < 0.
+
+    A rate x (an acceleration under a jerk bound j, or a velocity under a braking deceleration j)
+    taken for one step of dt, then ramped to 0 at j, uses at most dt x + x^2 / (2 j) of the room
+    (the continuous ramp; the discrete one uses less). For room c >= 0 it is
+    sqrt(j^2 dt^2 + 2 j c) - j dt, written as 2 j c / (sqrt(.) + j dt), free of cancellation.
+    """
+    jdt = j * dt
+    c = jnp.maximum(room, 0.0)
+    return jnp.where(room >= 0, 2.0 * j * c / (jnp.sqrt(jdt * jdt + 2.0 * j * c) + jdt), room / dt)
+
+
 def jerk_box(qd: jax.Array, qdd_prev: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float,
              margin: float, jerk_time: float) -> tuple[jax.Array, jax.Array]:
     """The accelerations [L, U] of governor "jerk": `acceleration_box`, a jerk bound, and viability.
@@ -138,21 +151,16 @@ def jerk_box(qd: jax.Array, qdd_prev: jax.Array, qd_max: jax.Array, qdd_max: jax
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
     j = margin * qdd_max / jerk_time
     jdt = j * dt
-
-    def viable(room):  # the largest x with dt x + max(x, 0)^2 / (2 j) <= room
-        c = jnp.maximum(room, 0.0)
-        return jnp.where(room >= 0, 2.0 * j * c / (jnp.sqrt(jdt * jdt + 2.0 * j * c) + jdt), room / dt)
-
     v = margin * qd_max
-    up = jnp.minimum(jnp.minimum(hi, qdd_prev + jdt), viable(v - qd))
-    dn = jnp.maximum(jnp.maximum(lo, qdd_prev - jdt), -viable(v + qd))
+    up = jnp.minimum(jnp.minimum(hi, qdd_prev + jdt), stopping_rate(v - qd, j, dt))
+    dn = jnp.maximum(jnp.maximum(lo, qdd_prev - jdt), -stopping_rate(v + qd, j, dt))
     empty = dn > up
     return jnp.where(empty, lo, dn), jnp.where(empty, hi, up)
 
 
 def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float, margin: float,
            kind: str, sharpness: float = 8.0, qdd_prev: jax.Array | None = None,
-           jerk_time: float | None = None) -> jax.Array:
+           jerk_time: float | None = None, narrow=None) -> jax.Array:
     """The governed acceleration (module docstring): eq. (3) holds after the step of eq. (5).
 
     Args:
@@ -165,6 +173,8 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
         "jerk" (the clip into `jerk_box`); "none" returns `qdd` unchanged.
       sharpness: n of "smooth" (`ControllerConfig.sharpness`, as for the smooth saturations).
       qdd_prev, jerk_time: for "jerk", the governed acceleration of the step before and T_j [s].
+      narrow: None, or (lo, hi) -> (lo', hi') inside [lo, hi]: a smaller box the acceleration is
+        governed into (`fdc_jax.control.governor_limits.range_torque_box`, our addition).
 
     Returns:
       (nv,) the acceleration the nominal plant integrates.
@@ -174,8 +184,11 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     if kind == "jerk":
         if qdd_prev is None or jerk_time is None:
             raise ValueError("governor 'jerk' needs the acceleration of the step before and jerk_time")
-        return jnp.clip(qdd, *jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time))
+        box = jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time)
+        return jnp.clip(qdd, *(box if narrow is None else narrow(*box)))
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
+    if narrow is not None:
+        lo, hi = narrow(lo, hi)
     if kind == "smooth":
         return smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
     if kind == "scale":

@@ -43,6 +43,9 @@ class MetricAcc(NamedTuple):
     gov_max: jax.Array  # () largest share of the asked acceleration the governor took away
     diverged: jax.Array  # () bool, sticky
     diverged_step: jax.Array  # () first diverged step (-1 if none)
+    q_margin: jax.Array  # (nv,) smallest distance to the joint range's nearest end [rad] (inf: no range)
+    tau_peak: jax.Array  # (nv,) peak |tau_i| / tau_max_i (0 without torque limits)
+    det_min: jax.Array  # () smallest |det J| (w for nv > 6)
 
 
 class Metrics(NamedTuple):
@@ -65,12 +68,20 @@ class Metrics(NamedTuple):
     governed_share_max: jax.Array  # largest share of the asked acceleration it took away (0 without one)
     diverged: jax.Array  # bool
     diverged_at_s: jax.Array  # time of divergence, NaN if none
+    q_range_margin_deg: jax.Array  # (nv,) smallest distance to the nearest end of the joint's range [deg]
+    # (negative: outside; inf: the joint has no range or `Limits.q_min` is None)
+    q_range_margin_min_deg: jax.Array  # () its minimum over joints
+    tau_ratio: jax.Array  # (nv,) peak |tau_i| / tau_max_i of the judged robot's torque (0 without tau_max)
+    tau_ratio_max: jax.Array  # ()
+    det_J_abs_min: jax.Array  # () smallest |det J| (w = sqrt(det J J^T) for nv > 6) along the path
 
 
 SUMMARY_METRICS = ("pos_err_max_mm", "pos_err_mean_mm", "pos_err_rms_mm", "rot_err_max_deg", "rot_err_mean_deg",
                    "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "time_outside_s", "qd_violation",
                    "qdd_violation", "governed_time_s",
                    "governed_share_max")  # the per-rollout scalars that studies aggregate
+JOINT_LIMIT_METRICS = ("q_range_margin_min_deg", "tau_ratio_max",
+                       "det_J_abs_min")  # the scalars of the arm's other limits and its singularity measure
 SCALAR_KEYS = ("pos_err_max_mm", "pos_err_mean_mm", "rot_err_max_deg", "rot_err_mean_deg",
                "qd_ratio_max", "qdd_ratio_max")  # the keys of the paper-style summaries
 
@@ -89,7 +100,8 @@ def init_acc(nv: int, dtype) -> MetricAcc:
     return MetricAcc(n=z, pos_max=z, pos_sum=z, pos_sq_sum=z, rot_max=z, rot_sum=z, rot_sq_sum=z,
                      qd_peak=jnp.zeros(nv, dtype), qdd_peak=jnp.zeros(nv, dtype), n_outside=z,
                      qd_excess=z, qdd_excess=z, n_governed=z, gov_max=z, diverged=jnp.array(False),
-                     diverged_step=jnp.array(-1, jnp.int32))
+                     diverged_step=jnp.array(-1, jnp.int32), q_margin=jnp.full(nv, jnp.inf, dtype),
+                     tau_peak=jnp.zeros(nv, dtype), det_min=jnp.full((), jnp.inf, dtype))
 
 
 def blew_up(state) -> jax.Array:
@@ -114,8 +126,8 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
 
     Args:
       acc: the running `MetricAcc`.
-      log: the step's `StepLog` (e_pos, e_rot (3,) [m, rad]; qd, qdd (nv,); gov ()).
-      limits: the `Limits` of eq. (3).
+      log: the step's `StepLog` (e_pos, e_rot (3,) [m, rad]; q, qd, qdd, tau (nv,); det_J, gov ()).
+      limits: the `Limits` of eq. (3), with the joint ranges and torque limits where known.
       valid: () bool, False once the rollout has diverged.
       step: () step index, recorded as diverged_step at the first invalid step.
 
@@ -133,6 +145,15 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
     rqd, rqdd = jnp.where(ok, rqd, 0.0), jnp.where(ok, rqdd, 0.0)
     outside = (jnp.any(rqd > 1.0) | jnp.any(rqdd > 1.0)).astype(ep.dtype)
     gov = jnp.where(ok & jnp.isfinite(log.gov), log.gov, 0.0)
+    q_margin, tau_peak = acc.q_margin, acc.tau_peak
+    if limits.q_min is not None:  # static: Limits without ranges compile as before
+        margin = jnp.minimum(log.q - limits.q_min, limits.q_max - log.q)
+        q_margin = jnp.where(ok & jnp.isfinite(margin), jnp.minimum(q_margin, margin), q_margin)
+    if limits.tau_max is not None:
+        rtau = jnp.abs(log.tau) / limits.tau_max
+        tau_peak = jnp.where(ok & jnp.isfinite(rtau), jnp.maximum(tau_peak, rtau), tau_peak)
+    det = jnp.abs(log.det_J)
+    det_min = jnp.where(ok & jnp.isfinite(det), jnp.minimum(acc.det_min, det), acc.det_min)
     newly = ~valid & ~acc.diverged
     return MetricAcc(
         n=acc.n + w, pos_max=jnp.maximum(acc.pos_max, ep), pos_sum=acc.pos_sum + ep,
@@ -144,7 +165,8 @@ def accumulate(acc: MetricAcc, log, limits: Limits, valid: jax.Array, step: jax.
         qdd_excess=acc.qdd_excess + jnp.sum(jax.nn.relu(rqdd - 1.0) ** 2),
         n_governed=acc.n_governed + (gov > GOVERNED_SHARE).astype(ep.dtype), gov_max=jnp.maximum(acc.gov_max, gov),
         diverged=acc.diverged | ~valid,
-        diverged_step=jnp.where(newly, step.astype(jnp.int32), acc.diverged_step))
+        diverged_step=jnp.where(newly, step.astype(jnp.int32), acc.diverged_step),
+        q_margin=q_margin, tau_peak=tau_peak, det_min=det_min)
 
 
 def finalize(acc: MetricAcc, dt: float) -> Metrics:
@@ -169,7 +191,9 @@ def finalize(acc: MetricAcc, dt: float) -> Metrics:
         qd_violation=acc.qd_excess * dt, qdd_violation=acc.qdd_excess * dt,
         governed_time_s=acc.n_governed * dt, governed_share_max=acc.gov_max,
         diverged=acc.diverged,
-        diverged_at_s=jnp.where(acc.diverged, acc.diverged_step * dt, jnp.nan))
+        diverged_at_s=jnp.where(acc.diverged, acc.diverged_step * dt, jnp.nan),
+        q_range_margin_deg=acc.q_margin * deg, q_range_margin_min_deg=jnp.min(acc.q_margin) * deg,
+        tau_ratio=acc.tau_peak, tau_ratio_max=jnp.max(acc.tau_peak), det_J_abs_min=acc.det_min)
 
 
 def to_dict(metrics: Metrics) -> dict:
@@ -185,7 +209,7 @@ def to_dict(metrics: Metrics) -> dict:
     for k, v in metrics._asdict().items():
         v = jax.device_get(v)
         if getattr(v, "ndim", 0):
-            out[k] = v.tolist()
+            out[k] = [float(x) if math.isfinite(float(x)) else None for x in v.tolist()]
         elif k == "diverged":
             out[k] = bool(v)
         else:

@@ -175,7 +175,7 @@ def test_rows_and_columns(reference):
                 "b0", "gain_f_cut", "gain_b0", "gain_K_1", "gain_D_6", "fdc_jax_version", "config_hash", "seed",
                 "device", "dtype"}
     for field in Metrics._fields:
-        if field in ("qd_ratio", "qdd_ratio"):
+        if field in ("qd_ratio", "qdd_ratio", "q_range_margin_deg", "tau_ratio"):  # per joint
             expected |= {f"{field}_{j}" for j in range(1, 7)}
         else:
             expected.add(field)
