@@ -236,10 +236,12 @@ def test_derived_real_plant_follows_its_rules():
     links = m0.body_mass > 0
     assert np.allclose(m1.body_mass[: m0.nbody][links], rp.MASS_SCALE * m0.body_mass[links], rtol=1e-12)
     assert np.allclose(m1.body_inertia[: m0.nbody][links], rp.INERTIA_SCALE * m0.body_inertia[links], rtol=1e-9)
-    assert np.allclose(m1.dof_armature, np.maximum(rp.ARMATURE_SCALE * m0.dof_armature, rp.ARMATURE_MIN))
+    assert np.all(m0.dof_armature > 0)  # the UR5e's own rotor inertia, scaled
+    assert np.allclose(m1.dof_armature, rp.ARMATURE_SCALE * m0.dof_armature, rtol=1e-12)
     assert np.all(m1.dof_damping > 0) and np.all(m1.dof_frictionloss > 0)
     pid = mujoco.mj_name2id(m1, mujoco.mjtObj.mjOBJ_BODY, "payload")
-    assert pid >= 0 and m1.body_mass[pid] == rp.PAYLOAD_KG
+    moving = sum(m0.body_mass[b] for b in range(m0.nbody) if any(nominal.carries[b]))
+    assert pid >= 0 and m1.body_mass[pid] == pytest.approx(rp.PAYLOAD_FRACTION * moving, rel=1e-12)
     # the same kinematics: the end effector is where the nominal one is
     q = np.random.default_rng(2).uniform(-2, 2, (4, 6))
     assert_terms_close(terms_at(real, q), terms_at(nominal, q), _TOL_F64, ("p", "R", "J"))
