@@ -18,7 +18,7 @@ from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
 from fdc_jax.control.governor import govern, governed_share
-from fdc_jax.control.governor_limits import check_range_torque_limits, range_torque_box
+from fdc_jax.control.governor_limits import check_range_torque_limits, narrow_to_range, torque_finish
 from fdc_jax.control.impedance import (explicit_pd_acceleration, pose_error, stable_pd_acceleration,
                                        stable_pd_affine)
 from fdc_jax.control.limits import Limits
@@ -145,12 +145,14 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
         asked = qdd
         if config.governor == "jerk" and state.qdd_prev is None:
             raise ValueError("governor 'jerk' carries the last acceleration in the state: start from fdc(...).init(q0)")
-        narrow = None
+        narrow = finish = None
         if config.governor_range_torque:  # ours: the joint ranges and torque limits too
-            narrow = functools.partial(range_torque_box, q=state.q, qd=state.qd, M=tn.M,
-                                       bias=tn.coriolis + tn.gravity, limits=limits, dt=dt, margin=config.margin)
+            narrow = functools.partial(narrow_to_range, q=state.q, qd=state.qd, limits=limits, dt=dt,
+                                       margin=config.margin)
+            finish = functools.partial(torque_finish, M=tn.M, bias=tn.coriolis + tn.gravity, limits=limits,
+                                       margin=config.margin)
         qdd = govern(qdd, state.qd, limits.qd_max, limits.qdd_max, dt, config.margin, config.governor,
-                     config.sharpness, state.qdd_prev, config.jerk_time, narrow)
+                     config.sharpness, state.qdd_prev, config.jerk_time, narrow, finish)
         gov = governed_share(asked, qdd)
     qdd_prev = qdd if state.qdd_prev is not None else None
     tau_c = tn.M @ qdd + tn.coriolis + tn.gravity  # eq. (9): the nominal control input

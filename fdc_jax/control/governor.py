@@ -160,7 +160,7 @@ def jerk_box(qd: jax.Array, qdd_prev: jax.Array, qd_max: jax.Array, qdd_max: jax
 
 def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array, dt: float, margin: float,
            kind: str, sharpness: float = 8.0, qdd_prev: jax.Array | None = None,
-           jerk_time: float | None = None, narrow=None) -> jax.Array:
+           jerk_time: float | None = None, narrow=None, finish=None) -> jax.Array:
     """The governed acceleration (module docstring): eq. (3) holds after the step of eq. (5).
 
     Args:
@@ -174,7 +174,9 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
       sharpness: n of "smooth" (`ControllerConfig.sharpness`, as for the smooth saturations).
       qdd_prev, jerk_time: for "jerk", the governed acceleration of the step before and T_j [s].
       narrow: None, or (lo, hi) -> (lo', hi') inside [lo, hi]: a smaller box the acceleration is
-        governed into (`fdc_jax.control.governor_limits.range_torque_box`, our addition).
+        governed into (`fdc_jax.control.governor_limits.narrow_to_range`, our addition).
+      finish: None, or (qddot, lo, hi) -> qddot': a last step inside the box
+        (`fdc_jax.control.governor_limits.torque_finish`, our addition).
 
     Returns:
       (nv,) the acceleration the nominal plant integrates.
@@ -184,18 +186,23 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     if kind == "jerk":
         if qdd_prev is None or jerk_time is None:
             raise ValueError("governor 'jerk' needs the acceleration of the step before and jerk_time")
-        box = jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time)
-        return jnp.clip(qdd, *(box if narrow is None else narrow(*box)))
+        lo, hi = jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time)
+        if narrow is not None:
+            lo, hi = narrow(lo, hi)
+        out = jnp.clip(qdd, lo, hi)
+        return out if finish is None else finish(out, lo, hi)
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
     if narrow is not None:
         lo, hi = narrow(lo, hi)
     if kind == "smooth":
-        return smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
+        out = smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
+        return out if finish is None else finish(out, lo, hi)
     if kind == "scale":
         qdd = acceleration_scale(qdd, qdd_max, margin) * qdd
     elif kind != "clip":
         raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth, jerk")
-    return jnp.clip(qdd, lo, hi)
+    out = jnp.clip(qdd, lo, hi)
+    return out if finish is None else finish(out, lo, hi)
 
 
 def governed_share(asked: jax.Array, governed: jax.Array) -> jax.Array:

@@ -4,7 +4,8 @@
 (`fdc_jax.control.governor.acceleration_box`, or the "jerk" box) so that the nominal robot of
 eq. (5) also stays inside the arm's joint ranges and torque limits (`Limits.q_min`, `q_max`,
 `tau_max`, from the model or a limits file). Priorities, highest first: eq. (3), the range, the
-torque; each later box is clipped into the one before, so it is never empty.
+torque; the range box is clipped into eq. (3)'s, so it is never empty, and the torque step stays
+inside it.
 
 **Range: braking before the ends.** With a = m qddot_max (margin m) the deceleration the box
 always allows, a joint can stop before q_max if it moves no faster than the braking speed of the
@@ -25,21 +26,22 @@ from a state that met the bound meets it again one step later (dt (v - a dt) + (
 <= v^2 / (2a)), and that braking is inside the box of eq. (3), so the range box never has to be
 clipped; the bound gives q_{t+2} <= q_max. From outside the range it brakes at a and returns.
 
-**Torque: a box through M.** The nominal torque is tau = M qddot + c + g (eq. 9). Joint i's torque
-is bounded over the box [l, u] of the other joints by their worst case, r_i = sum_{j != i} |M_ij|
-max(|l_j|, |u_j|), so
+**Torque: the segment toward free fall.** The nominal torque is tau = M qddot + h, h = c + g
+(eq. 9), affine in qddot. With y the governed acceleration (inside the box B of eq. (3) and the
+range) and y_0 = clip(-M^{-1} h, B) the point of B nearest the free-fall acceleration (zero torque
+when it lies in B), the output is
 
 .. math::
-    \\frac{-m\\tau_{max,i} - h_i + r_i}{M_{ii}} \\le \\ddot q_i \\le \\frac{m\\tau_{max,i} - h_i - r_i}{M_{ii}},
-    \\qquad h = c + g,
+    y_0 + s^* (y - y_0), \\qquad s^* = \\max\\{s \\in [0, 1] : |M (y_0 + s (y - y_0)) + h| \\le m\\,\\tau_{max}\\},
 
-a box approximation of the polytope |M qddot + h| <= m tau_max (exact for a diagonal M,
-conservative by the off-diagonal worst case otherwise). Guarantee: where each joint's interval is
-not empty and meets the range box, every acceleration in the result keeps |tau_i| <= m tau_max_i.
-Not guaranteed where it cannot be: gravity (or the off-diagonal worst case) alone beyond the
-limit makes the interval empty; then it is taken as its midpoint -h_i / M_ii and clipped into the
-range box (the torque limit has the lowest priority). On the real plant under NRIC (eq. 6) none of
-this is guaranteed, as for eq. (3).
+in closed form per joint (tau is affine in s), the smallest over joints. It lies in B (a convex
+box holding y and y_0), so eq. (3) and the range are kept as before, and it changes y only as much
+as the torque needs, along one direction (the torque polytope itself, not a box approximation of
+it). Guarantee: |tau_i| <= m tau_max_i at every step where y_0 keeps the bound, which holds
+whenever the free-fall acceleration -M^{-1} h lies in B (tau(y_0) = 0). Where it does not (gravity
+beyond the torque limit, or a box too narrow to reach free fall), s* = 0 and the output is y_0:
+the least torque-seeking point of B it can find (the torque limit has the lowest priority). On the
+real plant under NRIC (eq. 6) none of this is guaranteed, as for eq. (3).
 
 Gradients: both boxes are smooth in (q, qdot) where the clips do not bind (infinite ends are
 handled with a double `where`, so they give finite gradients).
@@ -52,6 +54,7 @@ import jax.numpy as jnp
 
 from fdc_jax.control.governor import stopping_rate
 from fdc_jax.control.limits import Limits
+from fdc_jax.model.linalg import spd_solve
 
 
 def _stopping_speed(room: jax.Array, a: jax.Array, dt: float) -> jax.Array:
@@ -79,39 +82,45 @@ def range_box(lo: jax.Array, hi: jax.Array, q: jax.Array, qd: jax.Array, q_min: 
     return jnp.clip((v_dn - qd) / dt, lo, hi), jnp.clip((v_up - qd) / dt, lo, hi)
 
 
-def torque_box(lo: jax.Array, hi: jax.Array, M: jax.Array, bias: jax.Array,
-               tau_max: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """[lo, hi] narrowed so that |M qddot + bias| <= tau_max for every qddot in it (module docstring).
+def torque_scale(y: jax.Array, lo: jax.Array, hi: jax.Array, M: jax.Array, bias: jax.Array,
+                 tau_max: jax.Array) -> jax.Array:
+    """y moved toward y_0 = clip(-M^{-1} bias, lo, hi) until |M qddot + bias| <= tau_max (module docstring).
 
     Args:
-      lo, hi: (nv,) the box so far [rad/s^2].
+      y: (nv,) the governed acceleration, inside [lo, hi] [rad/s^2].
+      lo, hi: (nv,) the box it was governed into.
       M: (nv, nv) nominal joint-space inertia; bias: (nv,) c + g [N m].
       tau_max: (nv,) the torque bound, margin included [N m] (inf: none).
 
     Returns:
-      (lo', hi'), each (nv,), inside [lo, hi].
+      (nv,) y_0 + s* (y - y_0), inside [lo, hi].
     """
-    absM = jnp.abs(M)
-    Mii = jnp.diagonal(M)
-    w = jnp.maximum(jnp.abs(lo), jnp.abs(hi))
-    r = absM @ w - jnp.diagonal(absM) * w  # the other joints' worst case
-    lt = (-tau_max - bias + r) / Mii
-    ut = (tau_max - bias - r) / Mii
-    empty = lt > ut
-    mid = -bias / Mii
-    lt, ut = jnp.where(empty, mid, lt), jnp.where(empty, mid, ut)
-    return jnp.clip(lt, lo, hi), jnp.clip(ut, lo, hi)
+    y0 = jnp.clip(-spd_solve(M, bias), lo, hi)
+    t0 = M @ y0 + bias
+    t1 = M @ y + bias
+    dt_ = t1 - t0
+    over = jnp.abs(t1) > tau_max
+    edge = jnp.where(t1 > 0, tau_max, -tau_max)
+    safe = jnp.where(over & (dt_ != 0), dt_, 1.0)
+    s_i = jnp.where(over, jnp.clip((edge - t0) / safe, 0.0, 1.0), 1.0)
+    s = jnp.where(jnp.all(jnp.abs(t0) <= tau_max), jnp.min(s_i), 0.0)
+    return jnp.where(s >= 1.0, y, y0 + s * (y - y0))  # y itself, bit for bit, where the torque allows it
 
 
-def range_torque_box(lo: jax.Array, hi: jax.Array, q: jax.Array, qd: jax.Array, M: jax.Array,
-                     bias: jax.Array, limits: Limits, dt: float, margin: float) -> tuple[jax.Array, jax.Array]:
-    """The box of eq. (3), then `range_box` (if `limits` has a range), then `torque_box` (if it has
-    torque limits, times `margin`): what `governor.govern(..., narrow=...)` clips into."""
+def narrow_to_range(lo: jax.Array, hi: jax.Array, q: jax.Array, qd: jax.Array, limits: Limits,
+                     dt: float, margin: float) -> tuple[jax.Array, jax.Array]:
+    """The box of eq. (3) narrowed by `range_box` where `limits` has a range: `govern`'s `narrow`."""
     if limits.q_min is not None:
         lo, hi = range_box(lo, hi, q, qd, limits.q_min, limits.q_max, margin * limits.qdd_max, dt)
-    if limits.tau_max is not None:
-        lo, hi = torque_box(lo, hi, M, bias, margin * limits.tau_max)
     return lo, hi
+
+
+def torque_finish(y: jax.Array, lo: jax.Array, hi: jax.Array, M: jax.Array, bias: jax.Array, limits: Limits,
+                  margin: float) -> jax.Array:
+    """`torque_scale` with margin x `limits.tau_max` where `limits` has torque limits: `govern`'s `finish`."""
+    if limits.tau_max is None:
+        return y
+    return torque_scale(y, lo, hi, M, bias, margin * limits.tau_max)
 
 
 def check_range_torque_limits(limits: Limits | None) -> None:

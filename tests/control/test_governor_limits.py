@@ -14,7 +14,7 @@ from fdc_jax.control.config import DT, mode
 from fdc_jax.control.fdc import fdc
 from fdc_jax.control.gains import paper
 from fdc_jax.control.governor import acceleration_box, jerk_box
-from fdc_jax.control.governor_limits import range_box, range_torque_box, torque_box
+from fdc_jax.control.governor_limits import range_box, torque_scale
 from fdc_jax.control.limits import Limits, paper_limits
 from fdc_jax.sim.metrics import Metrics
 from fdc_jax.sim.rollout import simulate
@@ -24,29 +24,30 @@ _ROUNDING = 1e-9  # relative slack for sums of float64 rounding in the guarantee
 _TOL_FD = 1e-6  # central differences (h = 1e-6) of the box bounds, relative to their scale
 
 
-def test_torque_box_keeps_every_acceleration_in_it_inside_the_torque_limit():
+def test_torque_scale_keeps_the_torque_limit_and_changes_only_what_it_must():
     rng = np.random.default_rng(0)
-    checked = 0
-    for _ in range(200):
-        A = rng.normal(size=(6, 6))
-        M = A @ A.T * 0.1 + np.diag(rng.uniform(0.05, 2.0, 6))
-        bias = rng.normal(scale=10.0, size=6)
-        a = rng.uniform(5.0, 40.0, 6)
-        lo, hi = -a * rng.uniform(0.2, 1.0, 6), a * rng.uniform(0.2, 1.0, 6)
-        T = np.abs(bias) + rng.uniform(5.0, 80.0, 6)
-        lt, ut = (np.asarray(x) for x in torque_box(jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(M),
-                                                    jnp.asarray(bias), jnp.asarray(T)))
-        assert np.all(lo <= lt) and np.all(lt <= ut) and np.all(ut <= hi)
-        # where joint i's own interval was not empty and met the box (the docstring's condition)
-        r = np.abs(M) @ np.maximum(np.abs(lo), np.abs(hi)) - np.abs(np.diag(M)) * np.maximum(np.abs(lo), np.abs(hi))
-        own_lo, own_hi = (-T - bias + r) / np.diag(M), (T - bias - r) / np.diag(M)
-        ok = (own_lo <= own_hi) & (own_hi >= lo) & (own_lo <= hi)
-        x = lt + (ut - lt) * rng.uniform(size=(64, 6))
-        x[:2] = [lt, ut]
-        tau = x @ M.T + bias
-        assert np.all(np.abs(tau)[:, ok] <= T[ok] * (1 + _ROUNDING))
-        checked += ok.sum()
-    assert checked > 200  # the condition held often: the check was made
+    acted = 0
+    with jax.enable_x64(True):
+        for _ in range(200):
+            A = rng.normal(size=(6, 6))
+            M = A @ A.T * 0.1 + np.diag(rng.uniform(0.05, 2.0, 6))
+            bias = rng.normal(scale=5.0, size=6)
+            a = rng.uniform(5.0, 40.0, 6)
+            lo, hi = -a, a
+            y = rng.uniform(lo, hi)
+            T = np.abs(bias) + rng.uniform(1.0, 30.0, 6)
+            out = np.asarray(torque_scale(*(jnp.asarray(x) for x in (y, lo, hi, M, bias, T))))
+            assert np.all(lo <= out) and np.all(out <= hi)
+            tau_y, tau = M @ y + bias, M @ out + bias
+            free = np.linalg.solve(M, -bias)
+            if np.all((lo <= free) & (free <= hi)):  # the guarantee's condition
+                assert np.all(np.abs(tau) <= T * (1 + _ROUNDING))
+            if np.all(np.abs(tau_y) <= T):
+                np.testing.assert_array_equal(out, y)  # nothing to do: unchanged
+            elif np.all(np.abs(M @ np.clip(free, lo, hi) + bias) <= T):
+                acted += 1
+                assert np.max(np.abs(tau) / T) > 1 - 1e-9  # it stopped at the limit, not before
+    assert acted > 50  # the torque limit bound often: the check was made
 
 
 def test_range_box_stops_a_joint_driven_into_its_range_end():
@@ -80,17 +81,21 @@ def test_box_bounds_match_finite_differences():
         box = acceleration_box(jnp.zeros(6), limits.qd_max, limits.qdd_max, DT, 1.0)
         big = (box[0] * 1e3, box[1] * 1e3)  # a wide outer box, so that no clip binds
 
+        y = jnp.asarray(rng.uniform(-20.0, 20.0, 6))
+
         def bounds(x):
             q, qd = x[:6], x[6:]
             lo, hi = range_box(*big, q, qd, limits.q_min, limits.q_max, MARGIN * limits.qdd_max, DT)
-            lt, ut = torque_box(*box, M + jnp.outer(q, q), bias + qd, limits.tau_max)
-            return jnp.concatenate([lo, hi, lt, ut])
+            out = torque_scale(y, *box, M + jnp.outer(q, q), bias + 10 * qd, jnp.full(6, 8.0))
+            return jnp.concatenate([lo, hi, out])
 
         x0 = jnp.asarray(np.concatenate([rng.uniform(-0.3, 0.3, 6), rng.uniform(-0.2, 0.2, 6)]))
         J = np.asarray(jax.jacfwd(bounds)(x0))
         h = 1e-6
         fd = np.stack([(np.asarray(bounds(x0.at[i].add(h))) - np.asarray(bounds(x0.at[i].add(-h)))) / (2 * h)
                        for i in range(12)], axis=1)
+    out = np.asarray(bounds(x0)[12:])
+    assert not np.allclose(out, np.asarray(y))  # the torque step acted (s* inside (0, 1))
     assert np.abs(J).max() > 1.0  # the bounds depend on the state
     np.testing.assert_allclose(J, fd, atol=_TOL_FD * np.abs(J).max(), rtol=0)
 
