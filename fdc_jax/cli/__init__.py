@@ -163,8 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--governor-range-torque", action="store_true",
                    help="ours: the governor also brakes before the joint ranges and keeps |tau| <= margin x tau_max "
                         "(the model's or the --limits file's; control.governor_limits)")
-    s.add_argument("--nric", action="store_true", help="drive the arm's real plant through NRIC (--real-model, "
-                   "else derived from --model; the Indy7's models/indy7_real.xml)")
+    s.add_argument("--nric", action="store_true", help="drive the arm's real plant (see --real-model) through NRIC")
     s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: the recommended gains")
     add_arm_options(s, real=True)
     s.add_argument("--out", help="write the metrics JSON here (default: print it)")
