@@ -15,6 +15,8 @@ __version__ = "0.1.0"
 from fdc_jax.common.devices import set_cpu_devices
 
 # model: robots and their terms
+from fdc_jax.model.arm_limits import ArmLimits
+from fdc_jax.model.arm_limits import arm_limits
 from fdc_jax.model.chain import site_pose
 from fdc_jax.model.robot import NOMINAL_MODEL
 from fdc_jax.model.robot import REAL_MODEL
@@ -48,6 +50,7 @@ from fdc_jax.control.impedance import stable_pd_acceleration
 from fdc_jax.control.limits import Limits
 from fdc_jax.control.limits import make_limits
 from fdc_jax.control.limits import paper_limits
+from fdc_jax.control.limits import with_model_limits
 from fdc_jax.control.nric import nric_auxiliary_torque
 from fdc_jax.control.plants import nominal_plant_step
 from fdc_jax.control.plants import real_plant_step
@@ -69,6 +72,7 @@ from fdc_jax.sim.trajectories.files import load_npz as load_trajectory
 from fdc_jax.studies.recommended import recommended_gains
 
 __all__ = [
+    "ArmLimits",
     "Controller",
     "ControllerConfig",
     "ControllerState",
@@ -82,6 +86,7 @@ __all__ = [
     "StepLog",
     "TargetSample",
     "Trajectory",
+    "arm_limits",
     "baselines",
     "dls",
     "explicit_pd_acceleration",
@@ -115,5 +120,6 @@ __all__ = [
     "site_pose",
     "stable_pd_acceleration",
     "trajectories",
+    "with_model_limits",
     "with_payload",
 ]

@@ -28,7 +28,8 @@ def _link(i: int, n: int, meshes: bool, gripper: bool, inner: str) -> str:
         f'<geom class="collision" type="capsule" fromto="0 0 0 0 0 {length}" size="0.04"/>'
     pos = "0 0 0.1" if i == 0 else f"0 0 {LENGTHS[i - 1]}"
     return (f'<body name="link{i}" pos="{pos}">{inertial}'
-            f'<joint name="joint{i}" axis="{AXES[i]}" range="{-RANGE[i]} {RANGE[i]}" damping="{0.5 if i < 3 else 0.1}"/>'
+            f'<joint name="joint{i}" axis="{AXES[i]}" range="{-RANGE[i]} {RANGE[i]}" '
+            f'damping="{0.5 if i < 3 else 0.1}"/>'
             f'{mesh}{col}{inner}</body>')
 
 
@@ -37,7 +38,8 @@ def arm_xml(n: int = 7, gripper: bool = False, meshes: bool = False, site: str =
     last = LENGTHS[n - 1]
     tool = f'<site name="{site}" pos="0 0 {last + 0.05}"/>' if site else ""
     if gripper:
-        tool += (f'<body name="hand" pos="0 0 {last}"><inertial pos="0 0 0.03" mass="0.4" diaginertia="4e-4 4e-4 2e-4"/>'
+        tool += (f'<body name="hand" pos="0 0 {last}">'
+                 '<inertial pos="0 0 0.03" mass="0.4" diaginertia="4e-4 4e-4 2e-4"/>'
                  '<geom class="collision" type="box" size="0.03 0.05 0.02"/>'
                  '<body name="left_finger" pos="0 0.02 0.06"><inertial pos="0 0 0.02" mass="0.05" '
                  'diaginertia="1e-5 1e-5 1e-6"/><joint name="finger_left" type="slide" axis="0 1 0" range="0 0.04"/>'

@@ -87,7 +87,8 @@ def test_torque_limits_and_ranges_survive_the_actuators(tmp_path):
 
 
 def test_arm_limits_of_motors_and_servos():
-    xml = """<mujoco><compiler angle="radian"/><worldbody><body><joint name="a" range="-1 2"/><geom size="0.1" mass="1"/>
+    xml = """<mujoco><compiler angle="radian"/><worldbody>
+      <body><joint name="a" range="-1 2"/><geom size="0.1" mass="1"/>
       <body pos="0 0 0.2"><joint name="b" actuatorfrcrange="-7 7"/><geom size="0.1" mass="1"/>
       <body pos="0 0 0.2"><joint name="c"/><geom size="0.1" mass="1"/></body></body></body></worldbody>
       <actuator><motor joint="a" gear="10" ctrlrange="-3 2"/><position joint="b" kp="10" forcerange="-9 9"/>

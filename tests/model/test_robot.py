@@ -518,7 +518,8 @@ _VALID = """
 _INVALID = {
     # name: (edit of _VALID, pattern the one-line message must match)
     "malformed": (lambda s: s.replace("</worldbody>", ""), r"could not be loaded"),
-    "slide": (lambda s: s.replace('name="j1" type="hinge"', 'name="j1" type="slide"'), r"\['j1 \(slide\)'\] are not hinges"),
+    "slide": (lambda s: s.replace('name="j1" type="hinge"', 'name="j1" type="slide"'),
+              r"\['j1 \(slide\)'\] are not hinges"),
     "ball": (lambda s: s.replace('name="j1" type="hinge" axis="0 1 0"', 'name="j1" type="ball"'),
              r"\['j1 \(ball\)'\] are not hinges"),
     "no_tcp": (lambda s: s.replace('name="tcp"', 'name="flange"'), r"no end-effector site or body named 'tcp'"),
