@@ -51,7 +51,8 @@ _TOL_ENERGY = 1e-9  # relative excess of the spring energy over its initial valu
 
 
 def _finite_metrics(metrics) -> dict:
-    """`to_dict(metrics)`, asserting every value finite (diverged_at_s: None exactly when not diverged)."""
+    """`to_dict(metrics)`, asserting every value finite (diverged_at_s: None exactly when not diverged;
+    the joint-range margins: None, as LIMITS has no joint ranges)."""
     m = to_dict(metrics)
     assert isinstance(m["diverged"], bool)
     for k, v in m.items():
@@ -59,6 +60,9 @@ def _finite_metrics(metrics) -> dict:
             continue
         if k == "diverged_at_s" and not m["diverged"]:
             assert v is None
+            continue
+        if k in ("q_range_margin_deg", "q_range_margin_min_deg"):
+            assert LIMITS.q_min is None and v in (None, [None] * 6), (k, v)
             continue
         assert np.all(np.isfinite(v)), (k, v)
     return m
