@@ -286,7 +286,9 @@ def test_converged_rows_equal_their_gains_run_alone(diverging, nominal):
         solo = to_dict(simulate_jit(nominal, g, traj, control, limits, decimation=traj.t.shape[0])[0])
         for k, v in solo.items():
             got = [row[f"{k}_{j + 1}"] for j in range(6)] if isinstance(v, list) else row[k]
-            v = np.nan if v is None else v  # to_dict writes "not applicable" (NaN) as None
+            # to_dict writes "not applicable" (NaN, or the inf of a joint without a range) as None
+            v = [np.nan if x is None else x for x in v] if isinstance(v, list) else (np.nan if v is None else v)
+            got = np.where(np.isfinite(np.asarray(got, float)), got, np.nan)
             np.testing.assert_allclose(got, v, rtol=_TOL_SOLO, atol=1e-300, equal_nan=True, err_msg=k)
 
 
