@@ -51,7 +51,8 @@ _TOL_ENERGY = 1e-9  # relative excess of the spring energy over its initial valu
 
 
 def _finite_metrics(metrics) -> dict:
-    """`to_dict(metrics)`, asserting every value finite (diverged_at_s: None exactly when not diverged)."""
+    """`to_dict(metrics)`, asserting every value finite (diverged_at_s: None exactly when not diverged;
+    the joint-range margins: None, as LIMITS has no joint ranges)."""
     m = to_dict(metrics)
     assert isinstance(m["diverged"], bool)
     for k, v in m.items():
@@ -59,6 +60,9 @@ def _finite_metrics(metrics) -> dict:
             continue
         if k == "diverged_at_s" and not m["diverged"]:
             assert v is None
+            continue
+        if k in ("q_range_margin_deg", "q_range_margin_min_deg"):
+            assert LIMITS.q_min is None and v in (None, [None] * 6), (k, v)
             continue
         assert np.all(np.isfinite(v)), (k, v)
     return m
@@ -286,7 +290,9 @@ def test_converged_rows_equal_their_gains_run_alone(diverging, nominal):
         solo = to_dict(simulate_jit(nominal, g, traj, control, limits, decimation=traj.t.shape[0])[0])
         for k, v in solo.items():
             got = [row[f"{k}_{j + 1}"] for j in range(6)] if isinstance(v, list) else row[k]
-            v = np.nan if v is None else v  # to_dict writes "not applicable" (NaN) as None
+            # to_dict writes "not applicable" (NaN, or the inf of a joint without a range) as None
+            v = [np.nan if x is None else x for x in v] if isinstance(v, list) else (np.nan if v is None else v)
+            got = np.where(np.isfinite(np.asarray(got, float)), got, np.nan)
             np.testing.assert_allclose(got, v, rtol=_TOL_SOLO, atol=1e-300, equal_nan=True, err_msg=k)
 
 
