@@ -80,212 +80,25 @@ DIR/results.md and DIR/judge.json.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import faulthandler
 import json
 import shutil
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
-PARAMS = ("f_cut", "b0", "a")
-METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
-# keys only the gradient tuner reads: runs that differ in them share the samplers' rows (and `methods`
-# and `tuner_seed` pick what runs and which draws, not the study)
-GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", "line_search_paths",
-                      "line_search_keep_inside", "constraint", "descent",
-                      "select_iterates",
-                      "learning_rate", "schedule", "chunk", "gradient_saturation", "clip_norm", "warm_start_fraction",
-                      "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
-LOG_BOX = {"f_cut": (30.0, 30000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # [N], [N m s/rad], [m^3]
-
-
-def load_config(path: Path) -> dict:
-    cfg = tomllib.loads(Path(path).read_text())
-    need = {"duration", "n_train", "holdout_per_kind", "n_trials", "batch", "scales", "margin", "mu",
-            "grad_batch", "learning_rate", "seed"}
-    missing = need - set(cfg)
-    if missing:
-        raise ValueError(f"compare config {path}: missing keys {sorted(missing)}")
-    unknown = set(cfg.get("methods", ())) - set(METHODS)
-    if unknown:
-        raise ValueError(f"compare config {path}: unknown methods {sorted(unknown)}, expected some of {list(METHODS)}")
-    kg = cfg.get("payload_kg")
-    if kg is not None and not (isinstance(kg, list) and len(kg) == 2 and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in kg) and 0 <= kg[0] <= kg[1]):
-        raise ValueError(f"compare config {path}: payload_kg must be [lo, hi] with 0 <= lo <= hi, got {kg!r}")
-    if kg is not None and not cfg.get("nric"):
-        raise ValueError(f"compare config {path}: payload_kg needs nric = true (the payload is the real plant's)")
-    if cfg.get("constraint", "augmented_lagrangian") not in ("augmented_lagrangian", "penalty"):
-        raise ValueError(f"compare config {path}: constraint must be \"augmented_lagrangian\" or \"penalty\", "
-                         f"got {cfg['constraint']!r}")
-    k = cfg.get("select_iterates", 0)
-    if not isinstance(k, int) or isinstance(k, bool) or k < 0:
-        raise ValueError(f"compare config {path}: select_iterates must be a whole number >= 0, got {k!r}")
-    gp, n_shared = cfg.get("gradient_paths"), cfg["n_train"] + cfg.get("nonsingular_train", 0)
-    if gp is not None and not (isinstance(gp, int) and not isinstance(gp, bool) and gp >= n_shared):
-        raise ValueError(f"compare config {path}: gradient_paths must be a whole number >= the {n_shared} training "
-                         f"paths, got {gp!r}")
-    ts = cfg.get("tuner_seed", 0)
-    if not (isinstance(ts, int) and not isinstance(ts, bool) and ts >= 0):
-        raise ValueError(f"compare config {path}: tuner_seed must be a whole number >= 0, got {ts!r}")
-    from fdc_jax.studies.config import LINE_SEARCH_PATHS
-    lsp = cfg.get("line_search_paths", "batch")
-    if lsp not in LINE_SEARCH_PATHS or (lsp == "next" and not cfg.get("line_search")):
-        raise ValueError(f"compare config {path}: line_search_paths must be \"batch\" or \"next\" (with "
-                         f"line_search >= 1), got {lsp!r}")
-    ki = cfg.get("line_search_keep_inside", False)
-    if not isinstance(ki, bool) or (ki and not cfg.get("line_search")):
-        raise ValueError(f"compare config {path}: line_search_keep_inside must be true or false (true with "
-                         f"line_search >= 1), got {ki!r}")
-    cn = cfg.get("clip_norm")
-    if cn is not None and not (isinstance(cn, (int, float)) and not isinstance(cn, bool) and cn > 0):
-        raise ValueError(f"compare config {path}: clip_norm must be a number > 0, got {cn!r}")
-    tm = cfg.get("train_margin", 0.0)
-    if not (isinstance(tm, (int, float)) and not isinstance(tm, bool) and 0 <= tm < 1):
-        raise ValueError(f"compare config {path}: train_margin must be a number in [0, 1), got {tm!r}")
-    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
-    tf, tt = cfg.get("tail_fraction", 0.0), cfg.get("tail_target", 1.0)
-    if not (number(tf) and 0 <= tf <= 1):
-        raise ValueError(f"compare config {path}: tail_fraction must be a number in [0, 1], got {tf!r}")
-    if tt == "reference" and not tf:
-        raise ValueError(f'compare config {path}: tail_target = "reference" needs tail_fraction > 0')
-    if tt != "reference" and not (number(tt) and tt > 0):
-        raise ValueError(f'compare config {path}: tail_target must be a number > 0 or "reference", got {tt!r}')
-    from fdc_jax.studies.config import DESCENTS
-    de = cfg.get("descent", "joint")
-    if de not in DESCENTS or (de == "common" and not tf):
-        raise ValueError(f'compare config {path}: descent must be "joint" or "common" (with tail_fraction > 0), '
-                         f'got {de!r}')
-    return cfg
-
+from fdc_jax.studies.budget import gradient_budget, step_cost
+from fdc_jax.studies.compare_config import METHODS, load_config
+from fdc_jax.studies.judge import (PARAMS, Evaluator, objective, resolve_tail, set_watchdog,  # noqa: F401
+                                   split_paths, study_J, tracking_refs, watched)
+from fdc_jax.studies.path_sets import study_paths
+from fdc_jax.studies.samplers import paper_gains, run_optuna, run_sobol
+from fdc_jax.studies.stages import Stages as _Stages
 
 def _stack(batch, idx):
     import jax
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], batch)
-
-
-def split_paths(p):
-    """(trajectories, payloads [kg] or None) of a path set: a bare trajectory batch, or a
-    (trajectories, payloads) pair. A Trajectory is itself a NamedTuple, so it is told by its .t."""
-    return (p, None) if hasattr(p, "t") else p
-
-
-HOLDOUT_KINDS = ("wrist", "elbow", "shoulder")  # held-out crossings, kind k drawn from seed + 101 + k
-
-
-def study_paths(cfg: dict, kinds=HOLDOUT_KINDS, nonsingular_holdout: bool = True) -> dict:
-    """The study's paths, each set with its payloads where the config has `payload_kg`.
-
-    "train_b": the training trajectories, stacked (n_train random crossings from seed + 11, then
-    `nonsingular_train` figure-eights from seed + 13); "train": those with the gradient tuner's
-    payload draw (study.seed); "holdout": kind -> `holdout_per_kind` crossings of that kind (only
-    `kinds`, each from its own seed, so a subset draws the same paths); "holdout_nonsingular": the
-    `holdout_nonsingular` figure-eights (seed + 201), or None; "gradient_b": the gradient tuner's
-    paths, train_b followed, with `gradient_paths` N, by N - len(train_b) more in the training mix
-    (crossings from seed + 17, figure-eights from seed + 19)."""
-    import jax
-    import jax.numpy as jnp
-    from fdc_jax.sim.trajectories import random_nonsingular, random_singular
-    from fdc_jax.studies.designs import path_payloads
-    dur, seed = cfg["duration"], cfg["seed"]
-    kg_range = tuple(cfg["payload_kg"]) if "payload_kg" in cfg else None
-
-    def loaded(batch, kg_seed):  # the paths with a payload each (the gradient tuner's draw), or bare
-        b = jax.tree_util.tree_map(jnp.asarray, batch)
-        kg = path_payloads(kg_range, int(b.t.shape[0]), kg_seed)
-        return b if kg is None else (b, jnp.asarray(kg))
-
-    train_b = random_singular(seed + 11, cfg["n_train"], duration=dur)
-    if cfg.get("nonsingular_train"):  # figure-eights away from singularities, so accuracy there counts too
-        ns_b = random_nonsingular(seed + 13, cfg["nonsingular_train"], duration=dur)
-        train_b = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.asarray(a), np.asarray(b)]), train_b, ns_b)
-    hold = {kind: loaded(random_singular(seed + 101 + k, cfg["holdout_per_kind"], duration=dur, kinds=(kind,)),
-                         seed + 101 + k)
-            for k, kind in enumerate(HOLDOUT_KINDS) if kind in kinds}
-    hold_ns = None
-    if nonsingular_holdout and cfg.get("holdout_nonsingular"):  # held-out figure-eights, as training mixes them in
-        hold_ns = loaded(random_nonsingular(seed + 201, cfg["holdout_nonsingular"], duration=dur), seed + 201)
-    grad_b = train_b
-    extra = int(cfg.get("gradient_paths") or 0) - int(train_b.t.shape[0])
-    if extra > 0:  # more paths of the same families and mix, for the gradient tuner's steps only
-        n_ns = int(cfg.get("nonsingular_train", 0))
-        more_ns = round(extra * n_ns / (cfg["n_train"] + n_ns))
-        more = [random_singular(seed + 17, extra - more_ns, duration=dur)] if extra > more_ns else []
-        more += [random_nonsingular(seed + 19, more_ns, duration=dur)] if more_ns else []
-        grad_b = jax.tree_util.tree_map(lambda *x: np.concatenate([np.asarray(a) for a in x]), train_b, *more)
-    return {"train_b": train_b, "train": loaded(train_b, seed), "holdout": hold, "holdout_nonsingular": hold_ns,
-            "gradient_b": grad_b}
-
-
-class Stages:
-    """What a study has finished, one file per stage in DIR/stages/: each method's pick with its
-    trials, and each judged row. Written the moment a stage ends (atomically), so that `--resume`
-    after a kill or a hang skips every finished stage instead of tuning and judging it again.
-
-    Every file records the key of the config it came from (the config without `methods`, which only
-    picks what runs); reading a stage of another config is an error. A run without `--resume` starts
-    with no stages (the folder is emptied)."""
-
-    def __init__(self, out: Path, cfg: dict, resume: bool, enabled: bool = True):
-        import hashlib
-        self.dir, self.enabled = out / "stages", enabled
-        text = json.dumps({k: v for k, v in cfg.items() if k != "methods"}, sort_keys=True, default=str)
-        self.key = hashlib.sha256(text.encode()).hexdigest()[:16]
-        if enabled and not resume:
-            shutil.rmtree(self.dir, ignore_errors=True)
-
-    def _path(self, name: str) -> Path:
-        return self.dir / ("".join(c if c.isalnum() or c in "._-+" else "_" for c in name) + ".json")
-
-    def get(self, name: str):
-        """The saved content of stage `name`, or None where it has not finished."""
-        path = self._path(name)
-        if not (self.enabled and path.is_file()):
-            return None
-        saved = json.loads(path.read_text())
-        if saved.get("config_key") != self.key:
-            raise ValueError(f"{path} was written by another config (key {saved.get('config_key')}, this one "
-                             f"{self.key}): run without --resume, or use a new --out")
-        return saved["content"]
-
-    def put(self, name: str, content) -> None:
-        if self.enabled:
-            from fdc_jax.common.files import write_json
-            self.dir.mkdir(parents=True, exist_ok=True)
-            write_json(self._path(name), {"config_key": self.key, "content": _finite_or_none(content)})
-
-
-def _finite_or_none(x):
-    """x with every NaN or infinite float as None (strict JSON; pandas reads None back as NaN)."""
-    if isinstance(x, dict):
-        return {k: _finite_or_none(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite_or_none(v) for v in x]
-    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
-        return None
-    return x.item() if isinstance(x, np.generic) else x
-
-
-WATCHDOG_S: float | None = None  # --watchdog: the longest one vmapped evaluation may run
-
-
-@contextlib.contextmanager
-def watched():
-    """Run the body under the watchdog: past WATCHDOG_S seconds the process prints every thread's
-    traceback to stderr ("Timeout") and exits with status 1, so that a stalled XLA execution ends
-    instead of holding the study for hours; `--resume` then continues from the finished stages."""
-    if not WATCHDOG_S:
-        yield
-        return
-    faulthandler.dump_traceback_later(WATCHDOG_S, exit=True)
-    try:
-        yield
-    finally:
-        faulthandler.cancel_dump_traceback_later()
 
 
 def _log(msg: str) -> None:
@@ -299,90 +112,6 @@ def _method_json(mth: dict) -> dict:
 
 def _method_of(saved: dict) -> dict:
     return {**saved, "theta": np.asarray(saved["theta"], float)}
-
-
-class Evaluator:
-    """Metrics of many gain sets on many paths, one jitted vmap(vmap(simulate)) per shape.
-
-    A path set given as (trajectories, payloads) drives the real plant with payloads[k] [kg] on
-    path k (`with_payload`); a bare trajectory batch keeps the real plant's own payload."""
-
-    def __init__(self, nominal, config, limits, real=None):
-        import jax
-        import jax.numpy as jnp
-        from fdc_jax.control.fdc import fdc
-        from fdc_jax.control.gains import paper
-        from fdc_jax.model.robot import with_payload
-        from fdc_jax.sim.rollout import simulate
-        from fdc_jax.studies.sweep import vmap_sharded
-        base = paper()
-
-        def one(theta, traj, kg):
-            g = base.replace(f_cut=jnp.exp(theta[0]), b0=jnp.exp(theta[1]), a=jnp.exp(theta[2]))
-            plant = real if kg is None else with_payload(real, kg)
-            return simulate(fdc(nominal, plant, g, config, limits), traj, limits, decimation=traj.t.shape[0])[0]
-
-        # the paths split over the devices (one per core on a CPU), every gain set on each path
-        swap = lambda m: jax.tree_util.tree_map(lambda x: np.swapaxes(x, 0, 1), m)  # on the host
-        bare = vmap_sharded(lambda tr, thetas: jax.vmap(lambda th: one(th, tr, None))(thetas), (True, False))
-        loaded = vmap_sharded(lambda tr, kg, thetas: jax.vmap(lambda th: one(th, tr, kg))(thetas),
-                              (True, True, False))
-        self._f = lambda thetas, trajs, kg: swap(bare(trajs, thetas) if kg is None else loaded(trajs, kg, thetas))
-        self.row_steps = 0
-
-    def __call__(self, thetas, paths):
-        import jax
-        trajs, kg = split_paths(paths)
-        with watched():
-            m = jax.device_get(self._f(np.asarray(thetas), trajs, kg))
-        self.row_steps += int(np.asarray(thetas).shape[0] * trajs.t.shape[0] * trajs.t.shape[1])
-        return m
-
-
-def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail_target=1.0):
-    """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
-    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess. With
-    tail_fraction alpha > 0, J += mu (CVaR_alpha(r) - tail_target)+, r_k = max(r_qd,k, r_qdd,k)
-    (10 where path k diverged), CVaR_alpha the mean of the worst ceil(alpha n) paths (as the
-    gradient tuner's tune.tail_fraction)."""
-    from fdc_jax.sim.metrics import cvar
-    pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
-    if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
-        pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
-    e = pos + rot
-    r_qd, r_qdd = np.asarray(m.qd_ratio_max) / (1 - margin), np.asarray(m.qdd_ratio_max) / (1 - margin)
-    g = np.maximum(r_qd - 1, 0) + np.maximum(r_qdd - 1, 0)
-    bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
-    e, g = np.where(bad, 10.0, e), np.where(bad, 10.0, g)
-    J = e.mean(axis=1) + mu * g.mean(axis=1)
-    if tail_fraction > 0:
-        r = np.where(bad, 10.0, peak_ratios(m, margin))
-        J = J + mu * np.maximum(cvar(r, tail_fraction) - tail_target, 0.0)
-    return J, g.max(axis=1)
-
-
-def peak_ratios(m, margin=0.0) -> np.ndarray:
-    """Each path's peak ratio r = max(r_qd, r_qdd) against (1 - margin) x the limits, 10 where it diverged."""
-    from fdc_jax.sim.metrics import peak_ratio
-    r = peak_ratio(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)) / (1 - margin)
-    return np.where(np.asarray(m.diverged) | ~np.isfinite(r), 10.0, r)
-
-
-def resolve_tail(cfg: dict, m_ref) -> dict:
-    """cfg with tail_target = "reference" replaced by the reference gains' own CVaR of the peak
-    ratios on the training paths (m_ref: their metrics, (1, n)): no pick pays for a tail no closer
-    to the limits than theirs. Other configs come back as they are."""
-    from fdc_jax.sim.metrics import cvar
-    if cfg.get("tail_target") != "reference":
-        return cfg
-    r = peak_ratios(m_ref, cfg.get("train_margin", 0.0))
-    return {**cfg, "tail_target": float(cvar(r, cfg["tail_fraction"])[0])}
-
-
-def study_J(m, refs, cfg):
-    """`objective` with the config's mu, tracking, train_margin and tail: the J every tuner minimises."""
-    return objective(m, refs, cfg["mu"], cfg.get("tracking", "ratio"), cfg.get("train_margin", 0.0),
-                     cfg.get("tail_fraction", 0.0), cfg.get("tail_target", 1.0))
 
 
 def epoch_iterates(run_dir: Path, k: int) -> tuple[np.ndarray, list[int]]:
@@ -426,64 +155,6 @@ def select_iterate(ev, trajs, refs, cfg, run_dir: Path, start: tuple) -> dict:
             "candidates_J": {n: float(j) for n, j in zip(names, J)}}
 
 
-def to_theta(u):
-    lo = np.log([LOG_BOX[k][0] for k in PARAMS])
-    hi = np.log([LOG_BOX[k][1] for k in PARAMS])
-    return lo + np.asarray(u) * (hi - lo)
-
-
-def run_sobol(ev, trajs, refs, cfg, seed):
-    from scipy.stats import qmc
-    u = qmc.Sobol(len(PARAMS), scramble=True, seed=seed).random(cfg["n_trials"])
-    th = to_theta(u)
-    J, worst = [], []
-    for i in range(0, len(th), cfg["batch"]):
-        j, w = study_J(ev(th[i:i + cfg["batch"]], trajs), refs, cfg)
-        J.append(j)
-        worst.append(w)
-        _log(f"sobol: {min(i + cfg['batch'], len(th))}/{len(th)} trials, best J {np.min(np.concatenate(J)):.4f}")
-    return th, np.concatenate(J), np.concatenate(worst)
-
-
-def paper_gains() -> dict:
-    """(f_cut, b0, a) of `fdc_jax.control.gains.paper` (eq. 23 and the paper's f_cut), as floats."""
-    from fdc_jax.control.gains import paper
-    g = paper()
-    return {k: float(getattr(g, k)) for k in PARAMS}
-
-
-def run_optuna(kind, ev, trajs, refs, cfg, seed):
-    import optuna
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    dist = {k: optuna.distributions.FloatDistribution(*LOG_BOX[k], log=True) for k in PARAMS}
-    if kind == "tpe":
-        sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=cfg["batch"], constant_liar=True)
-    else:
-        sampler = optuna.samplers.CmaEsSampler(seed=seed, popsize=cfg["batch"], x0=paper_gains(), n_startup_trials=0,
-                                               warn_independent_sampling=False)
-    study = optuna.create_study(sampler=sampler, direction="minimize")
-    th_all, J_all, w_all = [], [], []
-    sizes = [cfg["batch"]] * -(-cfg["n_trials"] // cfg["batch"])
-    if kind != "tpe":
-        # CMA-ES learns its search space from completed trials: a first batch asked before any tell
-        # would be sampled at random, x0 unused. So x0 is trial 0, told alone; then batches follow.
-        study.enqueue_trial(paper_gains())
-        rest = cfg["n_trials"] - 1
-        sizes = [1] + [cfg["batch"]] * (rest // cfg["batch"]) + ([rest % cfg["batch"]] if rest % cfg["batch"] else [])
-    for size in sizes:
-        trials = [study.ask(dist) for _ in range(size)]
-        th = np.log([[t.params[k] for k in PARAMS] for t in trials])
-        J, w = study_J(ev(th, trajs), refs, cfg)
-        for t, j in zip(trials, J):
-            study.tell(t, float(j))
-        th_all.append(th)
-        J_all.append(J)
-        w_all.append(w)
-        _log(f"optuna {kind}: {sum(map(len, J_all))}/{cfg['n_trials']} trials, best J {np.min(np.concatenate(J_all)):.4f}")
-    return np.concatenate(th_all)[:cfg["n_trials"]], np.concatenate(J_all)[:cfg["n_trials"]], \
-        np.concatenate(w_all)[:cfg["n_trials"]]
-
-
 def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.0, tag="gradient", resume=False,
                  budget_paths=None):
     """The gradient tuner on `fraction` of the budget, from the paper's gains or from log-parameters
@@ -500,18 +171,12 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
     m, k = cfg["grad_batch"], int(cfg.get("line_search", 0))
     held = k and cfg.get("line_search_paths", "batch") == "next"
     common = cfg.get("descent", "joint") == "common"
-    cost = 3 + k + bool(held) + common  # rollouts per step and path: forward, recomputed forward, backward; k
-    # line-search trials; with line_search_paths = "next" the step's start on the next step's paths; with
-    # descent = "common" a second backward pass (the tail's cotangent beside the tracking term's)
+    cost = step_cost(k, held, common)  # `fdc_jax.studies.budget`
     budget = int(fraction * cfg["n_trials"] * n_shared * T) - int(cfg.get("select_iterates", 0)) * n_shared * T
     if budget < cost * m * T:
         raise ValueError(f"select_iterates = {cfg.get('select_iterates', 0)} leaves the gradient tuner no step of its budget")
-    steps = budget // (cost * m * T)
-    per_epoch = -(-n_train // m)
-    if steps < per_epoch:  # whole epochs only: a partial one would overrun the budget
-        raise ValueError(f"the gradient tuner's budget buys {steps} steps of {m} paths, less than one epoch of its "
-                         f"{n_train} paths ({per_epoch} steps): fewer gradient_paths or a smaller grad_batch")
-    epochs = steps // per_epoch
+    gb = gradient_budget(budget, n_train, m, T, cost)
+    epochs, per_epoch = gb.epochs, gb.steps_per_epoch
     tune_cfg = {
         "study": {"name": f"compare_s{scale}", "seed": cfg["seed"], "mode": "JD+CFS",
                   "saturation": cfg.get("saturation", "constraint_smooth"), "governor": cfg.get("governor", "none"),
@@ -546,8 +211,8 @@ def run_gradient(train_trajs, scale, cfg, out, refs, T, theta0=None, fraction=1.
         shutil.rmtree(run_dir, ignore_errors=True)  # a re-run of the study starts afresh
     path = run_tune(tune_cfg, run_dir, progress=False, train=train_trajs,
                     holdout={"wrist": next(iter(train_trajs.values()))}, resume=resume)
-    return {"steps": int(epochs * per_epoch), "epochs": int(epochs), "wall_s": time.perf_counter() - t0,
-                "row_steps": int(cost * epochs * per_epoch * m * T), "run_dir": path.parent}
+    return {"steps": gb.steps, "epochs": gb.epochs, "wall_s": time.perf_counter() - t0, "row_steps": gb.row_steps,
+            "run_dir": path.parent}
 
 
 def main(argv=None):
@@ -571,8 +236,7 @@ def main(argv=None):
         ap.error(f"--tuner-seed must be >= 0, got {args.tuner_seed}")
     if args.watchdog is not None and not args.watchdog > 0:
         ap.error(f"--watchdog must be > 0 seconds, got {args.watchdog}")
-    global WATCHDOG_S
-    WATCHDOG_S = args.watchdog
+    set_watchdog(args.watchdog)
     cfg = load_config(Path(args.config))
     if args.tuner_seed is not None:
         cfg["tuner_seed"] = args.tuner_seed
@@ -613,7 +277,7 @@ def main(argv=None):
     n_cross, n_ns = cfg["n_train"], cfg.get("nonsingular_train", 0)
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     prior = pd.read_csv(out / "results.csv") if args.judge_only else None
-    stages = Stages(out, cfg, resume=args.resume, enabled=prior is None)
+    stages = _Stages(out, {k: v for k, v in cfg.items() if k != "methods"}, resume=args.resume, enabled=prior is None)
     lim = paper_limits()
     rows, picks, trials, tail_targets = [], {}, [], {}
     study_cfg = cfg  # as given (saved, and matched on --resume); each scale's `cfg` has its tail target resolved
@@ -625,7 +289,7 @@ def main(argv=None):
         # tracking normalisation: the paper's gains on the training set (shared by all methods, not charged)
         paper_th = np.log([[paper_gains()[k] for k in PARAMS]])
         m0 = ev(paper_th, train_j)
-        refs = (float(np.nanmean(m0.pos_err_rms_mm)), float(np.nanmean(m0.rot_err_rms_deg)))
+        refs = tracking_refs(m0)
         cfg = resolve_tail(study_cfg, m0)
         if cfg.get("tail_fraction"):
             tail_targets[str(scale)] = float(cfg["tail_target"])
@@ -673,15 +337,15 @@ def main(argv=None):
             def warm_gradient():  # a Sobol sweep on `warm` of the budget, then the gradient tuner from its best trial
                 t0, s0 = time.perf_counter(), ev.row_steps
                 k = max(1, int(round(warm * cfg["n_trials"])))
-                th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed)
+                th_s, J_s, w_s = run_sobol(ev, train_j, refs, {**cfg, "n_trials": k}, seed, _log)
                 i0 = int(np.argmin(J_s))
                 return gradient("sobol+gradient", (th_s[i0], J_s[i0], w_s[i0]), 1.0 - k / cfg["n_trials"],
                                 (ev.row_steps - s0, time.perf_counter() - t0))
 
             warm = cfg.get("warm_start_fraction")
-            samplers = {"sobol": lambda: run_sobol(ev, train_j, refs, cfg, seed),
-                        "optuna_tpe": lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed),
-                        "optuna_cmaes": lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed)}
+            samplers = {"sobol": lambda: run_sobol(ev, train_j, refs, cfg, seed, _log),
+                        "optuna_tpe": lambda: run_optuna("tpe", ev, train_j, refs, cfg, seed, _log),
+                        "optuna_cmaes": lambda: run_optuna("cmaes", ev, train_j, refs, cfg, seed, _log)}
             tuners = {**{n: (lambda f=f, n=n: sweep(f, n)) for n, f in samplers.items()},
                       "gradient": lambda: gradient("gradient", (paper_th[0], J0[0], worst0[0])),
                       **({"sobol+gradient": warm_gradient} if warm else {})}  # each -> (pick, trials or None)

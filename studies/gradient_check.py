@@ -27,14 +27,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import PARAMS, load_config  # noqa: E402
+from fdc_jax.studies.compare_config import load_config
+from fdc_jax.studies.judge import PARAMS
 
 # (f_cut [N], b0, a): the paper's gains, the real-plant gradient tuner's iterates at steps 20, 30, 60
 # and its pick, and the real-plant Sobol pick (studies/results/compare_tuners_nric/)

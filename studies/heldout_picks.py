@@ -26,11 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import PARAMS as GAINS  # noqa: E402
-from tuner_seeds import PAPER_ROWS, beats, gain_key  # noqa: E402
-
-from fdc_jax.common.files import markdown_table  # noqa: E402
+from fdc_jax.common.files import markdown_table
+from fdc_jax.studies.compare_rows import PAPER_ROWS, beats, gain_key
+from fdc_jax.studies.judge import PARAMS as GAINS
 
 REFERENCE = PAPER_ROWS[1]  # the paper's gains under the study's controller (governor and all)
 HELDOUT_KEYS = ("seed", "nric", "payload_kg", "duration", "n_train", "nonsingular_train", "holdout_per_kind",

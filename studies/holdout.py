@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-KINDS = ("wrist", "elbow", "shoulder")
+from fdc_jax.sim.trajectories import KINDS
+
 METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "governed_time_s")  # kept per row
 CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "jerk_time", "start", "f_cut", "b0", "a",
                   "k_scale", "scales"}
@@ -130,12 +131,12 @@ def main(argv=None):
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
     from fdc_jax.control.limits import paper_limits
-    from fdc_jax.model.robot import load_robot, with_payload
+    from fdc_jax.model.robot import load_robot
     from fdc_jax.sim.metrics import within_limits
-    from fdc_jax.sim.rollout import simulate
-    from fdc_jax.sim.trajectories import nonsingular, random_singular
+    from fdc_jax.sim.trajectories import nonsingular
+    from fdc_jax.studies.judge import gains_judge
+    from fdc_jax.studies.path_sets import holdout_paths
     from fdc_jax.studies.results import device_label
-    from fdc_jax.studies.sweep import vmap_sharded
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -146,15 +147,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     nominal = load_robot()
     real = load_robot("models/indy7_real.xml") if cfg["nric"] else None
-    rng = np.random.default_rng(cfg["seed"])
-    lo_kg, hi_kg = cfg["payload_kg"]
-    paths, kinds, payloads = [], [], []
-    for k, kind in enumerate(KINDS):
-        paths.append(random_singular(cfg["seed"] + 1000 + k, cfg["per_kind"], duration=cfg["duration"], kinds=(kind,)))
-        kinds += [kind] * cfg["per_kind"]
-        payloads.append(rng.uniform(lo_kg, hi_kg, cfg["per_kind"]))
-    held = jax.tree_util.tree_map(lambda *x: jnp.concatenate([jnp.asarray(v) for v in x]), *paths)
-    payloads = np.concatenate(payloads)
+    held, kinds, payloads = holdout_paths(cfg["seed"], cfg["per_kind"], cfg["duration"], cfg["payload_kg"])
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     lim = paper_limits()
     chunk = int(cfg.get("chunk", 64))
@@ -176,11 +169,8 @@ def main(argv=None):
             gains = base.replace(f_cut=cand.get("f_cut", 300.0), b0=cand.get("b0", 50.0), a=cand.get("a", 0.04),
                                  K=base.K * ks, D=base.D * ks)
 
-            def one(tr, kg):
-                plant = with_payload(real, kg) if real is not None else None
-                return simulate(nominal, gains, tr, config, limits, real=plant, decimation=tr.t.shape[0])[0]
+            f = lambda trajs, kg, judge=gains_judge(nominal, config, limits, real), g=gains: judge(g, trajs, kg)
 
-            f = vmap_sharded(one, (True, True))
             def record(m, j, kind, path, kg, name=cand["name"], scale=scale):
                 """One row: member j of the metrics m."""
                 return {"candidate": name, "scale": scale, "kind": kind, "path": path, "payload_kg": kg,

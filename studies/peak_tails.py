@@ -28,10 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import HOLDOUT_KINDS, PARAMS, Evaluator, load_config, study_paths  # noqa: E402
+from fdc_jax.studies.compare_config import load_config
+from fdc_jax.studies.judge import PARAMS, Judge as Evaluator
+from fdc_jax.studies.path_sets import HOLDOUT_KINDS, study_paths
 
-from fdc_jax.sim.metrics import cvar, peak_ratio  # noqa: E402
+from fdc_jax.sim.metrics import cvar, peak_ratio
 
 QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
 CVARS = (0.1, 0.5)  # alpha of the tail means reported (fdc_jax.sim.metrics.cvar: the objective's tail term)

@@ -36,10 +36,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).parent))
-from compare_tuners import GRADIENT_ONLY_KEYS, PARAMS  # noqa: E402  (folders of one study may differ in the keys)
-
-PAPER_ROWS = ("paper (JD+CFS)", "paper (study controller)")
+from fdc_jax.studies.compare_config import GRADIENT_ONLY_KEYS  # folders of one study may differ in these keys
+from fdc_jax.studies.compare_rows import PAPER_ROWS, beats, gain_key  # noqa: F401  (re-exported for tests)
+from fdc_jax.studies.judge import PARAMS
 METRICS = ("inside_all", "inside_heldout", "err_mm_all", "holdout_J_mix")
 
 
@@ -85,11 +84,6 @@ def read_seed(seed: int, dirs: list[tuple[str, Path]], study: dict | None) -> tu
     return df.assign(tuner_seed=seed), study
 
 
-def beats(a: pd.Series, b: pd.Series) -> bool:
-    """The issue's bar: lower held-out crossing error at an equal or higher fraction of them inside."""
-    return bool(a.err_mm_all < b.err_mm_all and a.inside_all >= b.inside_all)
-
-
 def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per method: its seeds and the mean, min and max of METRICS over them; and the bar matrix:
     row A, column B, "won / pairs" over the seed pairs (A's seed i, B's seed j) in which A beats B
@@ -119,11 +113,6 @@ def summarize(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 TAIL_COLUMNS = ("train_q50", "train_cvar10", "train_cvar50")  # from peak_tails.py on the training paths (`with_tails`)
-
-
-def gain_key(df: pd.DataFrame) -> pd.Series:
-    """Each row's gains, to 9 significant digits: one key per gain set."""
-    return df[list(PARAMS)].apply(lambda r: tuple(float(f"{v:.9g}") for v in r), axis=1)
 
 
 def distinct_picks(rows: pd.DataFrame) -> pd.DataFrame:

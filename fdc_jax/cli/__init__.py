@@ -6,6 +6,7 @@
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
     fdc-jax terms                                 the Indy7's robot terms at home and singular poses
+    fdc-jax study --model M --out DIR [--resume]  the whole gain study of an arm (fdc_jax.cli.study)
 
 Bad input ends with one line on stderr and exit code 2; no traceback.
 """
@@ -198,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("terms", help="print the robot terms at the home and singular poses")
     add_arm_options(m)
     m.set_defaults(fn=_cmd_terms)
+
+    from fdc_jax.cli.study import add_study_parser
+    add_study_parser(sub)
     return p
 
 
