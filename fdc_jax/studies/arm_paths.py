@@ -55,25 +55,25 @@ def joint_ranges(robot) -> tuple[np.ndarray, np.ndarray]:
     return mid - half, mid + half
 
 
-def _sweep_path(robot, qs, d, limits, lo, hi, duration, dt):
-    from fdc_jax.sim.trajectories import from_joint_path
+def joint_sweep(qs, d, limits, lo, hi, duration: float, dt: float = DT):
+    """(q, qd, qdd) (T, nv) [rad, rad/s, rad/s^2] of q(t) = qs + sigma(t) A d (step 3 of the module
+    docstring): the largest A that keeps SPEED x the limits and the ranges [lo, hi]."""
     from fdc_jax.sim.trajectories.timing import sweep
     t = dt * np.arange(int(round(duration / dt)) + 1)
     T = MOVE_FRACTION * duration
     qd_max, qdd_max = np.asarray(limits.qd_max), np.asarray(limits.qdd_max)
     ad = np.maximum(np.abs(d), 1e-12)
     A = SPEED * min(np.min(qd_max * T / (_MIN_JERK_V * 2 * ad)), np.min(qdd_max * T ** 2 / (_MIN_JERK_A * 2 * ad)))
-    room = np.where(d > 0, np.minimum(hi - qs, qs - lo), np.minimum(qs - lo, hi - qs)) / ad
-    A = min(A, float(np.min(room)))  # both ends of the sweep inside the ranges
+    room = np.minimum(hi - qs, qs - lo) / ad  # both ends of the sweep, qs -+ A d, inside the ranges
+    A = min(A, float(np.min(room)))
     s, ds, dds = sweep(t, (duration - T) / 2, T, 1)
-    q = qs + s[:, None] * A * d
-    return from_joint_path(robot, q, ds[:, None] * A * d, dds[:, None] * A * d, dt)
+    return qs + s[:, None] * A * d, ds[:, None] * A * d, dds[:, None] * A * d
 
 
 def arm_family(robot, limits, n: int, seed: int, stream: int, duration: float, dt: float = DT):
     """n near-singular joint sweeps of the module docstring: (stacked `Trajectory`, names)."""
     import jax.numpy as jnp
-    from fdc_jax.sim.trajectories import joint_path_kinematics, stack
+    from fdc_jax.sim.trajectories import from_joint_path, joint_path_kinematics, stack
     rng = np.random.default_rng([int(seed), int(stream)])
     lo, hi = joint_ranges(robot)
     q = lo + rng.uniform(size=(CANDIDATES, robot.nv)) * (hi - lo)
@@ -83,7 +83,7 @@ def arm_family(robot, limits, n: int, seed: int, stream: int, duration: float, d
         pool = rng.choice(CANDIDATES, size=POOL, replace=False)
         qs = np.clip(q[pool[np.argmin(w[pool])]], lo, hi)
         d = rng.normal(size=robot.nv)
-        out.append(_sweep_path(robot, qs, d / np.linalg.norm(d), limits, lo, hi, duration, dt))
+        out.append(from_joint_path(robot, *joint_sweep(qs, d / np.linalg.norm(d), limits, lo, hi, duration, dt), dt))
     trajs = stack(out)
     return type(trajs)(*(jnp.asarray(x) for x in trajs)), [f"sweep-{i}" for i in range(n)]
 

@@ -164,7 +164,7 @@ def pick(sweep: dict) -> int:
 
 
 def refine_stage(robot, limits, rec, judge: Judge, paths: StudyPaths, start: np.ndarray, start_J: float,
-                 refs, s: StudySettings, out: Path, resume: bool, real_model=None) -> dict:
+                 refs, s: StudySettings, out: Path, resume: bool, real_model=None, progress: bool = True) -> dict:
     """`refine_epochs` epochs of `run_tune` from log-parameters `start`, judged again on every
     training path by `judge` (the sweep's controller and measure); accepted where feasible and J
     drops below start_J."""
@@ -196,7 +196,7 @@ def refine_stage(robot, limits, rec, judge: Judge, paths: StudyPaths, start: np.
     resume = resume and (run_dir / "checkpoint.npz").is_file()
     if not resume:
         shutil.rmtree(run_dir, ignore_errors=True)
-    run_tune(cfg, run_dir, progress=False, train=train, holdout={"first": one(0)}, resume=resume)
+    run_tune(cfg, run_dir, progress=progress, train=train, holdout={"first": one(0)}, resume=resume)
     tuned = json.loads((run_dir / "summary.json").read_text())["tuned"]
     theta = np.log([tuned[k] for k in PARAMS] + ([tuned["k_scale"] * np.exp(start[3])] if len(names) > 3 else []))
     rows = np.repeat(theta[None], s.sweep_batch, axis=0)  # the sweep's compiled shape
@@ -273,7 +273,7 @@ def run_study(robot, limits, out_dir, settings: StudySettings | None = None, *, 
     refine = stages.get("refine")
     if refine is None and s.refine_epochs > 0:
         refine = refine_stage(robot, lim, rec, judge, paths, np.asarray(sweep["theta"][best]), sweep["J"][best],
-                              sweep["refs"], s, out, resume, real_model)
+                              sweep["refs"], s, out, resume, real_model, progress)
         stages.put("refine", refine)
     wall["refine"] = time.perf_counter() - t
     if refine is not None:

@@ -306,9 +306,9 @@ def test_watchdog_ends_a_stalled_evaluation(tmp_path):
     import subprocess
     import sys
     from testlib import REPO
-    code = ("import sys, time; sys.path.insert(0, 'studies'); import compare_tuners as ct\n"
-            "ct.WATCHDOG_S = 0.5\nwith ct.watched():\n    time.sleep(0.1)\nprint('fast one passed', flush=True)\n"
-            "with ct.watched():\n    time.sleep(30)\nprint('not reached')\n")
+    code = ("import time; from fdc_jax.studies import judge\n"
+            "judge.set_watchdog(0.5)\nwith judge.watched():\n    time.sleep(0.1)\nprint('fast one passed', flush=True)\n"
+            "with judge.watched():\n    time.sleep(30)\nprint('not reached')\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "fast one passed" in r.stdout and "not reached" not in r.stdout
     assert "Timeout" in r.stderr and '<string>", line 7' in r.stderr  # the traceback names the stalled line
