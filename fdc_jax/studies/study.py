@@ -15,7 +15,8 @@ moment it ends (`fdc_jax.studies.stages`), so that `resume=True` after a kill sk
    `fdc_jax.studies.judge.objective`; the pick is the feasible set of least J (`judge.feasible`),
    else the set of least worst excess;
 3. refine (`refine_stage`): `refine_epochs` epochs of the optax tuner (`fdc_jax.studies.tune_run`)
-   from the pick, kept only if it is feasible on every training path and lowers J;
+   from the pick, then sweep_batch fractions t in (0, 2] of its step judged as the sweep judges
+   (t = 1: the tuner's iterate); the best feasible one is kept only if it lowers J;
 4. holdout (`holdout_stage`): the derived and the chosen gains on the held-out paths, driving the
    arm's real plant (`fdc_jax.model.real_plant.real_plant_for`) through NRIC (eq. 6), with a
    payload per path uniform in [payload_lo_kg, payload_hi_kg];
@@ -165,9 +166,9 @@ def pick(sweep: dict) -> int:
 
 def refine_stage(robot, limits, rec, judge: Judge, paths: StudyPaths, start: np.ndarray, start_J: float,
                  refs, s: StudySettings, out: Path, resume: bool, real_model=None, progress: bool = True) -> dict:
-    """`refine_epochs` epochs of `run_tune` from log-parameters `start`, judged again on every
-    training path by `judge` (the sweep's controller and measure); accepted where feasible and J
-    drops below start_J."""
+    """`refine_epochs` epochs of `run_tune` from log-parameters `start`; then `sweep_batch`
+    fractions of its step, judged on every training path by `judge` (the sweep's controller,
+    measure and compiled shape); the feasible one of least J is accepted where J < start_J."""
     import jax
     from fdc_jax.studies.tune_run import run_tune
     n = int(paths.train.t.shape[0])
@@ -199,12 +200,18 @@ def refine_stage(robot, limits, rec, judge: Judge, paths: StudyPaths, start: np.
     run_tune(cfg, run_dir, progress=progress, train=train, holdout={"first": one(0)}, resume=resume)
     tuned = json.loads((run_dir / "summary.json").read_text())["tuned"]
     theta = np.log([tuned[k] for k in PARAMS] + ([tuned["k_scale"] * np.exp(start[3])] if len(names) > 3 else []))
-    rows = np.repeat(theta[None], s.sweep_batch, axis=0)  # the sweep's compiled shape
+    # the sweep's compiled shape, filled with fractions t of the tuner's step (t = 1: its iterate)
+    t = np.linspace(2.0 / s.sweep_batch, 2.0, s.sweep_batch)
+    t[np.argmin(np.abs(t - 1.0))] = 1.0
+    rows = start[None] + t[:, None] * (theta - start)[None]
     m = judge(rows, paths.train)
-    m1 = _M(*(np.asarray(getattr(m, k))[:1] for k in METRIC_KEYS))
-    J = float(objective(m1, refs, s.mu)[0][0])
-    ok = bool(feasible(m1)[0])
-    return {"theta": theta.tolist(), "J": J, "feasible": ok, "accepted": bool(ok and J < start_J),
+    J_all, _ = objective(m, refs, s.mu)
+    ok_all = feasible(m)
+    k = int(np.argmin(np.where(ok_all, J_all, np.inf))) if ok_all.any() else int(np.argmin(np.abs(t - 1.0)))
+    m1 = _M(*(np.asarray(getattr(m, key))[k:k + 1] for key in METRIC_KEYS))
+    J, ok = float(J_all[k]), bool(ok_all[k])
+    return {"theta": rows[k].tolist(), "J": J, "feasible": ok, "accepted": bool(ok and J < start_J),
+            "step_fraction": float(t[k]), "tuner_theta": theta.tolist(),
             "epochs": s.refine_epochs, "metrics": _metrics_json(m1)}
 
 
