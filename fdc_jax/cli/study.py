@@ -64,6 +64,7 @@ def run_study_command(args) -> int:
     res = run_study(arm.nominal, arm.limits, Path(args.out), settings, resume=args.resume,
                     real_model=getattr(args, "real_model", None), progress=not args.no_progress)
     c, h = res.summary["chosen"], res.summary["holdout"]["chosen"]
+    h = {k: float("nan") if v is None else v for k, v in h.items()}
     print(f"chosen ({c['source']}): f_cut {c['f_cut']:.4g} N, b0 {c['b0']:.4g} N m s/rad, a {c['a']:.4g}, "
           f"K x {c['k_scale']:.3g}; held-out inside {h['inside']:.3f}, crossing error {h['err_mm_crossings']:.3g} mm "
           f"({res.wall_s['total']:.0f} s)", file=sys.stderr)

@@ -104,8 +104,9 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
     """gains.json, study.json, report.md and `FIGURES` in out; returns what study.json holds."""
     import jax.numpy as jnp
     from fdc_jax.common.files import markdown_table, write_json
-    from fdc_jax.studies.gains_file import gains_to_json
     import pandas as pd
+    from fdc_jax.studies.gains_file import gains_to_json
+    from fdc_jax.studies.stages import finite_or_none
     controller = {"mode": "JD+CFS", "saturation": config.saturation, "governor": config.governor,
                   "margin": config.margin}
     gains = gains_at(rec.gains, jnp.asarray(chosen))
@@ -134,6 +135,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
                    "train_err_mm": _nanmean(m_train["pos_err_rms_mm"])},
         "holdout": held,
     }
+    summary = finite_or_none(summary)  # strict JSON: a NaN (a mean over no live path) is null
     write_json(out / "study.json", summary)
     frontier_figure(sweep, best, (_nanmean(m_train["pos_err_rms_mm"]), float(np.max(_peak(m_train)))),
                     out / FIGURES[0])
@@ -141,6 +143,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
     table = pd.DataFrame([{"gains": name, **{k: round(v, 6) if isinstance(v, float) else v for k, v in h.items()}}
                           for name, h in held.items()])
     c, d = summary["chosen"], summary["derived"]
+    num = lambda v: float("nan") if v is None else v
     lines = [f"# Gain study: {Path(robot.path).name}, site {robot.site}", "",
              f"{robot.nv} joints; limits x {settings.limit_scale} (qd_max {summary['arm']['qd_max_deg']} deg/s, "
              f"qddot_max {summary['arm']['qdd_max_deg']} deg/s^2); seed {settings.seed}.", "",
@@ -148,19 +151,19 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
              *[f"- ours: {o}" for o in ours], "",
              "## Chosen gains", "",
              f"From the {c['source']} stage: f_cut = {c['f_cut']:.4g} N, b0 = {c['b0']:.4g} N m s/rad, "
-             f"a = {c['a']:.4g}, K x {c['k_scale']:.4g}; training J {c['train_J']:.4f}, feasible on every training "
+             f"a = {c['a']:.4g}, K x {c['k_scale']:.4g}; training J {num(c['train_J']):.4f}, feasible on every training "
              f"path: {c['train_feasible']}. Controller: {controller}. Written to gains.json "
              "(`fdc-jax simulate --gains gains.json`).", "",
              f"Derived gains: f_cut = {d['f_cut']:.4g} N, b0 = {d['b0']:.4g}, a = {d['a']:.4g} "
-             f"(training J {summary['sweep']['derived_J']:.4f}).", "",
+             f"(training J {num(summary['sweep']['derived_J']):.4f}).", "",
              "## Sweep", "",
              f"{summary['sweep']['gain_sets']} gain sets on {len(paths.train_names)} training paths of "
              f"{settings.duration} s, {summary['sweep']['feasible']} feasible; pick row {best} "
-             f"(J {summary['sweep']['pick_J']:.4f}).", "", f"![frontier]({FIGURES[0]})", "",
+             f"(J {num(summary['sweep']['pick_J']):.4f}).", "", f"![frontier]({FIGURES[0]})", "",
              "## Refinement", "",
              ("none (refine_epochs = 0)" if refine is None else
               f"{refine['epochs']} epoch(s) of the optax tuner from the pick, then {settings.sweep_batch} fractions "
-              f"of its step: the best at {refine['step_fraction']:.3g} x the step, J {refine['J']:.4f}, feasible "
+              f"of its step: the best at {refine['step_fraction']:.3g} x the step, J {num(refine['J']):.4f}, feasible "
               f"{refine['feasible']}, {'accepted' if refine['accepted'] else 'not accepted'}."), "",
              "## Held-out check", "",
              f"{len(paths.holdout_names)} held-out paths on the real plant ({real_info['source']}) through NRIC, "

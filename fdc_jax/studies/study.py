@@ -272,7 +272,7 @@ def run_study(robot, limits, out_dir, settings: StudySettings | None = None, *, 
     best = pick(sweep)
     wall["sweep"] = time.perf_counter() - t
     _log(f"sweep: {len(sweep['J'])} gain sets, {int(np.sum(sweep['feasible']))} feasible, pick row {best} "
-         f"(J {sweep['J'][best]:.4f})")
+         f"(J {sweep['J'][best]})")
     if until == "sweep":
         return StudyResult(out, {}, wall)
 
@@ -284,7 +284,7 @@ def run_study(robot, limits, out_dir, settings: StudySettings | None = None, *, 
         stages.put("refine", refine)
     wall["refine"] = time.perf_counter() - t
     if refine is not None:
-        _log(f"refine: J {refine['J']:.4f}, feasible {refine['feasible']}, accepted {refine['accepted']}")
+        _log(f"refine: J {refine['J']}, feasible {refine['feasible']}, accepted {refine['accepted']}")
     if until == "refine":
         return StudyResult(out, {}, wall)
 
