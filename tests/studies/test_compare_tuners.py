@@ -289,8 +289,9 @@ def test_resume_skips_finished_stages_and_refuses_another_configs(ct, tmp_path, 
 
     monkeypatch.setattr(ct, "run_sobol", no_sweep)
     judged = []
-    real_judge = ct.objective
-    monkeypatch.setattr(ct, "objective", lambda *a, **k: judged.append(1) or real_judge(*a, **k))
+    from fdc_jax.studies import judge
+    real_judge = judge.objective  # study_J's J, in the package
+    monkeypatch.setattr(judge, "objective", lambda *a, **k: judged.append(1) or real_judge(*a, **k))
     ct.main(["--config", str(cfg), "--out", str(out), "--resume"])
     assert (out / "results.csv").read_text() == full
     assert (out / "stages" / "row_s0.5_sobol.json").is_file()
