@@ -169,7 +169,7 @@ def main(argv=None):
             gains = base.replace(f_cut=cand.get("f_cut", 300.0), b0=cand.get("b0", 50.0), a=cand.get("a", 0.04),
                                  K=base.K * ks, D=base.D * ks)
 
-            f = lambda trajs, kg, judge=gains_judge(nominal, config, limits, real), g=gains: judge(g, trajs, kg)
+            f = gains_judge(nominal, config, limits, real, gains=gains)  # the gains compiled in, as ever
 
             def record(m, j, kind, path, kg, name=cand["name"], scale=scale):
                 """One row: member j of the metrics m."""

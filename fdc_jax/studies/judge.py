@@ -176,17 +176,23 @@ def study_J(m, refs, cfg):
                      cfg.get("tail_fraction", 0.0), cfg.get("tail_target", 1.0))
 
 
-def gains_judge(nominal, config, limits, real=None):
-    """One gain set (a `Gains`, traced) on a batch of paths: f(gains, trajs, payloads) -> `Metrics`
-    with leaves (paths,), the paths split over the devices. payloads (paths,) [kg] set the real
-    plant's payload per path (`with_payload`); they need a real plant (config.nric)."""
+def gains_judge(nominal, config, limits, real=None, gains=None):
+    """One gain set on a batch of paths: f(gains, trajs, payloads) -> `Metrics` with leaves
+    (paths,), the paths split over the devices; the gains are traced. payloads (paths,) [kg] set
+    the real plant's payload per path (`with_payload`); they need a real plant (config.nric).
+
+    With `gains` given, f(trajs, payloads) compiles them in as constants instead, one program per
+    gain set: studies/holdout.py's committed rows were made so, and XLA folds constants, so the
+    traced form agrees with them to about 1e-14 only, not bit for bit."""
     from fdc_jax.model.robot import with_payload
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.studies.sweep import vmap_sharded
 
-    def one(traj, kg, gains):
+    def one(traj, kg, g):
         plant = with_payload(real, kg) if real is not None else None
-        return simulate(nominal, gains, traj, config, limits, real=plant, decimation=traj.t.shape[0])[0]
+        return simulate(nominal, g, traj, config, limits, real=plant, decimation=traj.t.shape[0])[0]
 
+    if gains is not None:
+        return vmap_sharded(lambda traj, kg: one(traj, kg, gains), (True, True))
     f = vmap_sharded(one, (True, True, False))
-    return lambda gains, trajs, payloads: f(trajs, payloads, gains)
+    return lambda g, trajs, payloads: f(trajs, payloads, g)

@@ -126,7 +126,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
         "sweep": {"gain_sets": len(sweep["J"]), "feasible": int(np.sum(sweep["feasible"])), "pick_row": best,
                   "pick": _gain_values(sweep["theta"][best]), "pick_J": sweep["J"][best],
                   "derived_J": sweep["J"][0], "refs": sweep["refs"]},
-        "refine": None if refine is None else {k: refine[k] for k in ("J", "feasible", "accepted", "epochs", "step_fraction")}
+        "refine": None if refine is None else {k: refine.get(k) for k in ("J", "feasible", "accepted", "epochs", "step_fraction")}
         | {"gains": _gain_values(refine["theta"])},
         "chosen": {"source": source, **_gain_values(chosen), "train_J": J,
                    "train_feasible": bool(np.asarray(m_train["diverged"]).sum() == 0
@@ -163,7 +163,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
              "## Refinement", "",
              ("none (refine_epochs = 0)" if refine is None else
               f"{refine['epochs']} epoch(s) of the optax tuner from the pick, then {settings.sweep_batch} fractions "
-              f"of its step: the best at {refine['step_fraction']:.3g} x the step, J {num(refine['J']):.4f}, feasible "
+              f"of its step: the best at {refine.get('step_fraction', 1.0):.3g} x the step, J {num(refine['J']):.4f}, feasible "
               f"{refine['feasible']}, {'accepted' if refine['accepted'] else 'not accepted'}."), "",
              "## Held-out check", "",
              f"{len(paths.holdout_names)} held-out paths on the real plant ({real_info['source']}) through NRIC, "
