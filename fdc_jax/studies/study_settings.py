@@ -48,8 +48,9 @@ QUICK = dict(duration=0.1, n_train=2, n_holdout=2, n_sweep=3, sweep_batch=4, ref
 
 
 def field_docs() -> dict[str, str]:
-    """name -> its one-line description with unit (for --help)."""
-    return {f.name: f.metadata["doc"] for f in dataclasses.fields(StudySettings)}
+    """name -> its one-line description with unit and default (for --help)."""
+    return {f.name: f"{f.metadata['doc']} (default {f.default}; --quick {QUICK.get(f.name, f.default)})"
+            for f in dataclasses.fields(StudySettings)}
 
 
 def validate(settings: StudySettings) -> StudySettings:
