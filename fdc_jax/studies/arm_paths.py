@@ -2,8 +2,10 @@
 
 For the Indy7 the study takes the library's exact singular crossings
 (`fdc_jax.sim.trajectories.random_singular`: wrist, elbow and shoulder lines through q4 = 0
-postures). For any other arm it draws, until the arm's own singularity families are in the
-library, joint-space sweeps through its least manipulable postures (ours):
+postures). For any other arm, its own seeded random singular paths
+(`fdc_jax.sim.trajectories.arm_paths.random_paths`, crossings and lines through the kinds
+`fdc_jax.model.singularities` finds). Where an arm has no kind found or its paths cannot be
+built, joint-space sweeps through its least manipulable postures (ours):
 
 1. M postures uniform in the joint ranges (the model's `jnt_range` shrunk by `RANGE_KEEP`, +-170
    deg where a joint has none); the singularity measure |det J| (6 joints) or
@@ -88,16 +90,42 @@ def arm_family(robot, limits, n: int, seed: int, stream: int, duration: float, d
     return type(trajs)(*(jnp.asarray(x) for x in trajs)), [f"sweep-{i}" for i in range(n)]
 
 
-def study_path_set(robot, limits, n: int, seed: int, stream: int, duration: float, dt: float = DT):
-    """A study's set of n crossings: (stacked `Trajectory`, names). The Indy7's exact singular
-    lines (`random_singular`, seeded by (seed, stream)), else `arm_family`."""
+def _stream_seed(seed: int, stream: int) -> int:
+    return int(np.random.default_rng([int(seed), int(stream)]).integers(2 ** 31))
+
+
+def singular_kinds(robot, seed: int):
+    """The arm's singular kinds (`fdc_jax.model.singularities.find_singularities`, 256 starts from
+    `seed`, the four largest), or () for the Indy7, whose exact families need none."""
     if is_indy7(robot):
-        import jax
-        import jax.numpy as jnp
+        return ()
+    from fdc_jax.model.singularities import find_singularities
+    return tuple(find_singularities(robot, 256, int(seed))[:4])
+
+
+def study_path_set(robot, limits, n: int, seed: int, stream: int, duration: float, dt: float = DT, kinds=()):
+    """A study's set of n crossings: (stacked `Trajectory`, names). The Indy7's exact singular
+    lines (`random_singular`); for another arm its own seeded random singular paths
+    (`fdc_jax.sim.trajectories.arm_paths.random_paths` on `kinds`, from `singular_kinds`), and
+    `arm_family` where it has no kind or they cannot be built."""
+    import jax
+    import jax.numpy as jnp
+    draw = _stream_seed(seed, stream)
+    if is_indy7(robot):
         from fdc_jax.sim.trajectories import random_singular
-        trajs = random_singular(int(np.random.default_rng([int(seed), int(stream)]).integers(2 ** 31)), n,
-                                duration=duration, dt=dt, robot=robot)
+        trajs = random_singular(draw, n, duration=duration, dt=dt, robot=robot)
         return jax.tree_util.tree_map(jnp.asarray, trajs), [f"crossing-{i}" for i in range(n)]
+    if kinds:
+        from fdc_jax.sim.trajectories import stack
+        from fdc_jax.sim.trajectories.arm_paths import random_paths
+        try:
+            paths = random_paths(robot, limits, draw, n, duration, dt, kinds)
+        except ValueError as exc:
+            import warnings
+            warnings.warn(f"{exc}: the study draws joint sweeps instead (fdc_jax.studies.arm_paths)", stacklevel=2)
+        else:
+            trajs = stack([p.traj for p in paths])
+            return type(trajs)(*(jnp.asarray(x) for x in trajs)), [p.name for p in paths]
     return arm_family(robot, limits, n, seed, stream, duration, dt)
 
 

@@ -123,6 +123,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
         "paths": {"train": paths.train_names, "holdout": paths.holdout_names,
                   "samples": int(paths.train.t.shape[1]), "holdout_payload_kg": np.asarray(paths.payloads).tolist()},
         "derived": _gain_values(sweep["theta"][0]),
+        "derivation": getattr(rec, "derivation", None),  # how the derived gains were made (`recommended`)
         "sweep": {"gain_sets": len(sweep["J"]), "feasible": int(np.sum(sweep["feasible"])), "pick_row": best,
                   "pick": _gain_values(sweep["theta"][best]), "pick_J": sweep["J"][best],
                   "derived_J": sweep["J"][0], "refs": sweep["refs"]},

@@ -95,14 +95,15 @@ def study_paths(robot, limits, s: StudySettings) -> StudyPaths:
     import jax
     import jax.numpy as jnp
     from fdc_jax.sim.trajectories import nonsingular
-    from fdc_jax.studies.arm_paths import HOLDOUT_STREAM, TRAIN_STREAM, payloads, study_path_set
+    from fdc_jax.studies.arm_paths import HOLDOUT_STREAM, TRAIN_STREAM, payloads, singular_kinds, study_path_set
     k = min(1.0, s.duration / FIG7_DURATION)  # the figure-eight of Fig. 7 at its own speed, shrunk to fit
     fig = nonsingular(robot, duration=s.duration, amplitude=tuple(k * np.asarray(FIG7_AMPLITUDE)),
                       tilt=tuple(k * np.asarray(FIG7_TILT)))
     eight = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], fig)
     cat = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x, y.astype(x.dtype)]), a, b)
-    tr, tr_names = study_path_set(robot, limits, s.n_train, s.seed, TRAIN_STREAM, s.duration)
-    ho, ho_names = study_path_set(robot, limits, s.n_holdout, s.seed, HOLDOUT_STREAM, s.duration)
+    kinds = singular_kinds(robot, s.seed)  # one search for both sets
+    tr, tr_names = study_path_set(robot, limits, s.n_train, s.seed, TRAIN_STREAM, s.duration, kinds=kinds)
+    ho, ho_names = study_path_set(robot, limits, s.n_holdout, s.seed, HOLDOUT_STREAM, s.duration, kinds=kinds)
     kg = payloads((s.payload_lo_kg, s.payload_hi_kg), s.n_holdout + 1, s.seed)
     return StudyPaths(cat(tr, eight), tr_names + ["figure-eight"], cat(ho, eight), ho_names + ["figure-eight"], kg)
 
