@@ -5,6 +5,7 @@
     fdc-jax gains [--model M --limits L] [--out G.json]  gains for an arm and its limits (ours), checked
     fdc-jax sweep CONFIG [--out DIR] [--resume]   a resumable gain sweep (Parquet), a device per core
     fdc-jax tune CONFIG [--out DIR] [--resume]    gradient tuning with optax (resumable)
+    fdc-jax frontier SWEEP_DIR --out DIR          a sweep's Pareto set, hypervolume and IGD+ (JSON, chart)
     fdc-jax terms                                 an arm's robot terms at home (the Indy7's singular poses)
     fdc-jax paths --model M --limits L --out DIR  an arm's singularity-crossing paths (.npz) and index
     fdc-jax study --model M --out DIR [--resume]  the whole gain study of an arm (fdc_jax.cli.study)
@@ -115,6 +116,11 @@ def _cmd_tune(args) -> int:
     return 0
 
 
+def _add_frontier(sub) -> None:
+    from fdc_jax.cli.frontier import add_frontier_command
+    add_frontier_command(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the fdc-jax command and its sub-commands.
 
@@ -190,6 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(fn=_cmd_tune)
+
+    _add_frontier(sub)
 
     m = sub.add_parser("terms", help="print the arm's robot terms at its home posture (and the Indy7's singular poses)")
     add_arm_options(m)

@@ -232,13 +232,12 @@ def run_study(robot, limits, out_dir, settings: StudySettings | None = None, *, 
     settings.limit_scale, into out_dir. `until` ("paths", "sweep", "refine", "holdout") stops
     after that stage (what a kill between stages leaves; `resume=True` continues)."""
     from fdc_jax.common.files import ensure_writable_dir
-    from fdc_jax.control.limits import Limits
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.studies.designs import trajectory_digest
     from fdc_jax.studies.recommended import recommendation
     s = validate(settings if settings is not None else StudySettings())
     out = ensure_writable_dir(out_dir, "study output directory", need_bytes=1 << 22)
-    lim = Limits(limits.qd_max * s.limit_scale, limits.qdd_max * s.limit_scale)
+    lim = limits.scaled(s.limit_scale)  # eq. (3) x limit_scale; joint ranges and torque limits as given
     key = {"settings": s.as_dict(), "model": robot.path, "site": robot.site, "real_model": str(real_model),
            "qd_max": np.asarray(lim.qd_max).tolist(), "qdd_max": np.asarray(lim.qdd_max).tolist()}
     stages = Stages(out, key, resume=resume)

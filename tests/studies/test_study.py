@@ -61,7 +61,7 @@ def _check_outputs(out, robot, limits, settings):
     assert "governor" in " ".join(summary["ours"]) and summary["paper"]
     from fdc_jax.control.config import mode
     config = mode(ctrl["mode"], saturation=ctrl["saturation"], governor=ctrl["governor"], margin=ctrl["margin"])
-    lim = type(limits)(limits.qd_max * settings.limit_scale, limits.qdd_max * settings.limit_scale)
+    lim = limits.scaled(settings.limit_scale)
     paths = study_paths(robot, lim, settings)
     assert summary["paths"]["train"] == paths.train_names
     run = jax.jit(jax.vmap(lambda gains, tr: simulate(robot, gains, tr, config, lim)[0], in_axes=(None, 0)))
