@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-KINDS = ("wrist", "elbow", "shoulder")
+from fdc_jax.studies.holdout_summary import summarize  # noqa: F401  (studies/holdout.py's results table)
+
 METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "governed_time_s")  # kept per row
 CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "jerk_time", "start", "f_cut", "b0", "a",
                   "k_scale", "scales"}
@@ -78,39 +79,6 @@ def load_config(path: Path) -> dict:
     return cfg
 
 
-def summarize(df, paper_name: str):
-    """Per candidate and scale: inside fraction and mean RMS error per type and payload band."""
-    import pandas as pd
-    from fdc_jax.studies.designs import payload_bands
-    out = []
-    for (scale, name), g in df.groupby(["scale", "candidate"], sort=False):
-        held = g[g.kind != "nonsingular"]
-        ok = ~held.diverged
-        r = {"scale": scale, "candidate": name, "paths": len(held), "diverged": int(held.diverged.sum()),
-             "inside_all": float(held.inside.mean()), "err_mm_all": float(held.pos_err_rms_mm[ok].mean())}
-        for k in KINDS:
-            h = held[held.kind == k]
-            r[f"inside_{k}"] = float(h.inside.mean())
-            r[f"err_mm_{k}"] = float(h.pos_err_rms_mm[~h.diverged].mean())
-        r.update(payload_bands(held.payload_kg.to_numpy(), held.inside.to_numpy(), (0.0, 3.0)))
-        ns = g[g.kind == "nonsingular"].iloc[0]
-        r["nonsingular_err_mm"] = float(ns.pos_err_rms_mm)
-        r["nonsingular_inside"] = bool(ns.inside)
-        r["peak_qd_ratio"] = float(held.qd_ratio_max.max())
-        r["peak_qdd_ratio"] = float(held.qdd_ratio_max.max())
-        gov = held["governed_time_s"] if "governed_time_s" in held else None
-        known = gov is not None and bool(gov.notna().all())  # rows of an earlier run lack it: NaN, not 0
-        r["governed_paths"] = float((gov > 0).mean()) if known else float("nan")  # the governor acted at all
-        r["governed_s_mean"] = float(gov.mean()) if known else float("nan")  # [s] per path
-        out.append(r)
-    s = pd.DataFrame(out)
-    for scale in s.scale.unique():
-        ref = s[(s.scale == scale) & (s.candidate == paper_name)].nonsingular_err_mm
-        if len(ref):
-            s.loc[s.scale == scale, "nonsingular_err_vs_paper"] = s.loc[s.scale == scale, "nonsingular_err_mm"] / ref.iloc[0]
-    return s
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(Path(__file__).parent / "configs" / "holdout.toml"))
@@ -130,12 +98,12 @@ def main(argv=None):
     from fdc_jax.control.config import mode
     from fdc_jax.control.gains import paper
     from fdc_jax.control.limits import paper_limits
-    from fdc_jax.model.robot import load_robot, with_payload
+    from fdc_jax.model.robot import load_robot
     from fdc_jax.sim.metrics import within_limits
-    from fdc_jax.sim.rollout import simulate
-    from fdc_jax.sim.trajectories import nonsingular, random_singular
+    from fdc_jax.sim.trajectories import nonsingular
+    from fdc_jax.studies.judge import gains_judge
+    from fdc_jax.studies.path_sets import holdout_paths
     from fdc_jax.studies.results import device_label
-    from fdc_jax.studies.sweep import vmap_sharded
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -146,15 +114,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     nominal = load_robot()
     real = load_robot("models/indy7_real.xml") if cfg["nric"] else None
-    rng = np.random.default_rng(cfg["seed"])
-    lo_kg, hi_kg = cfg["payload_kg"]
-    paths, kinds, payloads = [], [], []
-    for k, kind in enumerate(KINDS):
-        paths.append(random_singular(cfg["seed"] + 1000 + k, cfg["per_kind"], duration=cfg["duration"], kinds=(kind,)))
-        kinds += [kind] * cfg["per_kind"]
-        payloads.append(rng.uniform(lo_kg, hi_kg, cfg["per_kind"]))
-    held = jax.tree_util.tree_map(lambda *x: jnp.concatenate([jnp.asarray(v) for v in x]), *paths)
-    payloads = np.concatenate(payloads)
+    held, kinds, payloads = holdout_paths(cfg["seed"], cfg["per_kind"], cfg["duration"], cfg["payload_kg"])
     ns = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], nonsingular(duration=cfg.get("nonsingular_duration", 6.0)))
     lim = paper_limits()
     chunk = int(cfg.get("chunk", 64))
@@ -176,11 +136,8 @@ def main(argv=None):
             gains = base.replace(f_cut=cand.get("f_cut", 300.0), b0=cand.get("b0", 50.0), a=cand.get("a", 0.04),
                                  K=base.K * ks, D=base.D * ks)
 
-            def one(tr, kg):
-                plant = with_payload(real, kg) if real is not None else None
-                return simulate(nominal, gains, tr, config, limits, real=plant, decimation=tr.t.shape[0])[0]
+            f = gains_judge(nominal, config, limits, real, gains=gains)  # the gains compiled in, as ever
 
-            f = vmap_sharded(one, (True, True))
             def record(m, j, kind, path, kg, name=cand["name"], scale=scale):
                 """One row: member j of the metrics m."""
                 return {"candidate": name, "scale": scale, "kind": kind, "path": path, "payload_kg": kg,

@@ -8,6 +8,7 @@
     fdc-jax frontier SWEEP_DIR --out DIR          a sweep's Pareto set, hypervolume and IGD+ (JSON, chart)
     fdc-jax terms                                 an arm's robot terms at home (the Indy7's singular poses)
     fdc-jax paths --model M --limits L --out DIR  an arm's singularity-crossing paths (.npz) and index
+    fdc-jax study --model M --out DIR [--resume]  the whole gain study of an arm (fdc_jax.cli.study)
 
 Bad input ends with one line on stderr and exit code 2; no traceback.
 """
@@ -212,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_arm_options(m)
     m.set_defaults(fn=_cmd_terms)
     _add_paths(sub)
+
+    from fdc_jax.cli.study import add_study_parser
+    add_study_parser(sub)
     return p
 
 
