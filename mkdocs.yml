@@ -9,7 +9,9 @@ nav:
   - Home: index.md
   - The paper, reproduced: paper.md
   - Your own arm: arms.md
+  - Your arm's gain study: study.md
   - Gain studies: studies.md
+  - Trade-off fronts, measured: studies_frontier.md
   - Design: design.md
   - Command line: cli.md
   - API reference:

@@ -24,7 +24,7 @@ def test_missing_reference_data_fails_under_ci(tmp_path, ci, outcome):
 
 @pytest.mark.parametrize("ci, outcome", [("true", "1 error"), ("", "1 skipped")])
 def test_missing_reference_urdf_fails_the_pinocchio_check_under_ci(tmp_path, ci, outcome):
-    pytest.importorskip("pinocchio", reason="the optional bench extra (.ci/run installs it)")
+    pytest.importorskip("pinocchio", reason="the optional peers extra (.ci/run installs it)")
     env = {**os.environ, "CI": ci, "FDC_JAX_SHARED": str(tmp_path / "absent")}
     res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                           "tests/control/test_peer_pinocchio.py", "-k", "terms_match"], cwd=REPO, env=env,

@@ -87,7 +87,7 @@ def torque_scale(y: jax.Array, lo: jax.Array, hi: jax.Array, M: jax.Array, bias:
     """y moved toward y_0 = clip(-M^{-1} bias, lo, hi) until |M qddot + bias| <= tau_max (module docstring).
 
     Args:
-      y: (nv,) the governed acceleration, inside [lo, hi] [rad/s^2].
+      y: (nv,) the governed acceleration [rad/s^2], inside the box from lo to hi.
       lo, hi: (nv,) the box it was governed into.
       M: (nv, nv) nominal joint-space inertia; bias: (nv,) c + g [N m].
       tau_max: (nv,) the torque bound, margin included [N m] (inf: none).

@@ -35,7 +35,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
 
     Any length T works: the last chunk is padded with the final target and the padded steps
     change neither the state nor the metrics. Log sample i is the log of step i * decimation,
-    at time traj.t[::decimation][i].
+    at time `traj.t[::decimation][i]`.
 
     Args:
       step: step(state, target) -> (state, StepLog), pure.

@@ -76,7 +76,7 @@ class Judge:
       real: the real plant driven through NRIC (eq. 6), or None.
       base: the gains that are not tuned (default: the paper's, eq. 23, for the arm's nv).
 
-    A path set given as (trajectories, payloads) drives the real plant with payloads[k] [kg] on
+    A path set given as (trajectories, payloads) drives the real plant with `payloads[k]` [kg] on
     path k (`with_payload`); a bare trajectory batch keeps the real plant's own payload. Calling it
     with thetas (N, 3 or 4) returns `Metrics` with leaves (N, paths); `row_steps` counts the
     rollout steps judged so far (the budget's unit).
