@@ -2,12 +2,16 @@
 
     python studies/sizing_fit.py grid --out DIR [--arms indy7,ur5e,panda,iiwa14]   # one vmapped batch per arm
     python studies/sizing_fit.py fit --out DIR                                       # fit, leave-one-arm-out
+    python studies/sizing_fit.py refine --out DIR [--arms A] [--fold without|all]    # the refinement, held out
 
 Per arm at 1x and 0.5x its limits (eq. (24) for the Indy7): `lines_through` a wrist-side singular posture
 (a |J|^2 descent over the last joints) and a figure-eight, JD+CFS with the clip governor; judge = the
 geometric mean over the paths of the mean position error. `grid`: (a, b0, f_cut) sets, a x the arm's median
 |J| -> DIR/<arm>.npz. `fit`: c_a, c_b, c_f on the grid landscapes (log-linear interpolation), on all arms and
-without each; the rule's gains rolled out beside the Indy7-constant gains -> DIR/fit.json.
+without each; the rule's gains rolled out beside the Indy7-constant gains -> DIR/fit.json. `refine`: the
+rule of fit.json's fold without the arm (or all), refined by `fdc_jax.studies.sizing_refine` on the arm's own
+paths (seed `REFINE_SEED`, never this script's 0), then judged on this script's paths against the grid's best
+-> DIR/refine_<fold>.json.
 """
 
 from __future__ import annotations
@@ -72,9 +76,10 @@ def paths(robot, seed=0):
     return p.trajs, p.info
 
 
-def judge(robot, trajs, limits, gains):
-    """Geometric-mean error (inf if any path diverged), per-path errors and peaks, for a list of `Gains`."""
-    g = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(gains + gains[:1] * (G_MAX - len(gains))))
+def judge(robot, trajs, limits, gains, pad=G_MAX):
+    """Geometric-mean error (inf if any path diverged), per-path errors and peaks, for a list of `Gains`
+    (padded to `pad` sets: one batch shape, one compile)."""
+    g = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(gains + gains[:1] * (pad - len(gains))))
     m, n = jax.device_get(run_batch(robot, trajs, limits, g, CONFIG)), len(gains)
     err, div = np.asarray(m.pos_err_mean_mm)[:n], np.asarray(m.diverged)[:n]
     gm = np.where(div.any(1), np.inf, np.exp(np.log(np.maximum(err, 1e-9)).mean(1)))
@@ -147,9 +152,44 @@ def cmd_fit(args):
         "grid": {"a_rel": A_REL, "b0": B0, "f_cut": F_CUT, "scales": SCALES}, "rows": rows}, indent=1))
 
 
+def cmd_refine(args):
+    import time
+
+    from fdc_jax.studies.sizing_refine import REFINE_SEED, refine
+    assert REFINE_SEED != 0, "the refinement must not draw this script's paths"
+    out, rows = Path(args.out), []
+    folds = json.loads((out / "fit.json").read_text())["folds"]
+    for n in args.arms.split(","):
+        (robot, lim), (trajs, _) = arm(n), paths(arm(n)[0])
+        c = folds["all" if args.fold == "all" else f"without_{n}"]
+        consts = sizing.FITTED._replace(a_scale=c["a_scale"], b0_scale=c["b0_scale"], f_cut_scale=c["f_cut_scale"])
+        for sc in SCALES:
+            g = sizing.sized_gains(sizing.arm_sizing(robot, lim.scaled(sc)), consts)
+            t0 = time.perf_counter()
+            r = refine(robot, g, lim.scaled(sc), CONFIG)
+            wall = time.perf_counter() - t0
+            picked = g if r is None else g.replace(**{k: getattr(g, k) * r["factors"][k] for k in FIELDS})
+            gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), [g, picked], pad=2)
+            best = float(np.min(np.load(out / f"{n}.npz")[f"gm_{sc}"]))
+            row = {"arm": n, "scale": sc, "fold": args.fold, "rule_ratio": float(gm[0]) / best,
+                   "refined_ratio": float(gm[1]) / best, "grid_best_mm": best, "pick": None if r is None else r["pick"],
+                   "feasible": None if r is None else r["feasible"], "refine_s": round(wall, 1),
+                   "refined_peak": float(peak[1].max()), "refined_diverged": bool(div[1].any()),
+                   "refine_paths": None if r is None else r["paths"], **{f: float(getattr(picked, f)) for f in FIELDS}}
+            rows.append(row)
+            print(f"{n:7s} x{sc:<4} rule {row['rule_ratio']:6.3f}  refined {row['refined_ratio']:6.3f}  "
+                  f"peak {row['refined_peak']:.3f}  pick {row['pick']}  ({row['feasible']} feasible, {wall:.0f} s)",
+                  flush=True)
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    (out / f"refine_{args.fold}_{args.arms.replace(',', '_')}.json").write_text(json.dumps(
+        {"rule": sizing.RULE, "commit": commit, "refine_seed": REFINE_SEED, "rows": rows}, indent=1))
+
+
 if __name__ == "__main__":
     p = argparse.ArgumentParser()
-    p.add_argument("cmd", choices=["grid", "fit"])
+    p.add_argument("cmd", choices=["grid", "fit", "refine"])
     p.add_argument("--out", default="studies/results/sizing_fit")
     p.add_argument("--arms", default=",".join(ARMS))
-    (cmd_grid if (a := p.parse_args()).cmd == "grid" else cmd_fit)(a)
+    p.add_argument("--fold", choices=["without", "all"], default="without")
+    a = p.parse_args()
+    {"grid": cmd_grid, "fit": cmd_fit, "refine": cmd_refine}[a.cmd](a)

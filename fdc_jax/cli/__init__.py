@@ -165,8 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gains", help="the recommended gains as JSON: the paper's (Indy7, eq. 24), or derived "
                        "for --model / --limits by our sizing rule and checked on held-out paths of the arm")
     g.add_argument("--out", help="file to write (default: print)")
-    g.add_argument("--refine", action="store_true",
-                   help="derived gains refined by a short study on the arm's own paths (27 sets around the rule)")
+    g.add_argument("--refine", action=argparse.BooleanOptionalAction, default=None,
+                   help="derived gains refined by a short study on the arm's own paths (48 sets of a, b0, f_cut "
+                   "around our rule's, fdc_jax.studies.sizing_refine; default on, --no-refine keeps the rule's)")
     g.add_argument("--no-check", action="store_true",
                    help="derived gains without the check on held-out paths of the arm (seconds instead of a minute)")
     add_arm_options(g)

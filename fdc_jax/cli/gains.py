@@ -4,8 +4,9 @@ Without --model and --limits: the paper's gains (the Indy7 at eq. (24), the pape
 Indy7 with --limits: the same with the governor. Any other arm: gains derived for that arm and limits
 by OUR sizing rule (`fdc_jax.control.sizing`), with
 the clip governor, and a short check on held-out paths of the arm (`fdc_jax.studies.sizing_check`);
-the JSON records the rule, its inputs, the model's hash, the limits and the check. --refine first
-runs a short study (27 sets around the rule's a, b0, f_cut on other paths of the arm) and keeps its pick.
+the JSON records the rule, its inputs, the model's hash, the limits and the check. By default (not with
+--no-refine) a short study first refines the rule's a, b0, f_cut on the arm's own paths
+(`fdc_jax.studies.sizing_refine`, other paths than the check's) and keeps its pick.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from fdc_jax.cli.arm import load_arm
 
-REFINE_SEED = 2  # paths of the --refine study (the check's are seed 1)
+REFINE_DEFAULT = True  # derived gains are refined unless --no-refine (studies/results/sizing_fit/README.md)
 
 
 def derives(args, limits_source: str) -> bool:
@@ -27,6 +28,10 @@ def derives(args, limits_source: str) -> bool:
 def _fmt(x) -> str:
     import numpy as np
     return np.array2string(np.asarray(x, dtype=float), precision=4, separator=", ")
+
+
+def _mm(x) -> str:
+    return "diverged" if x is None else f"{x:.3g} mm"
 
 
 def run_gains(args) -> int:
@@ -42,8 +47,6 @@ def run_gains(args) -> int:
     from fdc_jax.studies.gains_file import gains_to_json
     from fdc_jax.studies.recommended import recommendation
     check_parent_writable(args.out, f"--out {args.out}")
-    if getattr(args, "refine", False) and getattr(args, "no_check", False):
-        raise ValueError("--refine runs on paths of the arm like the check: drop --no-check")
     t0 = time.perf_counter()
     arm = load_arm(args)
     if not derives(args, arm.limits_source):
@@ -84,20 +87,27 @@ def _derived(args, arm, t0) -> str:
           f"f_cut {float(g.f_cut):.4g}, Ka {_fmt(g.Ka)}, Kp {float(g.Kp[0]):.4g}, Ki {float(g.Ki[0]):.4g}", file=err)
     print(ctrl, file=err)
     deriv = dict(rec.derivation, limits_source=arm.limits_source)
-    if getattr(args, "no_check", False):
-        print("  no check on held-out paths (--no-check)", file=err)
-        return gains_to_json(g, controller=rec.controller, derivation=deriv)
     from fdc_jax.control.sizing import sizing_from_dict
     refined = None
-    if getattr(args, "refine", False):  # a short study on other paths of the arm than the check's: 27 sets around the rule
-        from fdc_jax.studies.sizing_check import best_set, refine_factors, scaled_gains
-        study, grid = check_paths(robot, sizing_from_dict(inp), seed=REFINE_SEED), refine_factors()
-        pick = best_set(check_gains(robot, study, limits, {k: scaled_gains(g, f) for k, f in grid.items()},
-                                    rec.config))
-        if pick is not None:
-            refined = {"pick": pick, "factors": grid[pick], "paths": list(study.names), "paths_info": study.info}
-            print(f"  refined on {len(study.names)} paths of the arm (seed {REFINE_SEED}): {pick}", file=err)
-            g = scaled_gains(g, grid[pick])
+    if REFINE_DEFAULT if getattr(args, "refine", None) is None else args.refine:  # a short study on the arm's own paths, not the check's
+        from fdc_jax.studies.sizing_check import scaled_gains
+        from fdc_jax.studies.sizing_refine import refine
+        refined = refine(robot, g, limits, rec.config)
+        if refined is None:
+            print("  refinement: no set around the rule kept every path inside the limits; the rule's gains kept",
+                  file=err)
+        else:
+            print(f"  refined on {len(refined['paths'])} paths of the arm (arm_families, seed "
+                  f"{refined['paths_info']['seed']}), {refined['feasible']} of {refined['sets']} sets feasible: "
+                  f"{refined['pick']} ({refined['gm_err_mm']:.3g} mm, the rule's {_mm(refined['rule_gm_err_mm'])}); "
+                  f"--no-refine keeps the rule's", file=err)
+            g = scaled_gains(g, refined["factors"])
+            print(f"  refined gains: a {float(g.a):.4g}, b0 {float(g.b0):.4g}, f_cut {float(g.f_cut):.4g}", file=err)
+    if getattr(args, "no_check", False):
+        print("  no check on held-out paths (--no-check)", file=err)
+        if refined is not None:
+            deriv["refined"] = refined
+        return gains_to_json(g, controller=rec.controller, derivation=deriv)
     paths = check_paths(robot, sizing_from_dict(inp))
     sets = {"derived": g, "indy7_constants": paper(nv=robot.nv)}  # the paper's gains with the governor
     res = check_gains(robot, paths, limits, sets, rec.config)

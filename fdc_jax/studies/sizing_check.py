@@ -29,6 +29,7 @@ WRIST_DEG = 6.0  # [deg]
 AMPLITUDE = (0.02, 0.0375, 0.01)  # [m] the figure-eight: half the Fig. 7 path's, in 2 s
 TILT = (4.0, 2.5)  # [deg]
 TRIES = 6  # joint steps tried where a line's start is out of reach
+CHECK_SEED = 1  # the held-out check's paths (the --refine study draws its own, `sizing_refine.REFINE_SEED`)
 
 
 class CheckPaths(NamedTuple):
@@ -65,7 +66,7 @@ def lines_through(robot: Robot, q_star, seed: int, label: str, tries: int = TRIE
     return CheckPaths(tj.stack(out), tuple(names), info)
 
 
-def check_paths(robot: Robot, s: ArmSizing, seed: int = 1) -> CheckPaths:
+def check_paths(robot: Robot, s: ArmSizing, seed: int = CHECK_SEED) -> CheckPaths:
     """`lines_through` the drawn posture of least |J| of `s` (near a singular crossing)."""
     return lines_through(robot, s.q_least, seed, "least-|J|")
 
@@ -104,21 +105,6 @@ def check_gains(robot: Robot, paths: CheckPaths, limits: Limits, gain_sets: dict
     return out
 
 
-REFINE_FACTORS = (0.5, 1.0, 2.0)  # times the derived a, b0 and f_cut: a 27-point grid around the rule
-
-
-def refine_factors(factors=REFINE_FACTORS) -> dict[str, dict]:
-    """{name: {"a": fa, "b0": fb, "f_cut": ff}}: the 27 sets around the rule's gains, by their factors."""
-    return {f"a x{fa:g}, b0 x{fb:g}, f_cut x{ff:g}": {"a": fa, "b0": fb, "f_cut": ff}
-            for fa in factors for fb in factors for ff in factors}
-
-
 def scaled_gains(gains: Gains, factors: dict) -> Gains:
     """`gains` with a, b0 and f_cut times `factors` ({"a": ..., "b0": ..., "f_cut": ...})."""
     return gains.replace(**{k: getattr(gains, k) * float(factors[k]) for k in ("a", "b0", "f_cut")})
-
-
-def best_set(results: dict) -> str | None:
-    """The name of the set of least geometric-mean error in `check_gains` results (None if all diverged)."""
-    ok = {k: v["gm_err_mm"] for k, v in results.items() if v["gm_err_mm"] is not None}
-    return min(ok, key=ok.get) if ok else None

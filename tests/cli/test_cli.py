@@ -379,7 +379,7 @@ def test_arm_without_limits_of_its_own_needs_them(files, main):
 def test_gains_follow_the_arm(files, main):
     for name, nv in (("ur5e", 6), ("panda", 7)):
         out = files / f"gains_{name}_arm.json"
-        rc, _ = main("gains", "--no-check", "--model", MODELS / f"{name}.xml", "--out", out)
+        rc, _ = main("gains", "--no-check", "--no-refine", "--model", MODELS / f"{name}.xml", "--out", out)
         obj = json.loads(out.read_text())
         assert rc == 0 and len(obj["Ka"]) == len(obj["Kp"]) == len(obj["Ki"]) == nv and len(obj["K"]) == 6
 

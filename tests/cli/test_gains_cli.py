@@ -15,7 +15,7 @@ FIELDS = ("K", "D", "b0", "a", "f_cut", "Ka", "Kp", "Ki")
 
 
 def _gains(main, out, *args):
-    rc, err = main("gains", "--no-check", *args, "--out", out)
+    rc, err = main("gains", "--no-check", "--no-refine", *args, "--out", out)
     assert rc == 0, err
     return json.loads(Path(out).read_text()), err
 
@@ -68,17 +68,20 @@ def test_the_check_on_held_out_paths(main, tmp_path):
 
 @pytest.mark.slow
 def test_refine_keeps_a_pick_the_file_reproduces(main, tmp_path):
-    rc, err = main("gains", "--refine", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "r.json")
+    from fdc_jax.studies import sizing_refine as sr
+    rc, err = main("gains", "--no-check", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "r.json")  # refines
     obj = json.loads((tmp_path / "r.json").read_text())
     assert rc == 0 and "refined on" in err, err
     f = obj["derivation"]["refined"]["factors"]
-    assert set(f) == {"a", "b0", "f_cut"} and all(v in (0.5, 1.0, 2.0) for v in f.values())
+    assert obj["derivation"]["refined"]["paths_info"]["seed"] == sr.REFINE_SEED
+    assert f["a"] in sr.A_FACTORS and f["b0"] in sr.B0_FACTORS and f["f_cut"] in sr.F_CUT_FACTORS
     g = gains_from_json(tmp_path / "r.json")
     for k in FIELDS:
         np.testing.assert_allclose(np.asarray(getattr(rederive(obj["derivation"]), k)), np.asarray(getattr(g, k)),
                                    rtol=1e-15)
-    rc, err = main("gains", "--refine", "--no-check", "--model", MODELS / "ur5e.xml")
-    assert rc == 2 and "--no-check" in err and len(err.splitlines()) == 1
+    rc, err = main("gains", "--no-refine", "--no-check", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "n.json")
+    assert rc == 0 and "refined on" not in err and "refined" not in json.loads((tmp_path / "n.json").read_text())[
+        "derivation"]
 
 
 def test_simulate_defaults_to_what_gains_recommends(main, tmp_path):
