@@ -89,7 +89,8 @@ def _derived(args, arm, t0) -> str:
     deriv = dict(rec.derivation, limits_source=arm.limits_source)
     from fdc_jax.control.sizing import sizing_from_dict
     refined = None
-    if REFINE_DEFAULT if getattr(args, "refine", None) is None else args.refine:  # a short study on the arm's own paths, not the check's
+    # a short study on the arm's own paths (not the check's), unless --no-refine
+    if REFINE_DEFAULT if getattr(args, "refine", None) is None else args.refine:
         from fdc_jax.studies.sizing_check import scaled_gains
         from fdc_jax.studies.sizing_refine import refine
         refined = refine(robot, g, limits, rec.config)

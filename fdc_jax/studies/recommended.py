@@ -129,7 +129,7 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
 
 def rederive(derivation: dict) -> Gains:
     """The gains a `Recommendation.derivation` record describes, rebuilt from its constants and inputs
-    (and the factors of a --refine pick, where the record has one).
+    (and the factors of the refinement's pick, `fdc_jax.studies.sizing_refine`, where the record has one).
 
     Raises:
       ValueError: for a record of another rule version or with missing fields.
@@ -142,7 +142,7 @@ def rederive(derivation: dict) -> Gains:
             raise ValueError(f"derivation: missing field '{key}'")
     gains = sizing.sized_gains(sizing.sizing_from_dict(derivation["inputs"]),
                                sizing.constants_from_dict(derivation["constants"]), dt=float(derivation["dt"]))
-    if "refined" in derivation:  # `fdc-jax gains --refine`: the study's pick, as factors on a, b0, f_cut
+    if "refined" in derivation:  # `fdc-jax gains` (not --no-refine): the pick, as factors on a, b0, f_cut
         from fdc_jax.studies.sizing_check import scaled_gains
         gains = scaled_gains(gains, derivation["refined"]["factors"])
     return gains
