@@ -50,8 +50,8 @@ def run_frontier(args) -> int:
       ValueError: for bad input (caught by `main`: one stderr line, exit code 2).
     """
     from fdc_jax.common.figures import save_figure
-    from fdc_jax.common.files import ensure_writable_dir, write_json
-    from fdc_jax.studies.front_report import measure_front, parse_objectives, plot_front
+    from fdc_jax.common.files import ensure_writable_dir
+    from fdc_jax.studies.front_report import measure_front, parse_objectives, plot_front, write_front
     objectives = parse_objectives(args.objectives)
     ref = None if args.ref is None else _numbers(args.ref, "--ref")
     if ref is not None and len(ref) != len(objectives):
@@ -68,10 +68,7 @@ def run_frontier(args) -> int:
     table = _read_table(Path(args.sweep))
     out = ensure_writable_dir(args.out)
     report = measure_front(table, objectives, ref, ref_front)
-    result = {"sweep": str(args.sweep), **report.to_dict()}
-    if args.reference_front:
-        result["reference_front"] = str(args.reference_front)
-    write_json(out / "front.json", result)
+    write_front(out, report, args.sweep, args.reference_front)
     save_figure(plot_front(table, report, args.title), out / "front.png")
     igd = "" if report.igd_plus is None else f", IGD+ {report.igd_plus:.4g}"
     print(f"front: {len(report.front)} of {report.n_sets} gain sets ({int(report.front['feasible'].sum())} feasible), "

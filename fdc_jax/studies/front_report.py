@@ -143,6 +143,19 @@ def measure_front(table: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, ref=None,
                        igd_plus=igd)
 
 
+def write_front(out_dir, report: FrontReport, sweep: str, reference_front: str | None = None):
+    """OUT_DIR/front.json: `report.to_dict()` after the source of its rows (`sweep`) and, where
+    IGD+ was taken, the reference front's file; the format of `fdc-jax frontier`. Returns the path."""
+    from pathlib import Path
+    from fdc_jax.common.files import write_json
+    result = {"sweep": str(sweep), **report.to_dict()}
+    if reference_front:
+        result["reference_front"] = str(reference_front)
+    path = Path(out_dir) / "front.json"
+    write_json(path, result)
+    return path
+
+
 def plot_front(table: pd.DataFrame, report: FrontReport, title: str = ""):
     """Every gain set in the first two objectives, the front (feasible and infeasible told apart)
     and the reference point; a third objective colours the front."""
