@@ -3,7 +3,8 @@
 gains.json is `fdc_jax.studies.gains_file`'s format with the controller the gains were chosen
 for, so `fdc-jax simulate --gains DIR/gains.json` runs them as the study judged them. study.json
 records the arm, the limits, the settings, what is the paper's and what is ours, every stage's
-result and the chosen point. Nothing here depends on wall time: a resumed study writes the same
+result and the chosen point, and the sweep measured as a front (`fdc_jax.studies.study_front`),
+also written as front.json in the format of `fdc-jax frontier`. Nothing here depends on wall time: a resumed study writes the same
 files as an uninterrupted one (timings go to timings.json).
 """
 
@@ -50,34 +51,48 @@ def holdout_summary(m: dict, names: list) -> dict:
             "peak_ratio_max": float(np.max(_peak(m))), "governed_s_mean": _nanmean(m["governed_time_s"])}
 
 
-def frontier_figure(sweep: dict, best: int, chosen_xy, path):
-    """Training error against worst peak ratio of every sweep set, its Pareto front, the derived
-    gains and the chosen point."""
-    from matplotlib.figure import Figure
+def frontier_figure(table, front, record: dict, best: int, path):
+    """Every judged gain set's training error against its worst peak ratio, the Pareto set
+    (feasible and infeasible told apart) and the reference point (`front_report.plot_front`),
+    with the derived gains, the sweep's pick and the chosen point marked."""
     from fdc_jax.common.figures import save_figure
-    from fdc_jax.studies.frontier import pareto_front
-    m = sweep["metrics"]
-    err = np.nanmean(np.where(np.asarray(m["diverged"]), np.nan, np.asarray(m["pos_err_rms_mm"], float)), axis=1)
-    peak = np.max(np.maximum(np.asarray(m["qd_ratio_max"], float), np.asarray(m["qdd_ratio_max"], float)), axis=1)
-    live = np.isfinite(err) & np.isfinite(peak) & ~np.asarray(m["diverged"]).any(axis=1)
-    feas = np.asarray(sweep["feasible"], bool)
-    fig = Figure(figsize=(7.0, 4.6))
-    ax = fig.add_subplot()
-    ax.scatter(err[live & ~feas], peak[live & ~feas], s=12, c="tab:gray", label="outside the limits")
-    ax.scatter(err[live & feas], peak[live & feas], s=12, c="tab:blue", label="feasible")
-    if live.any():
-        f = np.flatnonzero(live)[pareto_front(err[live], peak[live])]
-        f = f[np.argsort(err[f])]
-        ax.step(err[f], peak[f], where="post", c="k", lw=1, label=f"Pareto front ({len(f)})")
-    ax.axhline(1.0, c="tab:red", ls="--", lw=1, label="eq. (3): peak ratio 1")
-    ax.scatter([err[0]], [peak[0]], marker="s", s=70, c="tab:orange", edgecolors="k", label="derived gains", zorder=5)
-    ax.scatter([err[best]], [peak[best]], marker="^", s=70, c="tab:green", edgecolors="k", label="sweep pick", zorder=5)
-    ax.scatter([chosen_xy[0]], [chosen_xy[1]], marker="*", s=200, c="tab:red", edgecolors="k", label="chosen",
-               zorder=6)
+    from fdc_jax.studies.front_report import per_gain_set, plot_front
+    fig = plot_front(table, front, title=f"Pareto set: {record['front_size']} of {record['n_sets']} gain sets, "
+                                         f"hypervolume {front.hypervolume:.4g} against the reference point")
+    ax = fig.axes[0]
+    s = per_gain_set(table).set_index("gain_set")
+    x, y = front.columns[:2]
+    c = record["chosen"]
+    ax.scatter([s.loc[0, x]], [s.loc[0, y]], marker="s", s=70, c="tab:orange", edgecolors="k", label="derived gains",
+               zorder=5)
+    ax.scatter([s.loc[best, x]], [s.loc[best, y]], marker="^", s=70, c="tab:green", edgecolors="k",
+               label="sweep pick", zorder=5)
+    where = "on the front" if c["on_front"] else f"dominated by {c['dominated_by']}"
+    ax.scatter([c[front.objectives[0]]], [c[front.objectives[1]]], marker="*", s=200, c="tab:red", edgecolors="k",
+               label=f"chosen ({where})", zorder=6)
     ax.set_xlabel("mean RMS position error on the training paths [mm]")
     ax.set_ylabel("worst peak |qdot| or |qddot| ratio")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="best")
     return save_figure(fig, path)
+
+
+def front_lines(record: dict, front) -> list:
+    """The report's lines on the measured front: objectives, hypervolume and its reference point,
+    the Pareto set's rows with their gains, and where the chosen point stands."""
+    from fdc_jax.common.files import markdown_table
+    c = record["chosen"]
+    objs = ", ".join(f"{o} ({record['objective_meaning'][o]}, {record['objective_units'][o]})"
+                     for o in record["objectives"])
+    where = "on the front" if c["on_front"] else f"off the front, dominated by {c['dominated_by']} of its sets"
+    return ["### Measured front", "",
+            f"Objectives, both minimised: {objs}. Pareto set: {record['front_size']} of {record['n_sets']} judged gain "
+            f"sets ({record['front_feasible']} feasible; {record['n_diverged_sets']} sets with a diverged path left "
+            f"out). Hypervolume {record['hypervolume']:.6g} (of the feasible sets alone "
+            f"{record['hypervolume_feasible']:.6g}) against the reference point {list(record['ref'])}, "
+            f"chosen by the rule {record['ref_rule']}. {record['rows']}. Also in front.json "
+            "(the format of `fdc-jax frontier`).", "",
+            markdown_table(front.front, digits=4),
+            f"The chosen gain set ({c['gain_set']}) is {where}.", ""]
 
 
 def paths_figure(hold: dict, names: list, path):
@@ -105,7 +120,9 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
     import jax.numpy as jnp
     from fdc_jax.common.files import markdown_table, write_json
     import pandas as pd
+    from fdc_jax.studies.front_report import write_front
     from fdc_jax.studies.gains_file import gains_to_json
+    from fdc_jax.studies.study_front import study_front
     from fdc_jax.studies.stages import finite_or_none
     controller = {"mode": "JD+CFS", "saturation": config.saturation, "governor": config.governor,
                   "margin": config.margin}
@@ -113,6 +130,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
     gains_to_json(gains, out / "gains.json", controller=controller)
     m_train = refine["metrics"] if source == "refined" else {k: [v[best]] for k, v in sweep["metrics"].items()}
     J = refine["J"] if source == "refined" else sweep["J"][best]
+    table, front, record = study_front(sweep, refine, len(sweep["theta"]) if source == "refined" else best)
     held = {name: holdout_summary(m, paths.holdout_names) for name, m in hold.items()}
     deg = lambda x: np.round(np.rad2deg(np.asarray(x)), 6).tolist()
     summary = {
@@ -135,11 +153,12 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
                    "train_peak_ratio": float(np.max(_peak(m_train))),
                    "train_err_mm": _nanmean(m_train["pos_err_rms_mm"])},
         "holdout": held,
+        "front": record,
     }
     summary = finite_or_none(summary)  # strict JSON: a NaN (a mean over no live path) is null
     write_json(out / "study.json", summary)
-    frontier_figure(sweep, best, (_nanmean(m_train["pos_err_rms_mm"]), float(np.max(_peak(m_train)))),
-                    out / FIGURES[0])
+    write_front(out, front, "the study's judged rows (stages/sweep.json, stages/refine.json)")
+    frontier_figure(table, front, summary["front"], best, out / FIGURES[0])
     paths_figure(hold, paths.holdout_names, out / FIGURES[1])
     table = pd.DataFrame([{"gains": name, **{k: round(v, 6) if isinstance(v, float) else v for k, v in h.items()}}
                           for name, h in held.items()])
@@ -161,6 +180,7 @@ def write_outputs(out: Path, *, robot, limits, settings, rec, config, real_info,
              f"{summary['sweep']['gain_sets']} gain sets on {len(paths.train_names)} training paths of "
              f"{settings.duration} s, {summary['sweep']['feasible']} feasible; pick row {best} "
              f"(J {num(summary['sweep']['pick_J']):.4f}).", "", f"![frontier]({FIGURES[0]})", "",
+             *front_lines(summary["front"], front), "",
              "## Refinement", "",
              ("none (refine_epochs = 0)" if refine is None else
               f"{refine['epochs']} epoch(s) of the optax tuner from the pick, then {settings.sweep_batch} fractions "

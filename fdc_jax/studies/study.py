@@ -21,7 +21,8 @@ moment it ends (`fdc_jax.studies.stages`), so that `resume=True` after a kill sk
    arm's real plant (`fdc_jax.model.real_plant.real_plant_for`) through NRIC (eq. 6), with a
    payload per path uniform in [payload_lo_kg, payload_hi_kg];
 5. outputs: gains.json (`fdc-jax simulate --gains` reads it), study.json, report.md and its figures
-   (`fdc_jax.studies.report`).
+   (`fdc_jax.studies.report`), and front.json: the sweep's (and the refinement's kept) rows measured
+   as a front (`fdc_jax.studies.study_front`).
 
 What is the paper's: the FDC controller (eqs. 10-12, 16-18, 22), JD+CFS, NRIC (eq. 6) and the
 limits of eq. (3). What is ours: the acceleration governor, the gains derived from the arm and

@@ -9,6 +9,7 @@ import shutil
 
 import jax
 import numpy as np
+import pandas as pd
 import pytest
 
 from fdc_jax.control.limits import load_limits, paper_limits
@@ -20,7 +21,7 @@ from fdc_jax.studies.study import run_study, study_paths
 from fdc_jax.studies.study_settings import StudySettings, make_settings, validate
 from testlib import REPO
 
-DETERMINISTIC = ("gains.json", "study.json", "report.md")  # timings.json holds the wall times
+DETERMINISTIC = ("gains.json", "study.json", "report.md", "front.json")  # timings.json holds the wall times
 TINY = dict(n_sweep=3, sweep_batch=2)  # with --quick: 4 gain sets in two batches (a kill can fall between)
 
 
@@ -49,6 +50,54 @@ def test_cli_bad_setting_exits_2_with_one_line(tmp_path, capsys):
         assert not (tmp_path / "o").exists()  # refused before any model or folder
 
 
+def _recorded_summary(out):
+    """Per gain set of the stage records, computed here from the raw JSON: the inputs of
+    `measure_front` (mean error and worst peak over the live paths, diverged count, feasible)."""
+    rows = []
+    sweep = json.loads((out / "stages" / "sweep.json").read_text())["content"]
+    parts = [(sweep["theta"], sweep["metrics"])]
+    if (out / "stages" / "refine.json").is_file():
+        ref = json.loads((out / "stages" / "refine.json").read_text())["content"]
+        parts.append(([ref["theta"]], ref["metrics"]))
+    g = 0
+    for thetas, m in parts:
+        for i, th in enumerate(thetas):
+            f = lambda k: np.array([np.nan if v is None else v for v in m[k][i]], float)
+            div = np.asarray(m["diverged"][i], bool)
+            qd, qdd, err = f("qd_ratio_max")[~div], f("qdd_ratio_max")[~div], f("pos_err_rms_mm")[~div]
+            rows.append({"gain_set": g, "f_cut": np.exp(th[0]), "b0": np.exp(th[1]), "a": np.exp(th[2]),
+                         "n_rows": len(div), "n_diverged": int(div.sum()), "pos_err_rms_mm_mean": err.mean(),
+                         "qd_ratio_max_max": qd.max(), "qdd_ratio_max_max": qdd.max(),
+                         "feasible": bool(not div.any() and max(qd.max(), qdd.max()) <= 1.0)})
+            g += 1
+    return pd.DataFrame(rows)
+
+
+def _check_front(out):
+    """front.json is `measure_front` of the rows the stages recorded (summarised here from the raw
+    JSON), study.json and report.md carry it, and the chosen point is on the front or behind it."""
+    from fdc_jax.studies.front_report import measure_front
+    front = json.loads((out / "front.json").read_text())
+    study = json.loads((out / "study.json").read_text())
+    again = measure_front(_recorded_summary(out))
+    np.testing.assert_allclose(front["hypervolume"], again.hypervolume, rtol=1e-12)
+    np.testing.assert_allclose(front["ref"], again.ref, rtol=1e-12)
+    assert front["objectives"] == ["error", "peak"] and front["ref_rule"] == again.ref_rule
+    assert [r["gain_set"] for r in front["front"]] == again.front["gain_set"].tolist()
+    assert study["front"]["hypervolume"] == front["hypervolume"] and study["front"]["front"] == front["front"]
+    c = study["front"]["chosen"]
+    pts = np.array([[r[col] for col in front["columns"]] for r in front["front"]])
+    x = np.array([c["error"], c["peak"]])
+    np.testing.assert_allclose(x, [study["chosen"]["train_err_mm"], study["chosen"]["train_peak_ratio"]], rtol=1e-12)
+    on = np.all(np.isclose(pts, x, rtol=1e-12, atol=0), axis=1).any()
+    dominated = (np.all(pts <= x, axis=1) & np.any(pts < x, axis=1)).any()
+    assert on or dominated  # nothing the study judged lies beyond the front
+    assert c["on_front"] == bool(on) and c["dominated_by"] == int((np.all(pts <= x, axis=1)
+                                                                    & np.any(pts < x, axis=1)).sum())
+    text = (out / "report.md").read_text()
+    assert f"{front['hypervolume']:.6g}" in text and "Measured front" in text
+
+
 def _check_outputs(out, robot, limits, settings):
     """gains.json runs as recorded: the chosen point re-simulated directly (`simulate`, not the
     study's batched judge) on every training path is feasible and has the recorded peaks."""
@@ -75,6 +124,7 @@ def _check_outputs(out, robot, limits, settings):
     assert set(summary["holdout"]) == {"derived", "chosen"}
     assert 0.0 <= summary["holdout"]["chosen"]["inside"] <= 1.0
     assert (out / "report.md").read_text().count("![") == 2 and (out / "frontier.png").stat().st_size > 1000
+    _check_front(out)
     return summary
 
 
