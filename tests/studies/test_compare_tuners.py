@@ -287,7 +287,7 @@ def test_resume_skips_finished_stages_and_refuses_another_configs(ct, tmp_path, 
     def no_sweep(*a, **k):
         raise AssertionError("a finished stage ran again")
 
-    monkeypatch.setattr(ct, "run_sobol", no_sweep)
+    monkeypatch.setattr("fdc_jax.studies.compare_run.run_sobol", no_sweep)  # the study, in the package
     judged = []
     from fdc_jax.studies import judge
     real_judge = judge.objective  # study_J's J, in the package
