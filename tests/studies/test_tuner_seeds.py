@@ -8,6 +8,7 @@ import json
 import pandas as pd
 import pytest
 
+from fdc_jax.studies import tuner_seeds as seeds_lib
 from testlib import load_study
 
 CFG = {"seed": 0, "duration": 4.0, "n_train": 56, "mu": 100.0, "grad_batch": 64, "methods": ["sobol"]}
@@ -43,7 +44,7 @@ def test_seeds_gather_and_the_bar_counts_pairs(ts, tmp_path):
     assert grad0.err_mm_all == 18.5  # the later folder's row of a method
     sob0 = rows[(rows.method == "sobol") & (rows.tuner_seed == 0)].iloc[0]
     assert sob0.inside_heldout == pytest.approx((4 * 1.0 + 4 * 0.5) / 8)  # crossings and figure-eights
-    agg, matrix = ts.summarize(rows)
+    agg, matrix = seeds_lib.summarize(rows)
     assert agg[agg.method == "paper (study controller)"].seeds.iloc[0] == 1  # kept once
     sob = agg[agg.method == "sobol"].iloc[0]
     assert sob.seeds == 2 and sob.err_mm_all_min == 18.0 and sob.inside_all_mean == 0.875
@@ -89,8 +90,8 @@ def test_alignment_ranks_each_pick_once(ts):
         {**_row("gradient", 0.90, 18.8), "train_J": -1.3, "b0": 20.0},
         {**_row("keep gradient", 1.0, 20.0), "train_J": -1.0, "f_cut": 300.0 * (1 + 1e-12)},  # the paper's gains
     ])
-    assert len(ts.distinct_picks(rows)) == 4
-    al = ts.alignment(rows).set_index(["x", "y"])
+    assert len(seeds_lib.distinct_picks(rows)) == 4
+    al = seeds_lib.alignment(rows).set_index(["x", "y"])
     # lower J, fewer inside: rank-perfectly so over the 4 picks (paper, sobol, two gradient)
     assert al.loc[("train_J", "inside_all"), "picks"] == 4
     assert al.loc[("train_J", "inside_all"), "spearman_rho"] == pytest.approx(1.0)
@@ -118,18 +119,18 @@ def test_first_steps_reads_each_gradient_run(ts, tmp_path):
         {"tuner_seed": 0, "method": "sobol", "folder": str(tmp_path / "s0")},
         {"tuner_seed": 1, "method": "next gradient", "folder": str(tmp_path / "s1")},
     ])
-    fs = ts.first_steps(rows).set_index(["tuner_seed", "method"])
+    fs = seeds_lib.first_steps(rows).set_index(["tuner_seed", "method"])
     assert len(fs) == 3  # the sweep has no run
     g = fs.loc[(0, "gradient")]
     assert (g.steps, g.taken) == (3, 2) and g.f_cut == pytest.approx(1.2) and g.b0 == pytest.approx(0.8)
     assert fs.loc[(0, "sobol+gradient")].taken == 0 and pd.isna(fs.loc[(0, "sobol+gradient")].f_cut)
     assert fs.loc[(1, "next gradient")].a == pytest.approx(1.1)
     (tmp_path / "s1" / "gradient_s0.5" / "history.csv").unlink()
-    assert (1, "next gradient") not in ts.first_steps(rows).set_index(["tuner_seed", "method"]).index
+    assert (1, "next gradient") not in seeds_lib.first_steps(rows).set_index(["tuner_seed", "method"]).index
     run(tmp_path / "s0", "gradient_s0.5_again", [0.0], [start], start)  # a second run folder of the tag
     (tmp_path / "s0" / "gradient_s0.5_again_s0.5").rename(tmp_path / "s0" / "gradient_s0.75")
     with pytest.raises(ValueError, match="expected one gradient_s"):
-        ts.first_steps(rows)
+        seeds_lib.first_steps(rows)
 
 
 def test_with_tails_matches_picks_on_their_gains(ts):
@@ -145,9 +146,9 @@ def test_with_tails_matches_picks_on_their_gains(ts):
                            "cvar50": q + 0.05} for p, b0, q in [("training", 50.0, 0.6), ("training", 40.0, 0.7),
                                                                  ("held-out wrist", 30.0, 0.1), ("training", 30.0, 0.8),
                                                                  ("training", 30.0, 0.0)]])  # a repeat: the first
-    out = ts.with_tails(rows, tails)
+    out = seeds_lib.with_tails(rows, tails)
     assert list(out.train_q50[:3]) == [0.6, 0.7, 0.8] and pd.isna(out.train_q50[3])
     assert out.train_cvar50[1] == pytest.approx(0.75)
-    al = ts.alignment(out).set_index(["x", "y"])
+    al = seeds_lib.alignment(out).set_index(["x", "y"])
     assert al.loc[("train_cvar50", "inside_all"), "picks"] == 3
     assert al.loc[("train_cvar50", "inside_all"), "spearman_rho"] == pytest.approx(-1.0)  # higher tail, fewer inside
