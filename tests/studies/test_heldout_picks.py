@@ -8,6 +8,7 @@ import json
 import pandas as pd
 import pytest
 
+from fdc_jax.studies import heldout_picks as picks_lib
 from testlib import load_study
 
 CFG = {"seed": 0, "nric": True, "payload_kg": [0.0, 3.0], "duration": 4.0, "n_train": 56, "holdout_per_kind": 200,
@@ -62,5 +63,5 @@ def test_another_held_out_set_is_refused(hp, tmp_path, capsys):
 
 
 def test_the_objective_kinds(hp):
-    assert hp.j_kind({}) == "J" and hp.j_kind({"tail_fraction": 0.5}) == "tail J"
-    assert hp.j_kind({"tail_fraction": 0.5, "descent": "common"}) == "tail J, common descent"
+    assert picks_lib.j_kind({}) == "J" and picks_lib.j_kind({"tail_fraction": 0.5}) == "tail J"
+    assert picks_lib.j_kind({"tail_fraction": 0.5, "descent": "common"}) == "tail J, common descent"
