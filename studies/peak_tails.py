@@ -7,7 +7,8 @@
 For every gain set in the given `compare_tuners.py` picks files (each method's pick, at each scale
 of the config, named "LABEL METHOD"; a set met twice is judged once), on the config's training
 paths and on its held-out crossings of `--kinds` (the same paths and payloads as the study:
-`compare_tuners.study_paths`), under the study's own controller (`compare_tuners.Evaluator`): the
+`fdc_jax.studies.path_sets.study_paths`), under the study's own controller
+(`fdc_jax.studies.judge.Evaluator`): the
 quantiles (50, 90, 95, 99, 100 %) over the paths of each path's peak ratio
 r = max(r_qd, r_qdd) against s x eq. (24), its tail means CVaR_0.1 and CVaR_0.5 (the mean of the
 worst 10 % and 50 % of the paths: the tail term of the objective, `fdc_jax.sim.metrics.cvar`), and the fraction of paths with r > 1 and with

@@ -87,8 +87,8 @@ def read_picks(folders: list[Path], scale: float) -> tuple[pd.DataFrame, pd.Seri
 
 
 def distinct(picks: pd.DataFrame, ref: pd.Series) -> pd.DataFrame:
-    """One row per gain set (equal to 9 significant digits, `tuner_seeds.gain_key`: the paper's gains returned by several tuners
-    are one set), with who returned it and whether it beats the reference (`tuner_seeds.beats`)."""
+    """One row per gain set (equal to 9 significant digits, `compare_rows.gain_key`: the paper's gains returned by several tuners
+    are one set), with who returned it and whether it beats the reference (`compare_rows.beats`)."""
     ref_key = gain_key(ref.to_frame().T).iloc[0]
     out = []
     for key, g in picks.assign(key=gain_key(picks)).groupby("key", sort=False):

@@ -42,10 +42,10 @@ def test_gain_sets_name_each_pick_once(pt, tmp_path):
 
 
 def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
-    ct = load_study("compare_tuners")
+    from fdc_jax.studies.path_sets import study_paths  # the package's, which studies/compare_tuners.py runs on
     cfg = {"seed": 3, "duration": 0.2, "n_train": 2, "nonsingular_train": 1, "holdout_per_kind": 2,
            "holdout_nonsingular": 1, "payload_kg": [0.0, 3.0]}
-    whole, sub = ct.study_paths(cfg), ct.study_paths(cfg, kinds=("elbow",), nonsingular_holdout=False)
+    whole, sub = study_paths(cfg), study_paths(cfg, kinds=("elbow",), nonsingular_holdout=False)
     assert list(sub["holdout"]) == ["elbow"] and sub["holdout_nonsingular"] is None
     assert whole["train_b"].t.shape[0] == 3 and whole["holdout_nonsingular"][0].t.shape[0] == 1
     for x, y in zip(whole["holdout"]["elbow"][0], sub["holdout"]["elbow"][0]):
@@ -54,7 +54,7 @@ def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
     kg = np.asarray(whole["train"][1])
     assert kg.shape == (3,) and np.all((kg >= 0) & (kg <= 3))
     assert whole["gradient_b"] is whole["train_b"]  # no gradient_paths: the gradient tuner's are the training paths
-    more = ct.study_paths({**cfg, "gradient_paths": 6}, kinds=(), nonsingular_holdout=False)
+    more = study_paths({**cfg, "gradient_paths": 6}, kinds=(), nonsingular_holdout=False)
     assert more["gradient_b"].t.shape[0] == 6  # 3 more: 2 crossings and 1 figure-eight, the training mix
     for x, y in zip(more["gradient_b"], whole["train_b"]):
         np.testing.assert_array_equal(np.asarray(x)[:3], np.asarray(y))
