@@ -17,11 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fdc_jax import load_robot, mode, paper_limits, robot_terms
 from fdc_jax.control import sizing
-from fdc_jax.control.limits import load_limits
+from fdc_jax.control.config import mode
+from fdc_jax.control.limits import load_limits, paper_limits
 from fdc_jax.model.ik import home_posture
-from fdc_jax.model.robot import singularity_measure
+from fdc_jax.model.robot import load_robot, singularity_measure
+from fdc_jax.model.terms import robot_terms
 from fdc_jax.studies.sizing_check import lines_through, run_batch
 
 ARMS = {"indy7": None, **{n: f"models/{n}_limits.json" for n in ("ur5e", "panda", "iiwa14")}}

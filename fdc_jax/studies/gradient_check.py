@@ -4,7 +4,7 @@ limit scale, saturation, governor and margin), at each gain set of `POINTS`, for
 (f_cut, b0, a):
 
 - the judged slope: central differences of each path's objective J_k = e_k + mu g_k of
-  `compare_tuners.objective` (log tracking, peak excesses g_k) under the study's own controller,
+  `fdc_jax.studies.judge.objective` (log tracking, peak excesses g_k) under the study's own controller,
   steps h = 0.01 and 0.1 in the log-parameter;
 - the slope the gradient tuner sees: the forward-mode derivative of the same J_k through the
   controller it trains on, for each of `VARIANTS` (`--variants`, default all): the smooth
