@@ -75,6 +75,10 @@ def test_samplers_start_at_the_paper_and_keep_the_budget(run):
 def test_sweep_refine_descends_and_keeps_the_budget():
     b = _bench()
     w = [0.25, 0.75]
+    # First a budget too small for a second step: the first step's price is learnt by taking it (and
+    # this compiles the gradient, whose compile time would otherwise be the first step's price below)
+    small = cf.run_sweep_refine(b, PATHS, budget=36, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
+    assert len(small.u) == 32 + len(w) and small.evals[-1] > 36  # then no step that does not fit
     tr = cf.run_sweep_refine(b, PATHS, budget=10_000, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
     np.testing.assert_allclose(tr.u[0], b.unit(cf.PAPER), atol=1e-12)
     n_it = 32 + 3 * len(w)
@@ -87,9 +91,6 @@ def test_sweep_refine_descends_and_keeps_the_budget():
     s = lambda F, ww: ww * (F[..., 0] - ideal[0]) / span[0] + (1 - ww) * (F[..., 1] - ideal[1]) / span[1]
     for j, ww in enumerate(w):
         assert s(it[-1, j], ww) < s(it[0, j], ww) < s(P, ww).min()  # each step down its own weighted sum
-    small = cf.run_sweep_refine(b, PATHS, budget=36, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
-    # the first step's price is learnt by taking it; then no step that does not fit
-    assert len(small.u) == 32 + len(w) and small.evals[-1] > 36
 
 
 def test_judge_curve_interval():
