@@ -167,7 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(the model's or the --limits file's; control.governor_limits)")
     s.add_argument("--nric", action="store_true", help="drive the arm's real plant (see --real-model) through NRIC")
     s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: what `fdc-jax gains` recommends for the "
-                   "arm and limits (the paper's gains for the Indy7 at eq. (24))")
+                   "arm and limits, its refinement included (computed once, then cached; the paper's gains for the "
+                   "Indy7 at eq. (24))")
+    s.add_argument("--no-refine", action="store_true",
+                   help="without --gains, the derived gains at our rule's point, not refined on the arm's paths")
     add_arm_options(s, real=True)
     s.add_argument("--out", help="write the metrics JSON here (default: print it)")
     s.add_argument("--trace", help="write the step log (.npz)")

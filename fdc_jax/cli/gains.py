@@ -18,6 +18,39 @@ from pathlib import Path
 from fdc_jax.cli.arm import load_arm
 
 REFINE_DEFAULT = True  # derived gains are refined unless --no-refine (studies/results/sizing_fit/README.md)
+GAINS_CACHE_ENV = "FDC_JAX_GAINS_CACHE"  # where refinements are kept (default ~/.cache/fdc_jax/gains)
+
+
+def _cache_file(derivation: dict) -> Path:
+    """The refinement's cache file for one derivation (the rule, its inputs, the model's hash, the limits)."""
+    import hashlib
+    import json
+    import os
+    key = hashlib.sha256(json.dumps(derivation, sort_keys=True, default=str).encode()).hexdigest()[:20]
+    root = Path(os.environ.get(GAINS_CACHE_ENV) or Path.home() / ".cache" / "fdc_jax" / "gains")
+    return root / f"refined-{key}.json"
+
+
+def cached_refinement(robot, rec):
+    """The refinement of `rec`'s derived gains on the arm's own paths (`fdc_jax.studies.sizing_refine`),
+    computed once per derivation and kept in the gains cache, so that `fdc-jax simulate` without --gains
+    runs the pick `fdc-jax gains` made. Returns the refinement's record, or None where no set was feasible."""
+    import json
+
+    from fdc_jax.studies.sizing_refine import refine
+    path = _cache_file(rec.derivation)
+    try:
+        return json.loads(path.read_text())["refined"]
+    except (OSError, ValueError, KeyError):
+        pass
+    result = refine(robot, rec.gains, rec.limits, rec.config)
+    try:
+        from fdc_jax.common.files import write_json
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(path, {"refined": result})
+    except (OSError, TypeError, ValueError):
+        pass  # the cache only saves time
+    return result
 
 
 def derives(args, limits_source: str) -> bool:
@@ -92,8 +125,7 @@ def _derived(args, arm, t0) -> str:
     # a short study on the arm's own paths (not the check's), unless --no-refine
     if REFINE_DEFAULT if getattr(args, "refine", None) is None else args.refine:
         from fdc_jax.studies.sizing_check import scaled_gains
-        from fdc_jax.studies.sizing_refine import refine
-        refined = refine(robot, g, limits, rec.config)
+        refined = cached_refinement(robot, rec)
         if refined is None:
             print("  refinement: no set around the rule kept every path inside the limits; the rule's gains kept",
                   file=err)

@@ -82,6 +82,13 @@ def run_simulate(args) -> int:
             gains_source = f"file {args.gains}"
         elif rec is not None:
             gains, gains_source = rec.gains, f"what `fdc-jax gains` recommends for this arm and limits: {rec.note}"
+            if rec.derivation is not None and not getattr(args, "no_refine", False):  # the pick `fdc-jax gains` refines, cached
+                from fdc_jax.cli.gains import cached_refinement
+                from fdc_jax.studies.sizing_check import scaled_gains
+                picked = cached_refinement(nominal, rec)
+                if picked is not None:
+                    gains = scaled_gains(gains, picked["factors"])
+                    gains_source += f"; refined on the arm's own paths: {picked['pick']} (--no-refine: the rule's)"
         else:
             gains = recommended_gains(robot=nominal)  # the paper's gains: the Indy7 at eq. (24), the paper's setting
             gains_source = "the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting"

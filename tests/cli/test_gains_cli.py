@@ -94,12 +94,22 @@ def test_simulate_defaults_to_what_gains_recommends(main, tmp_path):
     mujoco.mju_mat2Quat(quat, d.site_xmat[0])
     np.savez(tmp_path / "hold.npz", t=0.0005 * np.arange(T), p=np.tile(d.site_xpos[0], (T, 1)),
              quat=np.tile(quat, (T, 1)), q0=d.qpos.copy())
-    _gains(main, tmp_path / "g.json", "--model", MODELS / "ur5e.xml")
+    _gains(main, tmp_path / "rule.json", "--model", MODELS / "ur5e.xml")  # --no-refine: the rule's point
+    rc, err = main("gains", "--no-check", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "refined.json")
+    assert rc == 0, err
     runs = {}
-    for name, extra in (("default", []), ("file", ["--gains", tmp_path / "g.json"])):
+    for name, extra in (("default", []), ("refined", ["--gains", tmp_path / "refined.json"]),
+                        ("no_refine", ["--no-refine"]), ("rule", ["--gains", tmp_path / "rule.json"])):
         rc, err = main("simulate", "--trajectory", tmp_path / "hold.npz", "--model", MODELS / "ur5e.xml",
-                       "--out", tmp_path / f"{name}.json", *extra)
+                       "--out", tmp_path / f"run_{name}.json", *extra)
         assert rc == 0, err
-        runs[name] = json.loads((tmp_path / f"{name}.json").read_text())
+        runs[name] = json.loads((tmp_path / f"run_{name}.json").read_text())
     assert "OUR sizing rule" in runs["default"]["gains"] and "governor clip" in runs["default"]["controller"]
-    assert runs["default"]["pos_err_mean_mm"] == pytest.approx(runs["file"]["pos_err_mean_mm"], rel=1e-12)
+    assert "refined on the arm's own paths" in runs["default"]["gains"]
+    refined = json.loads((tmp_path / "refined.json").read_text())
+    rule = json.loads((tmp_path / "rule.json").read_text())
+    assert refined["derivation"]["refined"]["pick"] in runs["default"]["gains"]  # the same pick as `gains` made
+    if refined["derivation"]["refined"]["pick"] != "a x1, b0 x1, f_cut x1":
+        assert (refined["a"], refined["b0"], refined["f_cut"]) != (rule["a"], rule["b0"], rule["f_cut"])
+    for default, file in (("default", "refined"), ("no_refine", "rule")):
+        assert runs[default]["pos_err_mean_mm"] == pytest.approx(runs[file]["pos_err_mean_mm"], rel=1e-12)
