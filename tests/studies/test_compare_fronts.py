@@ -81,16 +81,23 @@ def test_sweep_refine_descends_and_keeps_the_budget():
     assert len(small.u) == 32 + len(w) and small.evals[-1] > 36  # then no step that does not fit
     tr = cf.run_sweep_refine(b, PATHS, budget=10_000, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
     np.testing.assert_allclose(tr.u[0], b.unit(cf.PAPER), atol=1e-12)
-    n_it = 32 + 3 * len(w)
     assert np.all(np.diff(tr.evals) > 0) and 10_000 - 1 < tr.evals[-1] <= 10_000  # the rest: more Sobol points
-    np.testing.assert_allclose(tr.u[n_it:n_it + 5], cf.sobol_with_paper(b, 37, 0)[32:])  # the same sequence, on
-    it = tr.F[32:n_it].reshape(3, len(w), 2)  # iterates, step by step
+    # Steps are priced by their wall time, so how many fit depends on the machine (3 on an idle one):
+    # the iterates end where the same Sobol sequence goes on
+    on = cf.sobol_with_paper(b, 37, 0)[32:]
+    taken = [k for k in (3, 2, 1) if np.allclose(tr.u[32 + k * len(w):37 + k * len(w)], on, rtol=1e-12)]
+    assert taken, "the Sobol sequence does not go on after the iterates"
+    k = taken[0]
+    n_it = 32 + k * len(w)
+    it = tr.F[32:n_it].reshape(k, len(w), 2)  # iterates, step by step
     P = tr.F[:32][np.isfinite(tr.F[:32]).all(1)]
     P = P[nondominated(P)]
     ideal, span = P.min(0), P.max(0) - P.min(0)  # the descent's normalisation: the sweep front's
     s = lambda F, ww: ww * (F[..., 0] - ideal[0]) / span[0] + (1 - ww) * (F[..., 1] - ideal[1]) / span[1]
     for j, ww in enumerate(w):
-        assert s(it[-1, j], ww) < s(it[0, j], ww) < s(P, ww).min()  # each step down its own weighted sum
+        assert s(it[-1, j], ww) <= s(it[0, j], ww) < s(P, ww).min()  # each step down its own weighted sum
+        if k > 1:
+            assert s(it[-1, j], ww) < s(it[0, j], ww)
 
 
 def test_judge_curve_interval():
