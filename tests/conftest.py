@@ -61,6 +61,12 @@ LONGEST_FILES = {
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
 SHARED_GROUPS = {"control/test_constraint.py": "control/hard_cases", "control/test_governor.py": "control/hard_cases"}
+# The files that load Pinocchio (the peers extra) run as one work unit, dealt last: XLA's CPU compiler
+# has crashed in worker processes that had Pinocchio's libraries loaded and went on compiling.
+PINOCCHIO_FILES = ("model/test_pinocchio_model.py", "control/test_qp_peers.py", "control/test_peer_pinocchio.py",
+                   "control/test_peers_cli.py", "test_ci.py")
+SHARED_GROUPS.update({rel: "pinocchio" for rel in PINOCCHIO_FILES})
+LAST = -10**6  # the weight that deals a group after every other
 
 
 def _rel(item) -> str:
@@ -73,7 +79,7 @@ def pytest_collection_modifyitems(config, items):
     group = {rel: SHARED_GROUPS.get(rel, rel) for rel in {_rel(item) for item in items}}
     weight: dict[str, int] = {}
     for rel, g in group.items():
-        weight[g] = weight.get(g, 0) + LONGEST_FILES.get(rel, 0)
+        weight[g] = weight.get(g, 0) + LONGEST_FILES.get(rel, 0) + (LAST if g == "pinocchio" else 0)
     items.sort(key=lambda item: -weight[group[_rel(item)]])
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:

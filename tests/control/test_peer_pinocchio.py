@@ -13,12 +13,18 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 import peer_numpy  # noqa: E402
-import peer_pinocchio  # noqa: E402
+
+
+@pytest.fixture()
+def peer_pinocchio():
+    """benchmarks/peer_pinocchio.py, imported by the test (it imports Pinocchio): not at collection."""
+    import peer_pinocchio
+    return peer_pinocchio
 
 _TOL = 1e-10  # every term, Pinocchio on the reference URDF vs MuJoCo C on models/indy7.xml
 
 
-def test_terms_match_mujoco_c(shared_dir):
+def test_terms_match_mujoco_c(shared_dir, peer_pinocchio):
     """Skips only without Pinocchio (the optional `bench` extra, which .ci/run installs); the reference
     URDF follows the shared-data rule of `shared_dir`: missing under CI is a failure, not a skip."""
     if peer_pinocchio.pin is None:
@@ -34,7 +40,7 @@ def test_terms_match_mujoco_c(shared_dir):
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=0, atol=_TOL, err_msg=field)
 
 
-def test_skips_with_one_line_without_pinocchio(monkeypatch, capsys):
+def test_skips_with_one_line_without_pinocchio(monkeypatch, capsys, peer_pinocchio):
     monkeypatch.setattr(peer_pinocchio, "pin", None)
     peer_pinocchio.main(["--steps", "10"])
     out = capsys.readouterr().out.strip().splitlines()

@@ -16,11 +16,18 @@ from fdc_jax.control.targets import TargetSample
 from fdc_jax.model.terms import robot_terms
 from fdc_jax.sim.trajectories import wrist_fig5
 
-qpsolvers = pytest.importorskip("qpsolvers")
-pink = pytest.importorskip("pink")
+from fdc_jax.control.baselines.pink_ik import PINK_PRIMAL_TOL, PINK_SOLVER, pink_problem
+from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit
 
-from fdc_jax.control.baselines.pink_ik import PINK_PRIMAL_TOL, PINK_SOLVER, pink_problem  # noqa: E402
-from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit  # noqa: E402
+# Pink, Pinocchio and qpsolvers are imported by the tests, not at collection (see
+# tests/model/test_pinocchio_model.py and tests/conftest.py).
+
+
+@pytest.fixture(scope="module", autouse=True)
+def peers_extra():
+    """The optional peers extra, or a skip naming it."""
+    pytest.importorskip("qpsolvers")
+    pytest.importorskip("pink")
 
 _TOL_QP = 1e-9  # box_qp vs daqp (primal tolerance 1e-12) on well-conditioned random problems, relative
 _TOL_BOUNDS = 1e-15  # [rad] our bounds vs Pink's limit inequalities
@@ -43,6 +50,7 @@ def test_box_qp_matches_daqp_and_is_a_kkt_point():
         A = rng.normal(size=(n + 2, n))
         H, c = A.T @ A + 1e-3 * np.eye(n), rng.normal(size=n)
         lb, ub = -rng.uniform(0.05, 1.0, n), rng.uniform(0.05, 1.0, n)
+        import qpsolvers
         ref = qpsolvers.solve_qp(H, c, lb=lb, ub=ub, solver=PINK_SOLVER, primal_tol=PINK_PRIMAL_TOL)
         x = np.asarray(box_qp(jnp.asarray(H), jnp.asarray(c), jnp.asarray(lb), jnp.asarray(ub)))
         np.testing.assert_allclose(x, ref, rtol=0, atol=_TOL_QP * max(1.0, np.abs(ref).max()))

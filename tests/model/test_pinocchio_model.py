@@ -9,16 +9,24 @@ import pytest
 
 from fdc_jax.model.robot import MODELS_DIR, load_robot
 
-pin = pytest.importorskip("pinocchio")
+from fdc_jax.model.pinocchio_model import to_pinocchio  # imports Pinocchio only when called
 
-from fdc_jax.model.pinocchio_model import to_pinocchio  # noqa: E402
+# Pinocchio is imported by the tests, not at collection: every xdist worker collects every file, and
+# XLA's CPU compiler has crashed in processes that had Pinocchio's libraries loaded (tests/conftest.py
+# runs these files last, as one group).
+
+
+@pytest.fixture(scope="module")
+def pin():
+    """Pinocchio (the optional peers extra)."""
+    return pytest.importorskip("pinocchio")
 
 _TOL_FK = 1e-9  # [m], rotation-matrix entries: Pinocchio FK vs mj_kinematics
 _TOL_JAC = 1e-9  # frame Jacobian (world-aligned) vs mj_jacSite
 
 
 @pytest.mark.parametrize("arm", ["indy7.xml", "ur5e.xml", "panda.xml"])
-def test_fk_jacobian_and_ranges_match_mujoco(arm):
+def test_fk_jacobian_and_ranges_match_mujoco(arm, pin):
     robot = load_robot(MODELS_DIR / arm)
     model, frame = to_pinocchio(robot)
     data, fid = model.createData(), model.getFrameId(frame)
@@ -44,7 +52,7 @@ def test_fk_jacobian_and_ranges_match_mujoco(arm):
     np.testing.assert_array_equal(model.upperPositionLimit[limited], mj.jnt_range[limited, 1])
 
 
-def test_rejects_a_non_hinge_joint(tmp_path):
+def test_rejects_a_non_hinge_joint(tmp_path, pin):
     xml = tmp_path / "slide.xml"
     xml.write_text("""<mujoco><worldbody><body><joint type="slide" axis="1 0 0"/>
       <geom size="0.1" mass="1"/><site name="tcp"/></body></worldbody></mujoco>""")
