@@ -13,16 +13,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
-from _common import machine, median_time, timed_compile  # noqa: E402
+from fdc_jax.common.benchmarking import machine, median_time, timed_compile  # noqa: E402
 from fdc_jax.sim.trajectories import random_singular  # noqa: E402
 from fdc_jax.studies.config_reader import parse_study_config  # noqa: E402
 from fdc_jax.studies.tune import _optimizer, make_problem, make_step  # noqa: E402

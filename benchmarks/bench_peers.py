@@ -13,17 +13,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _common import machine, median_time, timed_compile  # noqa: E402
+from fdc_jax.common.benchmarking import machine, median_time, timed_compile  # noqa: E402
 
 from fdc_jax.control.baselines.qp_ik import make_qp_gains  # noqa: E402
 from fdc_jax.control.limits import paper_limits  # noqa: E402

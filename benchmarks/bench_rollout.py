@@ -11,24 +11,21 @@ nominal peak. Variants: "nominal" is FDC+SPD+JD+CFS on the nominal plant (the pa
 simulations); "nric" adds the NRIC loop and the real plant; "nominal-lapack" is the nominal step
 with the LAPACK solve and det that `fdc_jax.model.linalg` replaces (the baseline of the kernels);
 with `--devices N` (N host devices, `fdc_jax.common.devices.set_cpu_devices`, one per core)
-"nominal/Nd" shards the batch over them. The peers (benchmarks/peer_numpy.py over MuJoCo C,
-benchmarks/peer_pinocchio.py over Pinocchio, skipped if it is not installed) run in the same
+"nominal/Nd" shards the batch over them. The peers (`fdc_jax.sim.numpy_peer` over MuJoCo C,
+`fdc_jax.sim.pinocchio_peer` over Pinocchio, skipped if it is not installed) run in the same
 process as the baselines of the ratios. The gradient row is d(loss)/d(f_cut, b0, a, K scale) through a
 checkpointed rollout (chunks of 100 steps), with its time, the forward time and XLA's memory
-estimate.
+estimate. The problem (circle, batched gains, loss, LAPACK baseline) is `fdc_jax.sim.benchmark_problem`'s.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 if "--devices" in sys.argv:  # host devices must be set before JAX starts
     from fdc_jax.common.devices import set_cpu_devices
     set_cpu_devices(sys.argv[sys.argv.index("--devices") + 1])
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
@@ -37,36 +34,15 @@ jax.config.update("jax_enable_x64", "float32" not in sys.argv or "float64" in sy
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from _common import cpu_peak_gflops, lapack_reference, load_line, machine, median_time, timed_compile  # noqa: E402
-from fdc_jax.model.chain import site_pose  # noqa: E402
+from fdc_jax.common.benchmarking import (cpu_peak_gflops, load_line, machine, median_time,  # noqa: E402
+                                         timed_compile)
 from fdc_jax.control.config import mode  # noqa: E402
 from fdc_jax.control.gains import paper  # noqa: E402
 from fdc_jax.control.limits import paper_limits  # noqa: E402
 from fdc_jax.model.robot import REAL_MODEL, load_robot  # noqa: E402
+from fdc_jax.sim import numpy_peer  # noqa: E402
+from fdc_jax.sim.benchmark_problem import batch_gains, circle, lapack_reference, scaled_gains_loss  # noqa: E402
 from fdc_jax.sim.rollout import simulate  # noqa: E402
-from fdc_jax.control.targets import Trajectory  # noqa: E402
-
-HOME = np.deg2rad([0, 0, -90, 0, -90, 0.0])
-
-
-def circle(robot, steps, dt=5e-4, radius=0.08, period=2.0) -> Trajectory:
-    """A circle of `radius` in the x-z plane from the home pose, constant orientation."""
-    q0 = jnp.asarray(HOME, robot.model.body_mass.dtype)
-    p0, R0 = site_pose(robot, q0)
-    t = jnp.arange(steps, dtype=q0.dtype) * dt
-    wn = 2 * jnp.pi / period
-    s = 0.5 * (1 - jnp.cos(jnp.pi * jnp.minimum(t, 1.0)))  # ramp in over 1 s
-    ph = wn * t * s
-    p = p0 + radius * jnp.stack([jnp.sin(ph), jnp.zeros_like(t), 1 - jnp.cos(ph)], 1)
-    v = jnp.gradient(p, dt, axis=0)
-    z = jnp.zeros_like(p)
-    return Trajectory(t=t, p=p, R=jnp.tile(R0, (steps, 1, 1)), v=v, w=z, a=jnp.gradient(v, dt, axis=0),
-                      dw=z, q0=q0)
-
-
-def batch_gains(g, B, dtype):
-    gb = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x.astype(dtype), (B,) + x.shape), g)
-    return gb.replace(f_cut=jnp.geomspace(50.0, 5000.0, B).astype(dtype))
 
 
 def bench_forward(variant, dtype, B, steps, backend, repeats, dec=100, devices=1):
@@ -97,14 +73,7 @@ def bench_grad(dtype, B, steps, backend, dec=100):
     traj = circle(nom, steps)
     cfg = mode("JD+CFS", saturation="smooth", backend=backend)
     lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
-    base = batch_gains(paper(), B, dt_)
-
-    def loss(theta):
-        g = base.replace(f_cut=base.f_cut * jnp.exp(theta[0]), b0=base.b0 * jnp.exp(theta[1]),
-                         a=base.a * jnp.exp(theta[2]), K=base.K * jnp.exp(theta[3]))
-        m = jax.vmap(lambda g: simulate(nom, g, traj, cfg, lim, decimation=dec, checkpoint=True)[0])(g)
-        return jnp.mean(m.pos_err_rms_mm + m.qd_violation + m.qdd_violation)
-
+    loss = scaled_gains_loss(nom, batch_gains(paper(), B, dt_), traj, cfg, lim, dec)
     theta = jnp.zeros(4, dt_)
     fwd, tcf = timed_compile(jax.jit(loss), theta)
     grad, tcg = timed_compile(jax.jit(jax.grad(loss)), theta)
@@ -123,21 +92,20 @@ def bench_grad(dtype, B, steps, backend, dec=100):
 
 def bench_peer(steps, kind="mujoco"):
     """Steps/s of a Python peer loop (kind "mujoco" or "pinocchio"); None if Pinocchio is absent."""
-    import peer_numpy
     if kind == "pinocchio":
-        import peer_pinocchio
-        if peer_pinocchio.unavailable():
-            print(peer_pinocchio.unavailable())
+        from fdc_jax.sim import pinocchio_peer
+        if pinocchio_peer.unavailable():
+            print(pinocchio_peer.unavailable())
             return None
-        terms = peer_pinocchio.PinocchioTerms()
+        terms = pinocchio_peer.PinocchioTerms()
     else:
-        terms = peer_numpy.MujocoTerms()
+        terms = numpy_peer.MujocoTerms()
     nom = load_robot()
     traj = circle(nom, steps)
     g = paper()
     args = (np.asarray(traj.q0), np.asarray(traj.p), np.asarray(traj.R), np.asarray(traj.v),
             np.asarray(traj.w), np.asarray(g.K), np.asarray(g.D), 50.0, 0.04, 100.0)
-    med, _ = median_time(lambda: peer_numpy.peer_rollout(*args, saturation="continuous", terms=terms), 3)
+    med, _ = median_time(lambda: numpy_peer.peer_rollout(*args, saturation="continuous", terms=terms), 3)
     return steps / med
 
 

@@ -15,13 +15,10 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _common import machine  # noqa: E402
+from fdc_jax.common.benchmarking import machine  # noqa: E402
 
 
 def config(n: int, duration: float, dtype: str, batch: int, k_scale: bool, backend: str = "auto") -> dict:

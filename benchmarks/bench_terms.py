@@ -11,9 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
@@ -21,7 +18,7 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", "float32" not in sys.argv or "float64" in sys.argv)
 import jax.numpy as jnp  # noqa: E402
 
-from _common import machine, median_time, timed_compile  # noqa: E402
+from fdc_jax.common.benchmarking import machine, median_time, timed_compile  # noqa: E402
 from fdc_jax.model.terms import robot_terms  # noqa: E402
 from fdc_jax.model.robot import load_robot  # noqa: E402
 

@@ -1,96 +1,18 @@
-"""The nominal FDC step in NumPy over Pinocchio's C++ dynamics, one trajectory at a time.
+"""The Pinocchio peer of the FDC step (`fdc_jax.sim.pinocchio_peer`) from the command line.
 
     python benchmarks/peer_pinocchio.py [--steps 4000] [--repeats 3]
 
-The second Python peer of the benchmarks, beside `peer_numpy.py` (MuJoCo C): the same step, the
-same NumPy impedance (imported from `peer_numpy`), with the robot terms from Pinocchio
-(`computeAllTerms` for M, C qdot + g and the joint Jacobians, `computeGeneralizedGravity`, and the
-classical acceleration of the tcp frame at qddot = 0 for Jdot qdot). It loads the reference URDF
-the models were built from (`shared/reference/indy7/indy7_nomesh.urdf`, or `$FDC_JAX_SHARED`;
-Pinocchio's MJCF reader does not read models/indy7.xml's body frames the way MuJoCo does) and
-copies the armature of models/indy7.xml into it; it first prints the largest difference of any
-term against MuJoCo C. Pinocchio is the optional `bench` extra (`pip install -e .[bench]`):
-without it, or without the URDF, this script prints one line and exits 0.
+Prints the largest difference of any robot term against MuJoCo C, then times the NumPy step over
+Pinocchio's terms on a regulation step of (5, 5, 5) cm from home. Without Pinocchio (the optional
+`bench` extra) or the reference URDF it prints one line and exits 0.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
-from pathlib import Path
 
-import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import peer_numpy  # noqa: E402
-from peer_numpy import PeerTerms  # noqa: E402
-
-try:
-    import pinocchio as pin
-except ImportError:  # the optional `bench` extra
-    pin = None
-
-SKIP_MESSAGE = "peer_pinocchio: skipped, Pinocchio is not installed (pip install -e .[bench])"
-REPO = Path(__file__).resolve().parent.parent
-URDF = Path(os.environ.get("FDC_JAX_SHARED", REPO.parent / "shared")) / "reference" / "indy7" / "indy7_nomesh.urdf"
-
-
-def unavailable() -> str | None:
-    """Why this peer cannot run here (one line), or None."""
-    if pin is None:
-        return SKIP_MESSAGE
-    if not URDF.is_file():
-        return f"peer_pinocchio: skipped, no reference URDF at {URDF}"
-    return None
-
-
-class PinocchioTerms:
-    """Robot terms at (q, qd) from Pinocchio, the interface of `peer_numpy.MujocoTerms`."""
-
-    def __init__(self, urdf=URDF, site: str = peer_numpy.SITE):
-        if unavailable():
-            raise ImportError(unavailable())
-        import mujoco
-
-        self.model = pin.buildModelFromUrdf(str(urdf))
-        mj = mujoco.MjModel.from_xml_path(str(peer_numpy.NOMINAL_MODEL))
-        self.model.armature = np.asarray(mj.dof_armature, dtype=float)
-        if not self.model.existFrame(site, pin.BODY):
-            raise ValueError(f"site: no body frame named {site!r} in {urdf}")
-        self.frame = self.model.getFrameId(site, pin.BODY)
-        self.data = self.model.createData()
-        self.nv = self.model.nv
-        self._zero = np.zeros(self.nv)
-
-    def __call__(self, q: np.ndarray, qd: np.ndarray) -> PeerTerms:
-        m, d, f = self.model, self.data, self.frame
-        pin.computeAllTerms(m, d, q, qd)  # M (upper triangle), nle = C qd + g, joint Jacobians, kinematics
-        M = np.triu(d.M) + np.triu(d.M, 1).T
-        g = pin.computeGeneralizedGravity(m, d, q).copy()
-        C_qd = d.nle - g
-        pin.updateFramePlacements(m, d)
-        J = pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-        pin.forwardKinematics(m, d, q, qd, self._zero)  # accelerations at qddot = 0
-        acc = pin.getFrameClassicalAcceleration(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-        pose = d.oMf[f]
-        return PeerTerms(p=pose.translation.copy(), R=pose.rotation.copy(), J=J.copy(),
-                         Jdot_qd=np.concatenate((acc.linear, acc.angular)), M=M, C_qd=C_qd,
-                         gravity=g, det_J=float(np.linalg.det(J)))
-
-
-def check_against_mujoco(n: int = 20, seed: int = 0) -> float:
-    """Largest difference of any term between Pinocchio and MuJoCo C at n random states."""
-    pt, mt = PinocchioTerms(), peer_numpy.MujocoTerms()
-    rng = np.random.default_rng(seed)
-    worst = 0.0
-    for _ in range(n):
-        q, qd = rng.uniform(-2.5, 2.5, pt.nv), rng.uniform(-2.0, 2.0, pt.nv)
-        a, b = pt(q, qd), mt(q, qd)
-        for k in PeerTerms._fields:
-            worst = max(worst, float(np.max(np.abs(np.asarray(getattr(a, k)) - np.asarray(getattr(b, k))))))
-    return worst
+from fdc_jax.common.benchmarking import machine, median_time
+from fdc_jax.sim import numpy_peer, pinocchio_peer
 
 
 def main(argv=None):
@@ -99,23 +21,13 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--f-cut", type=float, default=100.0, help="[N]")
     args = ap.parse_args(argv)
-    if unavailable():
-        print(unavailable())
+    if pinocchio_peer.unavailable():
+        print(pinocchio_peer.unavailable())
         return
-    from _common import machine, median_time
-
-    print(machine(), f"pinocchio={pin.__version__}")
-    print(f"largest term difference Pinocchio vs MuJoCo C over 20 states: {check_against_mujoco():.2e}")
-    terms = PinocchioTerms()
-    q0 = peer_numpy.home_q()
-    tgt = peer_numpy.regulation_targets(q0, (0.05, 0.05, 0.05), args.steps)
-    g = peer_numpy.paper_gains(args.f_cut)
-    out = {}
-
-    def run():
-        out["r"] = peer_numpy.peer_rollout(q0, **tgt, **g, impedance="spd", joint_damping=True,
-                                           saturation="continuous", terms=terms)
-
+    print(machine(), f"pinocchio={pinocchio_peer.pin.__version__}")
+    worst = pinocchio_peer.check_against_mujoco()
+    print(f"largest term difference Pinocchio vs MuJoCo C over 20 states: {worst:.2e}")
+    run = numpy_peer.regulation_run(pinocchio_peer.PinocchioTerms(), args.steps, args.f_cut)
     med, _ = median_time(run, args.repeats)
     print(f"peer numpy+pinocchio  SPD+JD+CFS(continuous, f_cut={args.f_cut:g} N)  steps={args.steps}  "
           f"median={med:.3f}s  steps/s={args.steps / med:,.0f}")

@@ -11,17 +11,13 @@ tolerances the library states for float32 (docs/design.md, Precision) come from 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
-from _common import machine  # noqa: E402
+from fdc_jax.common.benchmarking import machine  # noqa: E402
 from fdc_jax.sim import trajectories# noqa: E402
 from fdc_jax.control.config import mode  # noqa: E402
 from fdc_jax.control.limits import paper_limits  # noqa: E402

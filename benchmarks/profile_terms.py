@@ -18,18 +18,15 @@ XLA's cost-analysis FLOPs per step. A LAPACK custom call runs once per batch mem
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
-from _common import hlo_counts, lapack_reference, load_line, machine  # noqa: E402
+from fdc_jax.common.benchmarking import hlo_counts, load_line, machine  # noqa: E402
+from fdc_jax.sim.benchmark_problem import lapack_reference  # noqa: E402
 from fdc_jax.model.terms import robot_terms  # noqa: E402
 from fdc_jax.model.robot import load_robot  # noqa: E402
 from fdc_jax.control.config import mode  # noqa: E402

@@ -1,9 +1,14 @@
-"""The scripts under studies/ are drivers: short, and importing the package only (never another script,
-never through sys.path). Their reusable logic lives in fdc_jax/studies/ and fdc_jax/paper/."""
+"""The scripts under studies/, benchmarks/ (benchmarks/gpu/ too) and notebooks/ (the jupytext sources)
+import only the package `fdc_jax`, the standard library and third-party libraries: never another
+script or a test module, never through sys.path or by file. What they share lives in the package
+(fdc_jax/studies/, fdc_jax/paper/; for the benchmarks fdc_jax/common/benchmarking.py,
+fdc_jax/sim/benchmark_problem.py, the peers fdc_jax/sim/numpy_peer.py and pinocchio_peer.py, the
+MuJoCo C reference fdc_jax/model/mujoco_reference.py). The study scripts are also short drivers."""
 
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,8 +20,22 @@ MAX_LINES = 150
 OVER_LIMIT: dict[str, int] = {}
 
 
+SCRIPT_DIRS = ("studies", "benchmarks", "benchmarks/gpu", "notebooks")  # every folder of scripts
+
+
 def _scripts():
     return sorted(STUDIES.glob("*.py"))
+
+
+def _all_scripts():
+    return sorted(p for d in SCRIPT_DIRS for p in (REPO / d).glob("*.py"))
+
+
+def local_modules() -> set[str]:
+    """Module names that only a script's own folder or a sys.path edit could import: the stems of
+    every .py file of the repository outside the package (scripts, tests), less the standard library's."""
+    stems = {p.stem for p in REPO.rglob("*.py") if p.parts[len(REPO.parts)] not in ("fdc_jax", ".git", ".venv")}
+    return stems - set(sys.stdlib_module_names) - {"__init__"}
 
 
 def problems(path: Path, siblings: set[str]) -> list[str]:
@@ -38,6 +57,10 @@ def problems(path: Path, siblings: set[str]) -> list[str]:
             bad.append(f"line {node.lineno}: a relative import")
         elif isinstance(node, ast.Attribute) and node.attr in ("spec_from_file_location", "run_path"):
             bad.append(f"line {node.lineno}: loads a file as a module ({node.attr})")
+        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant) \
+                and isinstance(node.args[0].value, str) and node.args[0].value.split(".")[0] in siblings \
+                and getattr(node.func, "attr", getattr(node.func, "id", "")) in ("import_module", "__import__"):
+            bad.append(f"line {node.lineno}: imports the script {node.args[0].value}")
     return sorted(bad, key=lambda b: int(b.split(":")[0].split()[1]))
 
 
@@ -48,6 +71,23 @@ def test_script_is_a_short_driver(path):
     assert n <= ceiling, f"studies/{path.name}: {n} lines, over {ceiling} (move its logic into the package)"
     bad = problems(path, {p.stem for p in _scripts()} - {path.stem})
     assert not bad, f"studies/{path.name}: " + "; ".join(bad)
+
+
+@pytest.mark.parametrize("path", [p for p in _all_scripts() if p.parent != STUDIES],
+                         ids=lambda p: str(p.relative_to(REPO)))
+def test_script_imports_only_the_package(path):
+    """benchmarks/, benchmarks/gpu/ and notebooks/: no sibling script, no test module, no sys.path."""
+    bad = problems(path, local_modules() - {path.stem})
+    assert not bad, f"{path.relative_to(REPO)}: " + "; ".join(bad)
+
+
+def test_every_script_folder_is_checked():
+    """The folders exist and hold scripts, and the local names include the moved helpers' old names."""
+    for d in SCRIPT_DIRS:
+        assert list((REPO / d).glob("*.py")), f"{d}/ holds no script"
+    names = local_modules()
+    assert {"bench_rollout", "peer_numpy", "test_robot", "compare_fronts"} <= names
+    assert not {"os", "sys", "json", "fdc_jax"} & names
 
 
 def test_the_allow_list_only_shrinks():
@@ -63,6 +103,11 @@ def test_the_checker_sees_a_script_that_is_no_driver(tmp_path):
                    "import importlib.util\nimportlib.util.spec_from_file_location('m', 'studies/holdout.py')\n")
     found = problems(bad, {"compare_tuners", "peak_tails"})
     assert len(found) == 4 and "sys.path" in found[0] and "spec_from_file_location" in found[-1]
+    lazy = tmp_path / "z.py"
+    lazy.write_text("def f():\n    import bench_rollout as br\n    import importlib\n"
+                    "    return importlib.import_module('gpulock')\n")
+    found = problems(lazy, {"bench_rollout", "gpulock"})
+    assert len(found) == 2 and "bench_rollout" in found[0] and "gpulock" in found[1]
     good = tmp_path / "y.py"
     good.write_text("import sys\nfrom fdc_jax.studies.compare_run import run\nsys.exit(0)\n")
     assert problems(good, {"compare_tuners"}) == []

@@ -16,13 +16,13 @@ import sys
 import time
 from pathlib import Path
 
-import gpulock  # noqa: F401  (sys.path)
 import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fdc_jax.common.benchmarking import compile_iter, gpu_lock, seconds_left  # noqa: E402
 from fdc_jax.control.config import mode  # noqa: E402
 from fdc_jax.control.limits import paper_limits  # noqa: E402
 from fdc_jax.control.targets import Trajectory  # noqa: E402
@@ -31,7 +31,6 @@ from fdc_jax.sim.metrics import Metrics  # noqa: E402
 from fdc_jax.sim.rollout import simulate  # noqa: E402
 from fdc_jax.sim.trajectories import singular_paths  # noqa: E402
 from fdc_jax.studies.recommended import recommended_gains  # noqa: E402
-from gpulock import compile_iter, gpu, left  # noqa: E402
 
 role, d = sys.argv[1], Path(sys.argv[2])
 d.mkdir(parents=True, exist_ok=True)
@@ -42,7 +41,7 @@ nominal, real = load_robot(), load_robot(REAL_MODEL)
 
 def wait_for(path):
     while not path.exists():
-        if left() < 5:
+        if seconds_left() < 5:
             raise SystemExit(f"{path} did not appear before the deadline")
         time.sleep(1)
 
@@ -80,7 +79,7 @@ for k, c, csec in compile_iter(builders, workers=2):
     if c is None:
         continue
     arg = stacked if k == "chain" else wrist
-    with (gpu(f"fig8 {role}") if role == "gpu" else contextlib.nullcontext()):
+    with (gpu_lock(f"fig8 {role}") if role == "gpu" else contextlib.nullcontext()):
         t0 = time.perf_counter()
         m = jax.block_until_ready(c(arg))
     print(f"{k}: compile {csec:.1f} s, run {time.perf_counter() - t0:.2f} s", flush=True)
@@ -92,7 +91,7 @@ for k in [k for k in ("chain", "mjx") if f"{k}/diverged" in res]:
                                                             "qdd_ratio_max", "time_outside_s", "diverged")})
 if role == "gpu":
     wait_for(d / "cpu.npz")
-    while any(f"{k}/diverged" not in np.load(d / "cpu.npz").files for k in builders) and left() > 15:
+    while any(f"{k}/diverged" not in np.load(d / "cpu.npz").files for k in builders) and seconds_left() > 15:
         time.sleep(1)
     cpu = np.load(d / "cpu.npz")
     worst = 0.0

@@ -1,22 +1,21 @@
-"""Gradient of a checkpointed rollout (bench_rollout.bench_grad's loss) on one GPU: time vs forward, memory.
+"""Gradient of a checkpointed rollout on one GPU: time against the forward pass, memory.
 
     python benchmarks/gpu/grad.py --dtype float32 [--batch 1024] [--steps 20000] [--backend chain] [--repeats 3]
+
+The loss is `fdc_jax.sim.benchmark_problem.scaled_gains_loss`, as in benchmarks/bench_rollout.py.
 """
 import argparse
 import time
 
-import gpulock  # noqa: F401  (sys.path)
-import bench_rollout as br  # sets jax_enable_x64 from argv
 import jax
 import jax.numpy as jnp
 
-from _common import machine, median_time
+from fdc_jax.common.benchmarking import compile_iter, gpu_lock, machine, median_time, seconds_left
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
 from fdc_jax.control.limits import paper_limits
 from fdc_jax.model.robot import load_robot
-from fdc_jax.sim.rollout import simulate
-from gpulock import compile_iter, gpu, left
+from fdc_jax.sim.benchmark_problem import batch_gains, circle, scaled_gains_loss
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--dtype", required=True)
@@ -25,22 +24,14 @@ ap.add_argument("--steps", type=int, default=20000)
 ap.add_argument("--backend", default="chain")
 ap.add_argument("--repeats", type=int, default=3)
 a = ap.parse_args()
+jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
 nom = load_robot(dtype=dt_)
-traj = br.circle(nom, a.steps)
+traj = circle(nom, a.steps)
 cfg = mode("JD+CFS", saturation="smooth", backend=a.backend)
 lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
-base = br.batch_gains(paper(), a.batch, dt_)
-
-
-def loss(theta):
-    g = base.replace(f_cut=base.f_cut * jnp.exp(theta[0]), b0=base.b0 * jnp.exp(theta[1]),
-                     a=base.a * jnp.exp(theta[2]), K=base.K * jnp.exp(theta[3]))
-    m = jax.vmap(lambda g: simulate(nom, g, traj, cfg, lim, decimation=100, checkpoint=True)[0])(g)
-    return jnp.mean(m.pos_err_rms_mm + m.qd_violation + m.qdd_violation)
-
-
+loss = scaled_gains_loss(nom, batch_gains(paper(), a.batch, dt_), traj, cfg, lim, decimation=100)
 theta = jnp.zeros(4, dt_)
 t0 = time.perf_counter()
 comp, secs = {}, {}
@@ -61,18 +52,20 @@ def peak():
         return float("nan"), float("nan")
 
 
-with gpu(f"grad {a.dtype} {a.backend}"):
+with gpu_lock(f"grad {a.dtype} {a.backend}"):
     p0 = peak()
     t1 = time.perf_counter()
     v = jax.block_until_ready(comp["fwd"](theta))
     wf = time.perf_counter() - t1
     pf = peak()
-    tf, tfs = median_time(lambda: jax.block_until_ready(comp["fwd"](theta)), a.repeats if left() > 10 * wf else 1)
+    n = a.repeats if seconds_left() > 10 * wf else 1
+    tf, tfs = median_time(lambda: jax.block_until_ready(comp["fwd"](theta)), n)
     t1 = time.perf_counter()
     vg, gr = jax.block_until_ready(comp["grad"](theta))
     wg = time.perf_counter() - t1
     pg = peak()
-    tg, tgs = median_time(lambda: jax.block_until_ready(comp["grad"](theta)), a.repeats if left() > 6 * wg else 1)
+    n = a.repeats if seconds_left() > 6 * wg else 1
+    tg, tgs = median_time(lambda: jax.block_until_ready(comp["grad"](theta)), n)
 ma = comp["grad"].memory_analysis()
 xla = (ma.temp_size_in_bytes + ma.argument_size_in_bytes + ma.output_size_in_bytes) / 2 ** 30 if ma else float("nan")
 maf = comp["fwd"].memory_analysis()

@@ -9,7 +9,7 @@ set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 budget=${1:-480}
-export SUITE_END=$(( $(date +%s) + budget )) PYTHONUNBUFFERED=1
+export SUITE_END=$(( $(date +%s) + budget )) PYTHONUNBUFFERED=1 PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH}
 WHL_DIR=${WHL_DIR:-.whl}
 if [ -z "${SKIP_WHL:-}" ] && ls $WHL_DIR/*.whl >/dev/null 2>&1; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site $WHL_DIR/*.whl || exit 1

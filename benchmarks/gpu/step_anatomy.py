@@ -12,16 +12,15 @@ beside the measured time of throughput.py.
 import argparse
 import re
 
-import gpulock  # noqa: F401  (sys.path)
-import bench_rollout as br  # sets jax_enable_x64 from argv
 import jax
 import jax.numpy as jnp
 
-from _common import machine
+from fdc_jax.common.benchmarking import machine
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
 from fdc_jax.control.limits import paper_limits
 from fdc_jax.model.robot import REAL_MODEL, load_robot
+from fdc_jax.sim.benchmark_problem import batch_gains, circle
 from fdc_jax.sim.rollout import simulate
 
 LAUNCHES = re.compile(r"=\s*\S+\s+(fusion|custom-call|copy|cublas\S*|convolution|dot|reduce|scatter|gather)\(")
@@ -34,12 +33,13 @@ ap.add_argument("--steps", type=int, default=256)
 ap.add_argument("--unroll", type=int, nargs="+", default=[1])
 ap.add_argument("--bandwidth", type=float, default=4.8e12, help="device memory bandwidth [bytes/s]")
 a = ap.parse_args()
+jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
 nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
 lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
-traj = br.circle(nom, a.steps)
-gb = br.batch_gains(paper(), a.batch, dt_)
+traj = circle(nom, a.steps)
+gb = batch_gains(paper(), a.batch, dt_)
 
 
 def bodies(text: str) -> dict[str, list[str]]:

@@ -1,27 +1,25 @@
 """RobotTerms of both backends on the default JAX device against MuJoCo C on the host CPU.
 
-float64: max |error| per field vs the tests' _TOL_F64; float32: max |error| / max |entry| per field
-vs the tests' _RTOL_F32, with the default matmul precision and with "highest". The reference states,
-the MuJoCo C terms and the tolerances are those of tests/model/test_robot.py.
+float64: max |error| per field vs TOL_F64; float32: max |error| / max |entry| per field vs RTOL_F32, with the default matmul precision and with "highest". The reference states,
+the MuJoCo C terms and the tolerances are `fdc_jax.model.mujoco_reference`'s, as in tests/model/test_robot.py.
 
     python benchmarks/gpu/terms_check.py      $N_STATES random states (default 256), $BACKENDS (default "chain mjx")
 """
 import os
 
-import gpulock  # noqa: F401  (sys.path)
 import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-import test_robot as tr  # noqa: E402  (tests/model/test_robot.py: the MuJoCo C reference and tolerances)
+from fdc_jax.common.benchmarking import compile_iter, gpu_lock  # noqa: E402
+from fdc_jax.model import mujoco_reference as tr  # noqa: E402  (the MuJoCo C reference and tolerances)
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, RobotTerms, load_robot  # noqa: E402
 from fdc_jax.model.terms import robot_terms  # noqa: E402
-from gpulock import compile_iter, gpu  # noqa: E402
 
 N = int(os.environ.get("N_STATES", "256"))
-print("device", jax.devices(), "N states", N, "tol f64", tr._TOL_F64, "rtol f32", tr._RTOL_F32, flush=True)
+print("device", jax.devices(), "N states", N, "tol f64", tr.TOL_F64, "rtol f32", tr.RTOL_F32, flush=True)
 
 
 def make(backend):
@@ -68,14 +66,14 @@ for key, c, csec in compile_iter(builders, workers=6):
     if (dtype, mname) not in refs:  # MuJoCo C on the host CPU, float64
         refs[(dtype, mname)] = tr.mujoco_terms(robot.mj_model(), q.astype(np.float64), qd.astype(np.float64))
     want = refs[(dtype, mname)]
-    with gpu("terms_check"):
+    with gpu_lock("terms_check"):
         got = jax.tree_util.tree_map(np.asarray, jax.block_until_ready(c(*args)))
     errs = []
     for name in RobotTerms._fields:
         g, w = np.asarray(getattr(got, name), np.float64), np.asarray(getattr(want, name))
         e = np.max(np.abs(g - w))
         errs.append(e if dtype == "float64" else e / np.max(np.abs(w)))
-    tol = tr._TOL_F64 if dtype == "float64" else tr._RTOL_F32
+    tol = tr.TOL_F64 if dtype == "float64" else tr.RTOL_F32
     ok = max(errs) <= tol and all(str(getattr(got, f).dtype) == dtype for f in RobotTerms._fields)
     ok_all &= ok
     done.add(key)

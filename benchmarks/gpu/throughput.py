@@ -3,7 +3,8 @@
     python benchmarks/gpu/throughput.py --dtype float32 [--backend chain mjx] [--variant nominal nric]
         [--batch 32768 131072 8192] [--unroll 1] [--target 33554432] [--repeats 3] [--workers 8] [--reserve 0]
 
-Same program as benchmarks/bench_rollout.py (circle from home, JD+CFS, vmapped over f_cut), with
+Same program as benchmarks/bench_rollout.py (`fdc_jax.sim.benchmark_problem`: circle from home, JD+CFS,
+vmapped over f_cut), with
 steps = clip(target / batch, 256, 4096) a power of two and decimation 128 (no padded steps).
 `--unroll` lists the scan unroll factors to time (`fdc_jax.sim.rollout.rollout`): each factor's metrics
 are compared with unroll 1's (max relative difference printed). Every program is compiled first, in
@@ -12,18 +13,16 @@ parallel threads; the timed runs hold the GPU lock.
 import argparse
 import time
 
-import gpulock  # noqa: F401  (sys.path)
-import bench_rollout as br  # sets jax_enable_x64 from argv (float32 alone: off)
 import jax
 import jax.numpy as jnp
 
-from _common import machine, median_time
+from fdc_jax.common.benchmarking import compile_iter, gpu_lock, machine, median_time, seconds_left
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
 from fdc_jax.control.limits import paper_limits
 from fdc_jax.model.robot import REAL_MODEL, load_robot
+from fdc_jax.sim.benchmark_problem import batch_gains, circle
 from fdc_jax.sim.rollout import simulate
-from gpulock import compile_iter, gpu, left
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--dtype", required=True)
@@ -36,6 +35,7 @@ ap.add_argument("--repeats", type=int, default=3)
 ap.add_argument("--workers", type=int, default=8)
 ap.add_argument("--reserve", type=float, default=0.0, help="seconds of the deadline left to others")
 a = ap.parse_args()
+jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
 nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
@@ -46,12 +46,12 @@ builders, meta = {}, {}
 for be, var, B, u in order:
     steps = int(min(4096, max(256, a.target // B)))
     if steps not in trajs:
-        trajs[steps] = br.circle(nom, steps)
+        trajs[steps] = circle(nom, steps)
     traj = trajs[steps]
     cfg = mode("JD+CFS", nric=(var == "nric"), backend=be)
     f = jax.jit(jax.vmap(lambda g, traj=traj, cfg=cfg, u=u: simulate(nom, g, traj, cfg, lim, real=real, decimation=128,
                                                                    unroll=u)[0]))
-    gb = br.batch_gains(paper(), B, dt_)
+    gb = batch_gains(paper(), B, dt_)
     builders[(be, var, B, u)] = (lambda f=f, gb=gb: f.lower(gb))
     meta[(be, var, B, u)] = (steps, gb)
 rows = []
@@ -65,15 +65,15 @@ for key, c, csec in compile_iter(builders, workers=a.workers):
     if c is None:
         print(f"{head}  not compiled", flush=True)
         continue
-    if left() - a.reserve < 5:
+    if seconds_left() - a.reserve < 5:
         print(f"{head}  skipped (deadline)", flush=True)
         continue
     try:
-        with gpu(f"throughput {key}"):
+        with gpu_lock(f"throughput {key}"):
             t1 = time.perf_counter()
             out = jax.block_until_ready(c(gb))
             warm = time.perf_counter() - t1
-            n = a.repeats if warm < 3 and left() - a.reserve > 4 * warm else 1
+            n = a.repeats if warm < 3 and seconds_left() - a.reserve > 4 * warm else 1
             med, ts = median_time(lambda c=c, gb=gb: jax.block_until_ready(c(gb)), n)
         sps = B * steps / med
         div = int(jnp.sum(out.diverged))

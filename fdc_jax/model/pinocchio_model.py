@@ -1,7 +1,7 @@
 """A `Robot`'s kinematic chain as a Pinocchio model (for the Pink peer); Pinocchio is optional.
 
 Pinocchio's MJCF reader does not place models/*.xml's bodies the way MuJoCo does (see
-benchmarks/peer_pinocchio.py), so the chain is rebuilt here from the compiled MuJoCo model, body by
+`fdc_jax.sim.pinocchio_peer`), so the chain is rebuilt here from the compiled MuJoCo model, body by
 body in MuJoCo's (parents-first) order:
 
 .. math::

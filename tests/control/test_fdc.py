@@ -3,9 +3,6 @@ gradients against finite differences, NRIC tracking, divergence containment, the
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -21,8 +18,6 @@ from fdc_jax.control.impedance import pose_error, stable_pd_acceleration
 from fdc_jax.control.reshaping import saturate_spring_force
 from fdc_jax.sim.rollout import simulate, simulate_jit
 from fdc_jax.control.targets import TargetSample, Trajectory
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 _TOL_SOLVE = 1e-10  # relative, SPD closed form vs the 12x12 implicit system
 _TOL_PEER = 1e-8  # [rad], library vs the NumPy + MuJoCo C peer after 400 steps
@@ -189,7 +184,7 @@ def test_divergence_is_contained_per_member(nominal):
 @pytest.mark.parametrize("saturation", ["paper", "continuous"])
 def test_matches_numpy_mujoco_peer(nominal, wrist_path, saturation):
     """The jitted step and the independent NumPy + MuJoCo C loop agree on the same inputs."""
-    import peer_numpy
+    from fdc_jax.sim import numpy_peer as peer_numpy
     g = paper(f_cut=300.0)
     cfg = mode("JD+CFS", saturation=saturation)
     _, log = simulate_jit(nominal, g, wrist_path, cfg, LIMITS)

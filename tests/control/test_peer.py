@@ -1,4 +1,4 @@
-"""Self-checks of the NumPy/MuJoCo-C peer (benchmarks/peer_numpy.py).
+"""Self-checks of the NumPy/MuJoCo-C peer (`fdc_jax.sim.numpy_peer`).
 
 Its robot terms against finite differences of MuJoCo kinematics and of the energies, its SO(3) log,
 and the regulation behaviour the paper reports in Fig. 4 (SPD converges at k = 1e6, explicit PD
@@ -7,16 +7,11 @@ does not at k = 5000), plus the continuous spring-force bound of eq. (18).
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-
-import peer_numpy as peer  # noqa: E402
+from fdc_jax.sim import numpy_peer as peer
 
 _FD_STEP = 1e-6  # [rad] central-difference step
 _FD_TOLERANCE = 1e-6  # absolute, on O(1) quantities

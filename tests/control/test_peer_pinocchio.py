@@ -1,25 +1,26 @@
-"""The Pinocchio peer (benchmarks/peer_pinocchio.py): its robot terms against MuJoCo C, and its
-clean skip when Pinocchio (the optional `bench` extra) is not installed. The reference URDF is
-shared data: under CI its absence fails the comparison (tests/conftest.py `shared_dir`)."""
+"""The Pinocchio peer (`fdc_jax.sim.pinocchio_peer`, run by benchmarks/peer_pinocchio.py): its robot
+terms against MuJoCo C, and its clean skip when Pinocchio (the optional `bench` extra) is not
+installed. The reference URDF is shared data: under CI its absence fails the comparison
+(tests/conftest.py `shared_dir`)."""
 
 from __future__ import annotations
 
-import sys
+import runpy
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+from fdc_jax.sim import numpy_peer as peer_numpy
 
-import peer_numpy  # noqa: E402
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "peer_pinocchio.py"
 
 
 @pytest.fixture()
 def peer_pinocchio():
-    """benchmarks/peer_pinocchio.py, imported by the test (it imports Pinocchio): not at collection."""
-    import peer_pinocchio
-    return peer_pinocchio
+    """`fdc_jax.sim.pinocchio_peer`, imported by the test (it imports Pinocchio): not at collection."""
+    from fdc_jax.sim import pinocchio_peer
+    return pinocchio_peer
 
 _TOL = 1e-10  # every term, Pinocchio on the reference URDF vs MuJoCo C on models/indy7.xml
 
@@ -42,7 +43,7 @@ def test_terms_match_mujoco_c(shared_dir, peer_pinocchio):
 
 def test_skips_with_one_line_without_pinocchio(monkeypatch, capsys, peer_pinocchio):
     monkeypatch.setattr(peer_pinocchio, "pin", None)
-    peer_pinocchio.main(["--steps", "10"])
+    runpy.run_path(str(SCRIPT), run_name="peer_pinocchio")["main"](["--steps", "10"])
     out = capsys.readouterr().out.strip().splitlines()
     assert out == [peer_pinocchio.SKIP_MESSAGE]
     with pytest.raises(ImportError):

@@ -26,10 +26,16 @@ import pytest
 from fdc_jax.model.robot import RobotTerms
 from fdc_jax.model.terms import forward_dynamics, passive_torque, robot_terms
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, load_robot, with_payload
+# The MuJoCo C reference and its tolerances (the other test files import them from here too)
+from fdc_jax.model.mujoco_reference import Q_MAX as _Q_MAX
+from fdc_jax.model.mujoco_reference import RTOL_F32 as _RTOL_F32
+from fdc_jax.model.mujoco_reference import TOL_F64 as _TOL_F64
+from fdc_jax.model.mujoco_reference import mujoco_terms, random_states
+# float32 against MuJoCo C (test_float32_matches_mujoco_c), relative to the largest entry: measured
+# 1-4e-7 for p, R, J, M, C qdot and g, 9e-7 for det J, under _RTOL_F32 = 1e-5 (about 170 u)
 
 BACKENDS = ("chain", "mjx")
 
-_TOL_F64 = 1e-10  # every RobotTerms field vs MuJoCo C in float64 [m, rad, kg m^2, N m, m/s^2]
 _TOL_URDF = 1e-9  # models/indy7.xml vs the reference URDF, both in MuJoCo C [m, -]
 _TOL_DET = 1e-10  # det J vs the closed form of SOURCE.md section 6 [m^3]
 _TOL_SINGULAR_DET = 1e-12  # |det J| at an exact singularity [m^3]
@@ -45,21 +51,9 @@ _TOL_VMAP = 1e-12  # vmapped vs one-at-a-time evaluation (same arithmetic, other
 _TOL_FORWARD = 1e-9  # forward dynamics vs MuJoCo's qacc [rad/s^2]
 _FD_STEP = 1e-5  # [s] central-difference step of J along qdot
 _TOL_FD = 1e-7  # Jdot qdot vs central differences: h^2 |d^3 J| ~ 1e-9, rounding eps / h ~ 1e-11
-_RTOL_F32 = 1e-5
-"""float32 terms vs float64 MuJoCo C, relative to the largest entry of each term over the batch.
-
-float32 rounds to u = 2^-24 = 6e-8 relative. Each term composes seven link transforms and sums
-over eight bodies, and every step rounds relative to its operands, which are as large as the term
-itself, so an error of some tens of u is expected: measured 1-4e-7 for p, R, J, M, C qdot and g,
-9e-7 for det J (a product of six columns). 1e-5, about 170 u, leaves room for other CPUs and
-compilers (fused multiply-adds, reassociation) and still catches a term computed with less than
-float32 precision (a constant written to four digits, a float16 or bfloat16 step).
-"""
 
 _CHUNK = {"chain": 64, "mjx": 16}  # rows of one compiled, vmapped evaluation per backend
 _N_RANDOM = {"chain": 50, "mjx": 16}  # random states per check and backend
-_Q_MAX = 3.0  # [rad] inside the +-175 deg limits, so no MuJoCo limit constraint is active
-_QD_MAX = 2.0  # [rad/s] about the rated joint speeds
 
 _A2, _A3, _E, _DELTA = 0.45, 0.35, 0.183, 0.0035  # [m] SOURCE.md section 6
 
@@ -86,38 +80,6 @@ def terms_at(robot, q, qd=None, backend="chain") -> RobotTerms:
     outs = [_batched_terms(robot, jnp.asarray(q[i:i + chunk]), jnp.asarray(qd[i:i + chunk]), backend)
             for i in range(0, len(q), chunk)]
     return RobotTerms(*(np.concatenate([np.asarray(x) for x in f])[:n] for f in zip(*outs)))
-
-
-def random_states(seed: int, n: int = _N_RANDOM["chain"], nv: int = 6) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    return rng.uniform(-_Q_MAX, _Q_MAX, (n, nv)), rng.uniform(-_QD_MAX, _QD_MAX, (n, nv))
-
-
-def mujoco_terms(m: mujoco.MjModel, q, qd, site: str = "tcp") -> RobotTerms:
-    """The RobotTerms fields from MuJoCo C: mj_forward, mj_jacSite, mj_jacDot, mj_fullM, qfrc_bias
-    (det_J: det J, or sqrt(det(J J^T)) for a redundant arm)."""
-    d = mujoco.MjData(m)
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
-    nv = m.nv
-    rows = []
-    for qi, qdi in zip(np.atleast_2d(q), np.atleast_2d(qd)):
-        d.qpos[:], d.qvel[:] = qi, qdi
-        mujoco.mj_forward(m, d)
-        jacp, jacr = np.zeros((3, nv)), np.zeros((3, nv))
-        mujoco.mj_jacSite(m, d, jacp, jacr, sid)
-        djacp, djacr = np.zeros((3, nv)), np.zeros((3, nv))
-        mujoco.mj_jacDot(m, d, djacp, djacr, d.site_xpos[sid], m.site_bodyid[sid])
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(m, d, M)
-        bias = d.qfrc_bias.copy()
-        p, R = d.site_xpos[sid].copy(), d.site_xmat[sid].reshape(3, 3).copy()
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(m, d)
-        J = np.vstack([jacp, jacr])
-        rows.append(RobotTerms(p=p, R=R, J=J, Jdot_qdot=np.concatenate([djacp @ qdi, djacr @ qdi]),
-                               M=M, coriolis=bias - d.qfrc_bias, gravity=d.qfrc_bias.copy(),
-                               det_J=np.linalg.det(J) if nv == 6 else np.sqrt(max(np.linalg.det(J @ J.T), 0.0))))  # round-off < 0 at a singularity
-    return RobotTerms(*(np.stack(f) for f in zip(*rows)))
 
 
 def assert_terms_close(got: RobotTerms, want: RobotTerms, atol: float, fields=RobotTerms._fields):
@@ -156,7 +118,7 @@ def test_kinematics_match_reference_urdf(nominal, shared_dir):
     d = mujoco.MjData(u)
     tcp = mujoco.mj_name2id(u, mujoco.mjtObj.mjOBJ_BODY, "tcp")
     assert tcp >= 0 and u.nv == 6
-    q, _ = random_states(seed=1)
+    q, _ = random_states(seed=1, n=_N_RANDOM["chain"])
     ours = terms_at(nominal, q)
     for i, qi in enumerate(q):
         d.qpos[:] = qi

@@ -1,14 +1,27 @@
-"""Shared helpers for the benchmark scripts: machine description and robust timing."""
+"""What the benchmark scripts share: the machine's description, robust timing, and the GPU suite's lock.
+
+The scripts under benchmarks/ and benchmarks/gpu/ print `machine()` first and time with
+`median_time` (compilation excluded, `timed_compile`). The GPU suite's processes share one card:
+every timed section holds `gpu_lock` (an exclusive `flock` on `$GPU_LOCK`, default /tmp/gpu.lock),
+and each part stops before the suite's deadline (`$SUITE_END`, seconds since the epoch; none when
+unset), both read when called, as the suite's shell scripts set them.
+"""
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import fcntl
 import os
 import platform
+import re
 import statistics
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
+
+GPU_LOCK_DEFAULT = "/tmp/gpu.lock"
 
 
 def machine() -> str:
@@ -72,8 +85,6 @@ def cpu_peak_gflops(dtype: str = "float64") -> tuple[float, str]:
 
 def hlo_counts(compiled) -> dict:
     """Instruction counts by opcode of a compiled program's optimised HLO (all computations)."""
-    import collections
-    import re
     text = compiled.as_text()
     return collections.Counter(m.group(1) for m in re.finditer(r"=\s*\S+\s+([a-z\-]+)\(", text))
 
@@ -86,20 +97,53 @@ def load_line() -> str:
         return "load=n/a"
 
 
+def seconds_left() -> float:
+    """Seconds to the GPU suite's deadline `$SUITE_END` (inf when unset)."""
+    return float(os.environ.get("SUITE_END", "inf")) - time.time()
+
+
 @contextlib.contextmanager
-def lapack_reference():
-    """Run the FDC step with the LAPACK solve and det (jax.scipy / jnp.linalg) instead of the
-    unrolled kernels of `fdc_jax.model.linalg`: the baseline the kernels are measured against."""
-    from fdc_jax.control import impedance, plants
-    from fdc_jax.model import linalg
+def gpu_lock(label: str = ""):
+    """Hold the suite's exclusive GPU lock (`$GPU_LOCK`) for a timed section; yields the seconds waited."""
+    t0 = time.time()
+    with open(os.environ.get("GPU_LOCK", GPU_LOCK_DEFAULT), "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        w = time.time() - t0
+        try:
+            yield w
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+            if w > 1:
+                print(f"[lock] {label}: waited {w:.1f} s, held {time.time() - t0 - w:.1f} s", flush=True)
 
-    def lapack_solve(A, b):
-        return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(A), b)
 
-    old = impedance.spd_solve, plants.spd_solve, linalg.det
-    impedance.spd_solve = plants.spd_solve = lapack_solve
-    linalg.det = jax.numpy.linalg.det
+def compile_iter(builders: dict, workers: int = 8):
+    """Lower and compile {key: () -> Lowered} in threads; yield (key, compiled or None, seconds) in key order.
+
+    Lowering (tracing) holds the GIL, XLA's compile releases it, so the threads pipeline the two. A
+    program that fails to compile, or is not compiled 3 s before the deadline, yields None.
+    """
+    def one(k, build):
+        t0 = time.perf_counter()
+        try:
+            c = build().compile()
+        except Exception as e:  # report and go on
+            print(f"[compile] {k} FAILED: {type(e).__name__}: {str(e)[:400]}", flush=True)
+            c = None
+        return c, time.perf_counter() - t0
+    ex = ThreadPoolExecutor(max_workers=workers)
+    futs = {k: ex.submit(one, k, b) for k, b in builders.items()}
     try:
-        yield
+        for k, fu in futs.items():
+            while not fu.done():
+                if seconds_left() < 3:
+                    print(f"[compile] {k}: not compiled before the deadline", flush=True)
+                    break
+                time.sleep(0.2)
+            if fu.done():
+                c, s = fu.result()
+                yield k, c, s
+            else:
+                yield k, None, float("nan")
     finally:
-        impedance.spd_solve, plants.spd_solve, linalg.det = old
+        ex.shutdown(wait=False, cancel_futures=True)
