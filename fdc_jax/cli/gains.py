@@ -17,7 +17,7 @@ from pathlib import Path
 
 from fdc_jax.cli.arm import load_arm
 
-REFINE_DEFAULT = True  # derived gains are refined unless --no-refine (studies/results/sizing_fit/README.md)
+REFINE_DEFAULT = True  # derived gains are refined unless --no-refine (why: docs/studies.md, question 8)
 GAINS_CACHE_ENV = "FDC_JAX_GAINS_CACHE"  # where refinements are kept (default ~/.cache/fdc_jax/gains)
 
 

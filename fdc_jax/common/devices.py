@@ -1,10 +1,9 @@
 """How many XLA devices the host CPU is split into.
 
 One XLA CPU device runs a vmapped batch on a thread pool that does not keep every core busy on a
-step this small: on the 2-core development machine, sharding a batch of 1024 over two host
-devices runs the nominal step 1.48x (float64) and 1.90x (float32) faster than one device
-(`benchmarks/bench_rollout.py --devices 2`, benchmarks/RESULTS.md). A sweep shards its batches
-over all local devices, so splitting the CPU is what lets it use the cores.
+step this small; one host device per core does (how much faster, from
+`benchmarks/bench_rollout.py --devices 2`: benchmarks/RESULTS.md, "The rolled-out FDC step"). A
+sweep shards its batches over all local devices, so splitting the CPU is what lets it use the cores.
 
 The split is fixed when JAX starts its backend (the first array or computation), so
 `set_cpu_devices` must run before that. An explicit `XLA_FLAGS=--xla_force_host_platform_device_count=N`
@@ -12,8 +11,8 @@ is the older way to ask for the same thing, and it wins when given.
 
 Devices of one host meet in collectives (a sharded batch's sums, a sweep's gathers). XLA's CPU
 backend aborts the whole process when one device waits there more than its collective timeout
-(about a minute by default): a long study on a machine shared with other jobs died that way while
-its other device was starved. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
+(about a minute by default), which a device starved by other jobs on a shared machine can
+exceed. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
 it makes several devices (tests/test_devices.py stalls one device for 70 s to check it).
 """
 

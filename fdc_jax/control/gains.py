@@ -47,9 +47,9 @@ def nric_defaults(nv: int = NV) -> tuple[tuple[float, ...], tuple[float, ...], f
 
 # f_cut is not given in the paper. 300 N is the default: with the other gains of eq. (23) it is the
 # largest of 30, 100, 300, 1000, 3000 N that keeps the nominal robot within the limits of eq. (24)
-# on the Fig. 5 path and all three Fig. 8 paths (peak |qddot|/limit 0.56, 0.54, 0.87, 0.22 at 300 N;
-# 1.8, 2.0, 1.4, 1.1 at 1000 N). ||Ke|| mixes N and N m, so 300 N is reached at 0.3 mm of position
-# error or 0.5 deg of orientation error; the sweeps refine the choice.
+# on the Fig. 5 path and all three Fig. 8 paths (the peak ratios: docs/paper.md, Fig. 8, `f_cut_choice`).
+# ||Ke|| mixes N and N m, so 300 N is reached at 0.3 mm of position error or 0.5 deg of orientation
+# error; the sweeps refine the choice.
 F_CUT_DEFAULT = 300.0  # [N]
 
 

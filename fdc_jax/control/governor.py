@@ -28,10 +28,10 @@ l <= u. The ways into it (`govern`):
   (`ControllerConfig.jerk_time` T_j), and slows down early enough that the velocity limit is met
   with the acceleration ramped to 0 (`jerk_box`). The clip's acceleration jumps from the asked
   value to (m qdot_max - qdot) / dt in one step when a joint reaches its velocity limit; NRIC's
-  loop answers such a jump with a transient of the real robot's acceleration, which is where
-  the real plant left the limits in the held-out studies. Bounding the jerk did not cure that:
-  on those crossings it kept fewer paths inside than the clip, the fewer the longer the ramp
-  (studies/results/holdout_jerk/). It is there for arms with a jerk limit of their own.
+  loop answers such a jump with a transient of the real robot's acceleration, which the jerk
+  bound smooths at the price of acting earlier and longer. It is there for arms with a jerk limit
+  of their own; how it compares with the clip on the Indy7's held-out crossings: docs/studies.md,
+  question 1.
 
 What it guarantees (nominal plant, eq. 5): if |qdot_0| <= m qdot_max (a start at rest), then at
 every step |qddot_t| <= m qddot_max and |qdot_{t+1}| <= m qdot_max, exactly up to rounding in
@@ -54,7 +54,7 @@ jerk bound where it can be.
 
 Where it cannot guarantee eq. (3): on the real plant under NRIC (eq. 6), whose qdot and qddot follow
 the nominal ones through a PID loop with its own inertia, friction and payload; a margin m < 1
-leaves room for that tracking transient but is not a proof (the studies measure it).
+leaves room for that tracking transient but is not a proof (docs/studies.md, question 1, measures it).
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ qd_max, qdd_max the limits (min / max over joints):
 - b0: the joint damping that stops the arm's heaviest joint (inertia max M_ii) from the tightest
   speed limit within the time qd_min / qdd_min the tightest acceleration limit allows, times c_b.
   It follows the limits' ratio only: the same b0 at 0.5x the limits.
-- NRIC (eq. 6): the H-infinity-PID tuning rule of the README's Table I section, one velocity-loop
+- NRIC (eq. 6): the H-infinity-PID tuning rule of docs/paper.md's Table I section, one velocity-loop
   bandwidth w_n on every joint, Ka proportional to the joint inertia at home of the plant NRIC
   drives (the real plant's M^real where a real-plant model is given, else the nominal M),
   Ki = Kp^2 / 4 (critically damped, inside Kp^2 > 2 Ki).
@@ -69,8 +69,9 @@ class SizingConstants(NamedTuple):
 
 
 # omega: the paper's K_pos = 1e6 N/m of eq. (23) over the Indy7's mean Lambda_pos at home (9.8 kg),
-# rounded; r = 30 as eq. (23); w_n = 400 1/s from the README's Table I study; c_a, c_f, c_b fitted
-# by studies/sizing_fit.py (its results/ folder holds the fit and its cross-validation).
+# rounded; r = 30 as eq. (23); w_n = 400 1/s, the NRIC bandwidth of the Table I error budget
+# (docs/paper.md); c_a, c_f, c_b fitted by studies/sizing_fit.py (the fit and its cross-validation:
+# docs/studies.md, question 8).
 FITTED = SizingConstants(bandwidth=320.0, damping_ratio=30.0, a_quantile=0.5, a_scale=0.595,
                          f_cut_scale=7.5, b0_scale=1.78, nric_bandwidth=400.0)
 

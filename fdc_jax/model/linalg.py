@@ -5,8 +5,8 @@ Python over its entries, so each operation it emits is a scalar operation per ex
 `jax.vmap` each becomes one elementwise operation over the batch, which XLA fuses into a few
 vectorised loops: no per-example LAPACK call, no batched `dot` on 6 x 6 operands. For a single
 example, or for n far above 10, `jnp.linalg` is the better choice. Matrix-vector products stay
-jnp's `@`: XLA's batched dot was measured no slower than unrolled sums on the CPU (batch-first
-column slices cost more copies), see benchmarks/RESULTS.md.
+jnp's `@` (XLA's batched dot; unrolled sums over batch-first column slices cost copies): the
+timings behind that are in benchmarks/RESULTS.md, "Robot terms".
 
 - `cholesky`, `cho_solve`, `spd_solve`: A = L L^T and A x = b for a symmetric positive-definite A;
 - `det`: the signed determinant by LU with partial pivoting done by selects, exact derivatives at
@@ -29,11 +29,12 @@ import jax.numpy as jnp
 def full_precision(fn):
     """`fn` with every matrix product it traces at full precision ("highest").
 
-    On GPUs a float32 `@` defaults to TF32 tensor-core passes (a 10-bit mantissa). Measured on an
-    H100 (benchmarks/RESULTS.md), the chain backend's float32 robot terms then differ from MuJoCo C
-    by up to 1.4e-3 relative (det J), against 5e-7 at full precision, and a float32 tuning loss of
-    a 20,000-step rollout was 24 % off its float64 value. XLA's CPU backend computes products at
-    full precision whatever the setting, so on CPUs nothing changes. The setting is read when an
+    On GPUs a float32 `@` defaults to TF32 tensor-core passes: a 10-bit mantissa, a relative
+    rounding of 2^-11 = 5e-4 per product against float32's 6e-8, so terms that compose many
+    products fail the float32 tolerance against MuJoCo C (`fdc_jax.model.mujoco_reference.RTOL_F32`).
+    What TF32 did to the robot terms and to a tuning loss on an H100: benchmarks/RESULTS.md,
+    "Robot terms" and "Gradient of a rollout". XLA's CPU backend computes products at full
+    precision whatever the setting, so on CPUs nothing changes. The setting is read when an
     operation is traced, so decorating the public entry points (robot terms, controller steps,
     rollouts) covers everything they call, derivatives included.
     """

@@ -1,8 +1,8 @@
 """How many rows a sweep batch may hold: its memory, estimated before anything is compiled.
 
-A new user's `batch_size = 200000` on 10 s paths once compiled for 16 s and died with
-`RESOURCE_EXHAUSTED: Out of memory allocating 578341165984 bytes`. `plan_batch_rows` answers
-before any compute: a requested size that cannot fit is refused with one line naming the size
+A batch too large for the host fails only after XLA has compiled it, with
+`RESOURCE_EXHAUSTED: Out of memory allocating N bytes`. `plan_batch_rows` answers before any
+compute: a requested size that cannot fit is refused with one line naming the size
 that would, and without a request the largest size that fits is chosen.
 """
 
@@ -16,7 +16,7 @@ import jax
 from fdc_jax.sim.trajectories.timing import _times
 
 _FLOATS_PER_SAMPLE = 24  # target p, R, v, w, a, dw: what a vmapped row gathers per step
-_BYTES_PER_ROW_STATE = 4096  # a row's gains, state, metrics and outputs (measured: < 1 KiB)
+_BYTES_PER_ROW_STATE = 4096  # a bound on a row's gains, state, metrics and outputs (a few hundred floats)
 _MEMORY_FRACTION = 0.6  # of the available memory a batch may plan to use
 AUTO_BATCH_MAX = 16384  # rows: parts of ~20 MB; larger batches gain nothing on a CPU
 
@@ -31,8 +31,8 @@ def batch_memory_bytes(rows: int, width: int, n_traj: int, samples: int, itemsiz
 
     Each of the `width` rows vmapped together gathers its trajectory (24 floats a sample), the
     trajectories are replicated on every device, and every row keeps a few KiB of gains, state and
-    metrics. Checked against XLA's memory analysis of the compiled batch in the tests (the
-    estimate is within [1, 1.6] x the measured temporaries plus arguments on CPU, float64).
+    metrics. An upper bound on XLA's memory analysis of the compiled batch (temporaries plus
+    arguments), within 1.6x of it on CPU in float64 (tests/studies/test_batch_memory.py checks both).
     """
     per_sample = _FLOATS_PER_SAMPLE * itemsize
     return int((width + n_traj) * samples * per_sample + rows * _BYTES_PER_ROW_STATE + (1 << 20))

@@ -3,9 +3,9 @@
 - Without limits (the paper's setting, the Indy7 at eq. (24) as `fdc-jax reproduce` runs it):
   eqs. (23)-(25) with f_cut = 300 N and the JD+CFS controller, the paper's own gains.
 - With limits on the Indy7 (models/indy7.xml): the same paper's gains with the acceleration governor
-  below. The governor study (studies/holdout.py) validated this on the real plant through NRIC
-  (held-out crossings inside 0.5x and 0.75x eq. (24)); the rule below is judged against it there
-  by studies/sizing_indy7.py (`derive_indy7=True` gives the rule's gains for the Indy7).
+  below (`derive_indy7=True` gives OUR rule's gains for the Indy7 instead). Why the Indy7 keeps the
+  paper's gains, with the held-out crossings on the real plant through NRIC that back it and the
+  rule's gains against them: docs/studies.md, questions 1, 7 and 8.
 - With limits on any other arm (`fdc-jax gains --model M --limits L`, and `fdc-jax simulate` without
   --gains there): gains sized to that arm and those limits by OUR rule,
   `fdc_jax.control.sizing` (not the paper's: its formulas and fitted constants are there), with the

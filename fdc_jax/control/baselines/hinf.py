@@ -31,9 +31,9 @@ from fdc_jax.model.linalg import full_precision
 
 # H-infinity PID, task space: critically damped composite error, Ki = Kp^2 / 4, so that e obeys
 # e'' + Kp e' + Ki e = 0 (double pole at -Kp/2) once qd_ref - qd has converged. Kp = 10 1/s, eq.
-# (25)'s NRIC Kp on J1-J4 and a decade below the joint loop K/M (100-2400 1/s on the real plant):
-# on a 7 cm, 0.33 m/s line from home it tracks like FDC+SPD with NRIC (1.45 vs 1.83 mm max,
-# 0.98 vs 1.28 mm mean on the real plant), as in Table I.
+# (25)'s NRIC Kp on J1-J4 and a decade below the joint loop K/M (100-2400 1/s on the real plant),
+# so the task-space loop is the slow one. How it tracks against FDC+SPD with NRIC on the real
+# plant: docs/paper.md, Table I.
 HINF_KP = 10.0  # [1/s]
 # Joint gain on qd_ref - qd. Real plant: eq. (25)'s Ka, the same velocity gain NRIC closes around
 # the same plant. Nominal plant: its wrist is 400x lighter (M_66 = 6e-4 kg m^2), where Ka would make

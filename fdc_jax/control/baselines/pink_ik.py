@@ -32,8 +32,8 @@ from fdc_jax.model.robot import Robot
 
 PINK_SOLVER = "daqp"
 # daqp's default primal tolerance (1e-6) is absolute, on dq = dt qd: at 2 kHz that is 2e-3 rad/s of
-# velocity, or 8 rad/s^2 of acceleration (the limits themselves are 5-40 rad/s^2): measured, Pink
-# then exceeds its acceleration bound by up to 20 %. 1e-12 keeps the bounds to 1e-5 of the limits.
+# velocity, or 8 rad/s^2 of acceleration, a slack the solver may take on bounds that are themselves
+# 5-40 rad/s^2. 1e-12 keeps the bounds to 1e-5 of the limits.
 PINK_PRIMAL_TOL = 1e-12  # [rad]
 
 
