@@ -445,7 +445,7 @@ def test_forward_dynamics_matches_mujoco(nominal):
     """qddot of eq. (1) at tau = 0 equals mj_forward's qacc (nominal: no passive forces, no actuators)."""
     m = nominal.mj_model()
     assert m.nu == 0 and not np.any(m.dof_damping) and not np.any(m.dof_frictionloss)
-    q, qd = random_states(seed=15)
+    q, qd = random_states(seed=15, n=_N_RANDOM["chain"])
     t = terms_at(nominal, q, qd, backend="chain")
     got = np.asarray(_batched_forward_dynamics(t, jnp.zeros_like(jnp.asarray(q))))
     d = mujoco.MjData(m)
