@@ -3,8 +3,7 @@
 A sweep file has `[design]` and `[vary.<gain>]` tables; a tuning file has `[tune]`, `[train]` and
 `[holdout]`. Both share `[study]`, `[base]` (the gains not varied; `control.gains.paper()` by default)
 and `[limits]` (eq. (3); eq. (24) by default). Each field is declared once, with its type, unit and
-bounds (`Positive`, a `Literal`, a mode enum of `fdc_jax.control.config`); `config_reader` validates a
-file against these annotations with pydantic, before any tracing.
+bounds; `config_reader` validates a file against these annotations with pydantic, before any tracing.
 """
 
 from __future__ import annotations
@@ -17,63 +16,90 @@ from pathlib import Path
 from typing import Annotated, Literal, get_args
 
 import numpy as np
-from pydantic import AfterValidator, AllowInfNan, BeforeValidator, Field, Strict
+from pydantic import AfterValidator, AllowInfNan, BeforeValidator, Field, Strict, ValidationInfo
+from pydantic_core import PydanticCustomError
 
 from fdc_jax.control.config import ControllerConfig, DT, Governor, JERK_TIME, ModeName, Saturation, mode
 from fdc_jax.control.gains import F_CUT_DEFAULT, Gains, make_gains, PAPER_K, TASK_DIM
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, Limits, make_limits
 from fdc_jax.model.terms import Backend
-from fdc_jax.studies.table_reader import Say, fail, per_joint, resolve_path, rule
 
-Variable = Literal["k_scale", "damping_ratio", "b0", "a", "f_cut", "ka_scale", "kp_scale", "ki_scale"]
-Tunable = Literal["f_cut", "b0", "a", "k_scale", "damping_ratio"]
-DesignKind = Literal["grid", "uniform", "sobol"]
-Scale = Literal["linear", "log"]
-BuiltinPath = Literal["wrist", "elbow", "shoulder"]
-DType = Literal["float32", "float64"]
-Constraint = Literal["penalty", "augmented_lagrangian"]
-Aggregate = Literal["mean", "max", "per_path"]  # how the training paths' constraints combine
-Tracking = Literal["ratio", "log"]  # tracking term per path: error / ref, or log(error / ref) (scale-free)
-Schedule = Literal["constant", "cosine", "warmup_cosine"]  # adam's step size over the run (studies.tune._optimizer)
-LineSearchPaths = Literal["batch", "next"]  # which paths judge a line search's trials (studies.tune.make_step)
-Descent = Literal["joint", "common"]  # a step down L, or down the tracking term and the tail together (studies.tune)
-GradientSaturation = Literal["smooth", "exact"]  # what the gradient flows through: a smooth surrogate, or the judged
-VARIABLES, TUNABLE, DESIGNS, SCALES = get_args(Variable), get_args(Tunable), get_args(DesignKind), get_args(Scale)
-BUILTIN_PATHS, DTYPES, CONSTRAINTS, DESCENTS = (get_args(t) for t in (BuiltinPath, DType, Constraint, Descent))
-AGGREGATES, TRACKINGS, SCHEDULES = get_args(Aggregate), get_args(Tracking), get_args(Schedule)
-LINE_SEARCH_PATHS, GRADIENT_SATURATIONS = get_args(LineSearchPaths), get_args(GradientSaturation)
-_NONNEGATIVE = ("b0",)  # may be 0; every other variable must stay > 0
 
-# The field types of a TOML file: strict (no "1" for 1, no 1 for true), finite, bounded.
-Real = Annotated[float, Strict(), AllowInfNan(False)]
-Positive = Annotated[Real, Field(gt=0)]
-NonNegative = Annotated[Real, Field(ge=0)]
-Int = Annotated[int, Strict()]
-PositiveInt = Annotated[Int, Field(gt=0)]
-Seed = Annotated[Int, Field(ge=0)]
-Points = Annotated[Int, Field(ge=2)]  # grid points on an axis
-Flag = Annotated[bool, Strict()]
-Text = Annotated[str, Strict()]
-File = Annotated[Text, BeforeValidator(resolve_path), Say("must be a file path (a non-empty string)")]  # relative
-# to the config's folder
-Auto = BeforeValidator(lambda v: None if v == "auto" else v)  # "auto": None, the library's choice
-TaskVector = Annotated[tuple[Positive, ...], BeforeValidator(per_joint(TASK_DIM))]  # (6,), or one number for all
-JointLimits = Annotated[tuple[Positive, ...], BeforeValidator(per_joint())]  # (nv,), or one number
-JointGains = Annotated[tuple[NonNegative, ...], BeforeValidator(per_joint())]  # (nv,), or one number
+class Say(str):
+    """Field metadata: what the field must be, said in place of pydantic's words."""
+
+
+def fail(msg: str):
+    """Inside a validator: fail with `msg`, the rest of the line after the key."""
+    raise PydanticCustomError("fdc", msg)
+
+
+def rule(ok, msg: str) -> AfterValidator:
+    """A validator failing with `msg` (its {} the value as a list) unless `ok(value)`."""
+    return AfterValidator(lambda v: v if ok(v) else fail(msg.format(list(v))))
+
+
+def _path(p, info: ValidationInfo):
+    """A file path; a relative one resolved against the config's folder (the validation context)."""
+    if isinstance(p, str) and ("\x00" in p or not p):
+        fail(f"must be a file path (a non-empty string), got {p!r}")
+    try:
+        q = Path(p).expanduser() if isinstance(p, str) else None
+        return p if q is None else str(q if q.is_absolute() else (info.context["base_dir"] / q).resolve())
+    except (RuntimeError, OSError) as exc:
+        fail(f"is not a usable path: {p!r} ({exc})")
+
+
+def _unique(what: str) -> AfterValidator:
+    return rule(lambda v: len(set(v)) == len(v), f"lists a {what} twice: {{}}")
 
 
 def _existing(f: str) -> str:
     try:
-        present = Path(f).is_file()
+        return f if Path(f).is_file() else fail(f"names a missing file: {f}")
     except OSError as exc:
         fail(f"is not a usable path: {f!r} ({exc})")
-    return f if present else fail(f"names a missing file: {f}")
+
+
+def _per_joint(n: int | None = None):
+    """A validator: one number broadcast to n entries, a list of numbers checked to have n (n None: the
+    context's nv, the arm's joints)."""
+    def check(v, info: ValidationInfo):
+        size, number = n or info.context["nv"], lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        if isinstance(v, list) and all(map(number, v)) and len(v) != size:
+            fail(f"must have {size} entries, got {len(v)}")
+        return [v] * size if number(v) else v
+    return BeforeValidator(check)
+
+
+Variable = Literal["k_scale", "damping_ratio", "b0", "a", "f_cut", "ka_scale", "kp_scale", "ki_scale"]
+Tunable = Literal["f_cut", "b0", "a", "k_scale", "damping_ratio"]
+BuiltinPath, Scale = Literal["wrist", "elbow", "shoulder"], Literal["linear", "log"]
+LineSearchPaths = Literal["batch", "next"]  # which paths judge a line search's trials (studies.tune.make_step)
+Descent = Literal["joint", "common"]  # a step down L, or down the tracking term and the tail together (studies.tune)
+VARIABLES, TUNABLE, BUILTIN_PATHS = get_args(Variable), get_args(Tunable), get_args(BuiltinPath)
+LINE_SEARCH_PATHS, DESCENTS = get_args(LineSearchPaths), get_args(Descent)
+NONNEGATIVE = ("b0",)  # variables that may be 0; every other must stay > 0
+
+# The field types of a TOML file: strict (no "1" for 1, no 1 for true), finite, bounded.
+Real = Annotated[float, Strict(), AllowInfNan(False)]
+Positive, NonNegative = Annotated[Real, Field(gt=0)], Annotated[Real, Field(ge=0)]
+Int = Annotated[int, Strict()]
+PositiveInt, Seed, Points = Annotated[Int, Field(gt=0)], Annotated[Int, Field(ge=0)], Annotated[Int, Field(ge=2)]
+Flag, Text = Annotated[bool, Strict()], Annotated[str, Strict()]
+File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]  # relative: to the
+# config's folder
+Auto = BeforeValidator(lambda v: None if v == "auto" else v)  # "auto": None, the library's choice
+TaskVector = Annotated[tuple[Positive, ...], _per_joint(TASK_DIM)]  # (6,), or one number for all
+JointLimits = Annotated[tuple[Positive, ...], _per_joint()]  # (nv,), or one number
+JointGains = Annotated[tuple[NonNegative, ...], _per_joint()]  # (nv,), or one number
+Payload = Annotated[tuple[NonNegative, ...], rule(lambda v: len(v) == 2 and v[0] <= v[1],
+                                                  "must be [lo, hi] with 0 <= lo <= hi [kg], got {}")]
 
 
 @dataclasses.dataclass(frozen=True)
 class Study:
     """What is simulated: controller mode, timing, precision and models."""
-
     name: Text = "study"
     seed: Seed = 0  # seeds the design and the random trajectories unless they give their own
     mode: ModeName = ModeName.JD_CFS  # fdc_jax.control.config.mode name
@@ -84,7 +110,7 @@ class Study:
     nric: Flag = False  # judge the real plant driven through NRIC (eq. 6)
     dt: Positive = DT  # [s] control period
     duration: Positive = 10.0  # [s] trajectory length
-    dtype: DType = "float64"
+    dtype: Literal["float32", "float64"] = "float64"
     backend: Backend = Backend.AUTO
     nominal_model: File | None = None  # MJCF or URDF path; None: models/indy7.xml
     real_model: File | None = None  # None: models/indy7_real.xml for the Indy7, else derived (model.real_plant)
@@ -94,19 +120,15 @@ class Study:
 
     def controller(self, **overrides) -> ControllerConfig:
         """The static controller configuration of this study."""
-        fields = {"dt": self.dt, "backend": self.backend, "nric": self.nric}
-        if self.saturation is not None:
-            fields["saturation"] = self.saturation
-        if self.governor != "none":
-            fields["governor"] = self.governor
-        fields.update(margin=self.margin, jerk_time=self.jerk_time)
+        fields = dict(dt=self.dt, backend=self.backend, nric=self.nric, margin=self.margin, jerk_time=self.jerk_time)
+        fields |= {"saturation": self.saturation} if self.saturation is not None else {}
+        fields |= {"governor": self.governor} if self.governor != "none" else {}
         return mode(self.mode, **{**fields, **overrides})
 
 
 @dataclasses.dataclass(frozen=True)
 class LimitSpec:
     """Eq. (3) limits in degrees (eq. (24) by default)."""
-
     qd_max_deg: JointLimits = PAPER_QD_MAX_DEG  # (nv,) [deg/s]
     qdd_max_deg: JointLimits = PAPER_QDD_MAX_DEG  # (nv,) [deg/s^2]
 
@@ -117,7 +139,6 @@ class LimitSpec:
 @dataclasses.dataclass(frozen=True)
 class BaseGains:
     """Arguments of `make_gains` for the gains a study does not vary (eqs. (23), (25) by default)."""
-
     K: TaskVector = tuple(float(k) for k in PAPER_K)  # (6,) [N/m] x3, [N m/rad] x3
     D: TaskVector | None = None  # (6,) [N s/m] x3, [N m s/rad] x3; or damping_ratio
     damping_ratio: Positive | None = 30.0  # r of D = r dt K
@@ -137,7 +158,6 @@ class BaseGains:
 @dataclasses.dataclass(frozen=True)
 class Axis:
     """One varied gain: values from lo to hi on a linear or logarithmic scale."""
-
     name: Variable
     lo: Real
     hi: Real
@@ -154,8 +174,7 @@ class Axis:
 @dataclasses.dataclass(frozen=True)
 class Design:
     """How the gain sets are drawn: a full grid, uniform random or scrambled Sobol points."""
-
-    kind: DesignKind
+    kind: Literal["grid", "uniform", "sobol"]
     axes: tuple[Axis, ...]
     n: PositiveInt | None = None  # number of gain sets (uniform, sobol)
     points: Points | None = None  # default grid points per axis
@@ -163,23 +182,18 @@ class Design:
 
     @property
     def size(self) -> int:
-        if self.kind == "grid":
-            return int(np.prod([ax.points or self.points for ax in self.axes]))
-        return int(self.n)
+        return int(np.prod([ax.points or self.points for ax in self.axes])) if self.kind == "grid" else int(self.n)
 
 
 @dataclasses.dataclass(frozen=True)
 class TrajectorySpec:
     """Which trajectories: built-in singular paths, .npz files, random singular paths."""
-
     builtin: Annotated[tuple[BuiltinPath, ...], Say(f"must be a list of {', '.join(BUILTIN_PATHS)}"),
-                       rule(lambda v: len(set(v)) == len(v), "lists a path twice: {}")] = ()
-    files: Annotated[tuple[Annotated[File, AfterValidator(_existing)], ...],
-                     Say("must be a list of file paths")] = ()  # absolute paths
+                       _unique("path")] = ()
+    files: Annotated[tuple[Annotated[File, AfterValidator(_existing)], ...], Say("must be a list of file paths")] = ()
     random_n: Annotated[PositiveInt, Field(description="number of random singular paths")] = 0
     random_seed: Seed = 0  # of the random paths, and of the payload draw
-    payload_kg: Annotated[tuple[NonNegative, ...], rule(lambda v: len(v) == 2 and v[0] <= v[1], "must be "
-                          "[lo, hi] with 0 <= lo <= hi [kg], got {}")] | None = None  # real plant's, uniform per path
+    payload_kg: Payload | None = None  # [kg] the real plant's payload, uniform per path in [lo, hi]
 
     @property
     def count(self) -> int:
@@ -189,55 +203,25 @@ class TrajectorySpec:
 @dataclasses.dataclass(frozen=True)
 class ModelVariants:
     """Model variants, every combination of payload and inertia scale, applied to one model."""
-
     apply_to: Literal["nominal", "real"] = "nominal"  # the real one needs study.nric
     payload_kg: Annotated[tuple[NonNegative, ...], Field(min_length=1)] = ()  # () keeps the model's payload
-    inertia_scale: Annotated[tuple[Positive, ...], Field(min_length=1)] = ()  # () keeps 1; scales link masses,
-    # inertias, armature
+    inertia_scale: Annotated[tuple[Positive, ...], Field(min_length=1)] = ()  # () keeps 1; scales masses, inertias
 
     def table(self) -> list[tuple[float, float]]:
         """(payload [kg] or NaN for the model's own, inertia scale) for each variant."""
         return [(p, s) for p in (self.payload_kg or (math.nan,)) for s in (self.inertia_scale or (1.0,))]
 
 
-class _Hashed:
-    def to_dict(self) -> dict:
-        return _to_dict(self)
-
-    def hash(self) -> str:
-        return config_hash(self)
-
-
-@dataclasses.dataclass(frozen=True)
-class SweepConfig(_Hashed):
-    """A gain sweep: design x trajectories x model variants."""
-
-    study: Study
-    base: BaseGains
-    limits: LimitSpec
-    design: Design
-    trajectories: TrajectorySpec
-    models: ModelVariants
-    batch_size: Annotated[PositiveInt | None, Auto] = None  # rows per batch (and per part file); None: the
-    # most that fit in memory
-    vector_width: PositiveInt | None = None  # rows vmapped together per device; None: the device's share
-    source: str = "<dict>"
-
-    kind = "sweep"
-
-
 @dataclasses.dataclass(frozen=True)
 class TuneSettings:
     """Gradient tuning of log-parameters against the tracking loss and eq. (3)."""
-
-    params: Annotated[tuple[Tunable, ...], Field(min_length=1), Say(f"must be a non-empty list of "
-                      f"{', '.join(TUNABLE)}"), rule(lambda v: len(set(v)) == len(v), "lists a parameter twice: {}")
-                      ] = ("f_cut", "b0", "a")  # in log space
+    params: Annotated[tuple[Tunable, ...], Field(min_length=1), _unique("parameter"),
+                      Say(f"must be a non-empty list of {', '.join(TUNABLE)}")] = ("f_cut", "b0", "a")  # in log space
     learning_rate: Positive = 0.05  # adam, on log-parameters
     epochs: PositiveInt = 20
     batch_size: PositiveInt = 4  # training trajectories per gradient step
     chunk: PositiveInt = 100  # [steps] checkpointed segment of the rollout
-    constraint: Constraint = "augmented_lagrangian"
+    constraint: Literal["penalty", "augmented_lagrangian"] = "augmented_lagrangian"
     penalty: Positive = 10.0  # [1/s] fixed weight mu, or the initial rho of the augmented Lagrangian
     rho_growth: Annotated[Real, Field(ge=1)] = 2.0  # rho *= growth when an epoch's violation fell by less than 4x
     rho_max: Positive = 1e4  # [1/s]
@@ -246,13 +230,12 @@ class TuneSettings:
     pos_ref_mm: Annotated[Positive | None, Auto] = None  # [mm] tracking normalisation; None: the base gains' value
     rot_ref_deg: Annotated[Positive | None, Auto] = None  # [deg]
     sharpness: Annotated[Real, Field(ge=1)] = 8.0  # n of the smooth saturation used for gradients
-    aggregate: Aggregate = "mean"  # paths' constraints: mean, max (smooth max) or per_path (own multiplier)
+    aggregate: Literal["mean", "max", "per_path"] = "mean"  # paths' constraints: mean, smooth max, own multipliers
     temperature: Positive = 20.0  # of the smooth maximum over paths (aggregate = "max")
-    tracking: Tracking = "ratio"  # "ratio": e / ref; "log": log(e / ref), every path's relative change counts alike
+    tracking: Literal["ratio", "log"] = "ratio"  # "ratio": e / ref; "log": log(e / ref), scale-free per path
     checkpoint_every: PositiveInt = 1  # [steps] between checkpoints (--resume continues from the last)
-    schedule: Schedule = "constant"  # "cosine": the step size decays to 0 over the run, so the last iterate
-    # settles; "warmup_cosine": it first rises from 0 over WARMUP_FRACTION of the run (for warm starts)
-    gradient_saturation: GradientSaturation = "smooth"  # "exact": train through the study's own saturation
+    schedule: Literal["constant", "cosine", "warmup_cosine"] = "constant"  # adam's step size (studies.tune._optimizer)
+    gradient_saturation: Literal["smooth", "exact"] = "smooth"  # gradients through a smooth surrogate, or the study's
     line_search: Seed = 0  # k > 0: each step takes the best of 1, 1/2, ..., 2^-(k-1) of adam's update, or none
     line_search_paths: LineSearchPaths = "batch"  # the trials judged on the step's own paths, or the next step's
     line_search_keep_inside: Flag = False  # a trial may not have more paths outside the limits than the start
@@ -264,10 +247,46 @@ class TuneSettings:
     descent: Descent = "joint"  # "common": each step lowers the tracking term and the tail CVaR together
 
 
+# Fields added after studies were first saved: left out of the hash at their default, so that a
+# sweep or tuning run started before they existed still resumes.
+_LATER = {"study": ("governor", "margin", "jerk_time"), "train": ("payload_kg",), "holdout": ("payload_kg",),
+          "trajectories": ("payload_kg",), "tune": ("tracking", "schedule", "gradient_saturation", "line_search",
+                                                    "line_search_paths", "line_search_keep_inside", "data_seed",
+                                                    "clip_norm", "tail_fraction", "tail_target", "descent")}
+
+
+class _Hashed:
+    def to_dict(self) -> dict:
+        """The fields but `source`; those of `_LATER` left out while at their defaults."""
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k != "source"}
+        for table in _LATER.keys() & d.keys():
+            for key in _LATER[table]:
+                if d[table][key] == getattr(type(getattr(self, table)), key):
+                    d[table].pop(key)
+        return d
+
+    def hash(self) -> str:
+        return config_hash(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig(_Hashed):
+    """A gain sweep: design x trajectories x model variants."""
+    study: Study
+    base: BaseGains
+    limits: LimitSpec
+    design: Design
+    trajectories: TrajectorySpec
+    models: ModelVariants
+    batch_size: Annotated[PositiveInt | None, Auto] = None  # rows per batch and part file; None: the most that fit
+    vector_width: PositiveInt | None = None  # rows vmapped together per device; None: the device's share
+    source: str = "<dict>"
+    kind = "sweep"
+
+
 @dataclasses.dataclass(frozen=True)
 class TuneConfig(_Hashed):
     """A tuning study: optimise on `train`, judge on `holdout`."""
-
     study: Study
     base: BaseGains
     limits: LimitSpec
@@ -275,36 +294,9 @@ class TuneConfig(_Hashed):
     train: TrajectorySpec
     holdout: TrajectorySpec
     source: str = "<dict>"
-
     kind = "tune"
 
 
-# Fields added after studies were first saved: left out of the hash at their default, so that a
-# sweep or tuning run started before they existed still resumes.
-_LATER_DEFAULTS = {"study": {"governor": "none", "margin": Study.margin, "jerk_time": JERK_TIME},
-                   "tune": {"tracking": "ratio", "schedule": "constant", "gradient_saturation": "smooth",
-                            "line_search": 0, "line_search_paths": "batch",
-                            "line_search_keep_inside": False, "data_seed": None,
-                            "clip_norm": None, "tail_fraction": 0.0, "tail_target": 1.0,
-                            "descent": "joint"},
-                   **{k: {"payload_kg": None} for k in ("train", "holdout", "trajectories")}}
-
-
-def _to_dict(cfg) -> dict:
-    d = dataclasses.asdict(cfg)
-    d.pop("source", None)
-    for table, fields in _LATER_DEFAULTS.items():
-        for key, default in fields.items():
-            if isinstance(d.get(table), dict) and d[table].get(key) == default:
-                d[table].pop(key)
-    return d
-
-
-def config_hash(cfg, extra: str = "") -> str:
-    """16 hex digits of sha256 over the canonical JSON of `cfg` and then `extra` (the source path
-    excluded; the fields of `_LATER_DEFAULTS` left out while at their defaults)."""
-    text = json.dumps(_to_dict(cfg), sort_keys=True, default=str) + extra
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-
+def config_hash(cfg: _Hashed, extra: str = "") -> str:
+    """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()` and then `extra`."""
+    return hashlib.sha256((json.dumps(cfg.to_dict(), sort_keys=True, default=str) + extra).encode()).hexdigest()[:16]

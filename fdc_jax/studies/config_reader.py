@@ -1,191 +1,258 @@
-"""Reading study configs (TOML or dicts) into the frozen dataclasses of `fdc_jax.studies.config`: each
-table validated against its dataclass's annotations (`TableReader.read`), then the rules that join
-fields and tables. Every error is a ValueError of one line that names the key, e.g.
-``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
+"""Reading study configs (TOML or dicts) into the frozen dataclasses of `fdc_jax.studies.config`.
+
+pydantic validates each table against its dataclass's annotations; its first error becomes one line
+(`_message`): the key, the value and what is allowed (the bound and the field's `description`, the
+choices, or the field's `Say`). Then the rules that join fields and tables. Every error is a ValueError
+of one line, e.g. ``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
+import functools
 import tomllib
+import types
+import typing
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, TypeAdapter, ValidationError
 
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
-from fdc_jax.studies.config import (_NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
-                                    Points, Real, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig, TuneSettings)
-from fdc_jax.studies.table_reader import TableReader, rule
+from fdc_jax.studies.config import (NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
+                                    Points, Real, Say, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig,
+                                    TuneSettings, rule)
+
+_BOUNDS = {"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}
+_SIGNS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+_RANK = {"fdc": 1, **dict.fromkeys(_BOUNDS, 2), "too_short": 3}  # a field's type error first, then its rules
+_WORDS = {"finite_number": "be finite", "bool_type": "be true or false", "string_type": "be a string",
+          "float_type": "be a number", "int_type": "be an integer", "int_from_float": "be an integer",
+          "enum": "be a string", "literal_error": "be a string"}
+
+
+def _message(err: dict, raw, t) -> str:
+    """One pydantic error on a value `raw` of field type `t`, as the rest of the line after the key."""
+    meta, kind, ctx = [], err["type"], err.get("ctx") or {}
+    while (origin := typing.get_origin(t)) in (Annotated, typing.Union, types.UnionType):  # to the base type
+        meta += t.__metadata__ if origin is Annotated else ()
+        t = t.__origin__ if origin is Annotated else next(a for a in typing.get_args(t) if a is not type(None))
+    choices = tuple(m.value for m in t) if isinstance(t, type) and issubclass(t, enum.Enum) else (
+        typing.get_args(t) if typing.get_origin(t) is Literal else None)
+    say = next((m for m in meta if isinstance(m, Say)), None)
+    note = next((m.description for m in meta if getattr(m, "description", None)), None)
+    if kind == "fdc":
+        return err["msg"]
+    if kind == "missing":
+        return "is required" + (f": {note}" if note else f": one of {', '.join(choices)}" if choices else "")
+    if say is not None:
+        return f"{say}, got {raw!r}"
+    if kind in _BOUNDS:
+        bound = _BOUNDS[kind]
+        return f"must be {_SIGNS[bound]} {ctx[bound]:g}{f' ({note})' if note else ''}, got {raw!r}"
+    if kind == "too_short":
+        return "must not be empty"
+    if kind in ("enum", "literal_error") and isinstance(raw, str) and choices:
+        return f"must be one of {', '.join(choices)}, got {raw!r}"
+    if kind in ("tuple_type", "list_type") or (len(err["loc"]) > 1 and kind != "finite_number"):
+        return f"must be a list of numbers, got {raw!r}"
+    return f"must {_WORDS[kind]}, got {raw!r}" if kind in _WORDS else f"is invalid ({err['msg']}), got {raw!r}"
+
+
+def _names(cls) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _adapter(kind) -> TypeAdapter:
+    return TypeAdapter(kind)
 
 
 @dataclasses.dataclass(frozen=True)
 class _Vary:
     """A [vary.<gain>] table as written; read into an `Axis`."""
-
     range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"), rule(lambda v: len(v) == 2, "must be [lo, hi], "
                      "got {}"), rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
     scale: Scale = "linear"
     points: Points | None = None
 
 
-def _study(r: TableReader, data: dict) -> Study:
-    s = r.read(Study, data.get("study"), "study")
-    if s.nominal_model is not None or s.site != Study.site:
+@dataclasses.dataclass(frozen=True)
+class _LimitsFile:
+    file: File  # a limits JSON
+
+
+class _Reader:
+    """Reads the tables of one study document: each validated, then the rules that join them."""
+
+    def __init__(self, data: dict, source: str, base_dir: Path):
+        self.data, self.source, self.base_dir = data, source, base_dir
+
+    def fail(self, key: str, msg: str, when: bool = True):
+        """Raise the one-line error at `key` (if `when`)."""
+        if when:
+            key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)  # one line, whatever the key holds
+            raise ValueError(f"study config {self.source}: key '{key}' {msg}")
+
+    def table(self, value, key: str, allowed) -> dict:
+        """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
+        value, allowed = {} if value is None else value, _names(allowed) if isinstance(allowed, type) else allowed
+        self.fail(key, f"must be a table, got {type(value).__name__}", not isinstance(value, dict))
+        for k in value:
+            self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
+        return value
+
+    def read(self, cls, value, key: str, allowed=None, rename=None, nv: int | None = None, **given):
+        """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
+        `cls`: TOML names mapped to fields by `rename`; `given`, fields not in the table or their defaults."""
+        t, rename, fields = self.table(value, key, allowed or cls), rename or {}, _names(cls)
+        data = {**given, **{rename.get(k, k): v for k, v in t.items()}}
         try:
-            nv = chain_nv(s.nominal_model or NOMINAL_MODEL, s.site)
+            return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": nv})
+        except ValidationError as exc:  # the first field's first error
+            err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
+        name = err["loc"][0]
+        hint = typing.get_type_hints(cls, include_extras=True)[name]
+        self.fail(f"{key}.{ {v: k for k, v in rename.items()}.get(name, name)}", _message(err, data.get(name), hint))
+
+    def study(self) -> Study:
+        s = self.read(Study, self.data.get("study"), "study")
+        if s.nominal_model is not None or s.site != Study.site:
+            try:
+                nv = chain_nv(s.nominal_model or NOMINAL_MODEL, s.site)
+            except ValueError as exc:
+                self.fail("study.nominal_model" if s.nominal_model else "study.site", f"is not a usable arm: {exc}")
+            self.fail("study.nominal_model", f"has {nv} hinge joints; a 6-D task needs at least 6", nv < TASK_DIM)
+            s = dataclasses.replace(s, nv=nv)
+        self.fail("study.duration", f"must span at least two control periods ({2 * s.dt} s), got {s.duration}",
+                  s.duration < 2 * s.dt)
+        try:
+            self.controller = s.controller()
         except ValueError as exc:
-            r.fail("study.nominal_model" if s.nominal_model else "study.site", f"is not a usable arm: {exc}")
-        r.fail_if(nv < TASK_DIM, "study.nominal_model", f"has {nv} hinge joints; a 6-D task needs at least 6")
-        s = dataclasses.replace(s, nv=nv)
-    r.fail_if(s.duration < 2 * s.dt, "study.duration",
-              f"must span at least two control periods ({2 * s.dt} s), got {s.duration}")
-    try:
-        s.controller()
-    except ValueError as exc:
-        r.fail("study", f"gives an invalid controller: {exc}")
-    return s
+            self.fail("study", f"gives an invalid controller: {exc}")
+        return s
 
-
-def _limits(r: TableReader, data: dict, study: Study) -> LimitSpec:
-    """[limits]: qd_max_deg, qdd_max_deg (nv values or one), or `file` (a limits JSON, relative to the
-    config). Default: eq. (24) for the Indy7; for another arm its <model>_limits.json if there is one."""
-    t = r.table(data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg", "file"))
-    r.fail_if("file" in t and len(t) > 1, "limits.file", "excludes qd_max_deg and qdd_max_deg: give one or the other")
-    path = r.value(File, t["file"], "limits.file") if "file" in t else None
-    if not t and study.nominal_model is not None:
-        beside = Path(study.nominal_model).with_name(Path(study.nominal_model).stem + "_limits.json")
-        path = str(beside) if beside.is_file() else None
-        r.fail_if(path is None and study.nv != len(LimitSpec.qd_max_deg), "limits",
-                  f"is required for a {study.nv}-joint arm (qd_max_deg, qdd_max_deg or file)")
-    if path is not None:
+    def limits(self, study: Study) -> LimitSpec:
+        """[limits]: qd_max_deg, qdd_max_deg (nv values or one), or `file` (a limits JSON, relative to the
+        config). Default: eq. (24) for the Indy7; for another arm its <model>_limits.json if there is one."""
+        t = self.table(self.data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg", "file"))
+        self.fail("limits.file", "excludes qd_max_deg and qdd_max_deg: give one or the other", "file" in t and len(t) > 1)
+        path = self.read(_LimitsFile, {"file": t["file"]}, "limits").file if "file" in t else None
+        if not t and study.nominal_model is not None:
+            beside = Path(study.nominal_model).with_name(Path(study.nominal_model).stem + "_limits.json")
+            path = str(beside) if beside.is_file() else None
+            self.fail("limits", f"is required for a {study.nv}-joint arm (qd_max_deg, qdd_max_deg or file)",
+                      path is None and study.nv != len(LimitSpec.qd_max_deg))
+        if path is None:
+            return self.read(LimitSpec, t, "limits", nv=study.nv)
         try:
             return LimitSpec(*read_limits_deg(path, study.nv))
         except ValueError as exc:
-            r.fail("limits.file", str(exc))
-    return r.read(LimitSpec, t, "limits", nv=study.nv)
+            self.fail("limits.file", str(exc))
 
-
-def _base(r: TableReader, data: dict, study: Study) -> BaseGains:
-    t = r.table(data.get("base"), "base", BaseGains)
-    r.fail_if("D" in t and "damping_ratio" in t, "base.D", "and 'base.damping_ratio' are exclusive: give one")
-    given = {"damping_ratio": None} if "D" in t else {}
-    if study.nv != len(BaseGains.Ka):
+    def base(self, study: Study) -> BaseGains:
+        t = self.table(self.data.get("base"), "base", BaseGains)
+        self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
         ka, kp, ki = nric_defaults(study.nv)
-        given.update(Ka=ka, Kp=kp, Ki=(ki,) * study.nv)
-    b = r.read(BaseGains, t, "base", nv=study.nv, **given)
-    try:
-        b.gains(study.dt, study.controller().impedance)
-    except ValueError as exc:
-        r.fail("base", f"gives invalid gains: {exc}")
-    return b
+        given = ({"damping_ratio": None} if "D" in t else {}) | (
+            dict(Ka=ka, Kp=kp, Ki=(ki,) * study.nv) if study.nv != len(BaseGains.Ka) else {})
+        b = self.read(BaseGains, t, "base", nv=study.nv, **given)
+        try:
+            b.gains(study.dt, self.controller.impedance)
+        except ValueError as exc:
+            self.fail("base", f"gives invalid gains: {exc}")
+        return b
 
+    def trajectories(self, key: str, seed: int, study: Study, payload=False) -> TrajectorySpec:
+        t = dict(self.table(self.data.get(key), key, ("builtin", "files", "random") + ("payload_kg",) * payload))
+        rt = self.table(t.pop("random"), f"{key}.random", ("n", "seed")) if "random" in t else None
+        t.update({f"random.{k}": v for k, v in (rt or {}).items()})
+        spec = self.read(TrajectorySpec, t, key, allowed=t, rename={"random.n": "random_n",
+                                                                    "random.seed": "random_seed"}, random_seed=seed)
+        self.fail(f"{key}.random.n", "is required (number of random singular paths)", rt is not None and "n" not in rt)
+        self.fail(key, "builtin and random paths are built on the Indy7's 6-joint singular postures; give files for "
+                  f"the {study.nv}-joint arm", study.nv != TASK_DIM and bool(spec.builtin or spec.random_n))
+        self.fail(f"{key}.payload_kg", "needs study.nric = true (the payload is the real plant's)",
+                  spec.payload_kg is not None and not study.nric)
+        self.fail(key, "selects no trajectory: give builtin, files or random", spec.count == 0)
+        return spec
 
-def _trajectories(r: TableReader, data: dict, key: str, seed: int, study: Study, payload=False) -> TrajectorySpec:
-    t = dict(r.table(data.get(key), key, ("builtin", "files", "random") + (("payload_kg",) if payload else ())))
-    rt = r.table(t.pop("random"), f"{key}.random", ("n", "seed")) if "random" in t else None
-    t.update({f"random.{k}": v for k, v in (rt or {}).items()})
-    spec = r.read(TrajectorySpec, t, key, allowed=t, rename={"random.n": "random_n", "random.seed": "random_seed"},
-                  random_seed=seed)
-    r.fail_if(rt is not None and "n" not in rt, f"{key}.random.n", "is required (number of random singular paths)")
-    r.fail_if(study.nv != TASK_DIM and bool(spec.builtin or spec.random_n), key, "builtin and random paths are built "
-              f"on the Indy7's 6-joint singular postures; give files for the {study.nv}-joint arm")
-    r.fail_if(spec.payload_kg is not None and not study.nric, f"{key}.payload_kg",
-              "needs study.nric = true (the payload is the real plant's)")
-    r.fail_if(spec.count == 0, key, "selects no trajectory: give builtin, files or random")
-    return spec
+    def axis(self, name: str, t, kind: str) -> Axis:
+        key = f"vary.{name}"
+        self.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})", name not in VARIABLES)
+        v = self.read(_Vary, t, key)
+        (lo, hi), zero = v.range, name in NONNEGATIVE and v.scale != "log"
+        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}", lo < 0 or lo == 0 and not zero)
+        self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
+                  name == "damping_ratio" and self.controller.impedance == "spd" and lo <= 1)
+        self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", v.points and kind != "grid")
+        return Axis(name, lo, hi, v.scale, v.points)
 
+    def design(self, study: Study) -> Design:
+        d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(), seed=study.seed)
+        vary, grid = self.data.get("vary", {}), d.kind == "grid"
+        self.fail("vary", "must be a non-empty table of [vary.<gain>] sections", not isinstance(vary, dict) or not vary)
+        axes = tuple(self.axis(name, v, d.kind) for name, v in vary.items())
+        missing = [ax.name for ax in axes if ax.points is None and d.points is None]
+        self.fail("design.n", "does not apply to a grid (its size is the product of the points)", grid and d.n is not None)
+        self.fail("design.points", f"is required for the grid axes {missing} (or give vary.<gain>.points)",
+                  grid and bool(missing))
+        self.fail("design.n", f"is required for a {d.kind} design (number of gain sets)", not grid and d.n is None)
+        self.fail("design.points", f"applies only to kind = 'grid', not '{d.kind}'", not grid and d.points is not None)
+        return dataclasses.replace(d, axes=axes)
 
-def _axis(r: TableReader, name: str, t, design_kind: str, impedance: str) -> Axis:
-    key = f"vary.{name}"
-    r.fail_if(name not in VARIABLES, key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})")
-    v = r.read(_Vary, t, key)
-    (lo, hi), log, rng = v.range, v.scale == "log", list(v.range)
-    r.fail_if(lo < 0 or (lo == 0 and (name not in _NONNEGATIVE or log)), f"{key}.range",
-              f"must be {'> 0' if log or name not in _NONNEGATIVE else '>= 0'}, got {rng}")
-    r.fail_if(name == "damping_ratio" and impedance == "spd" and lo <= 1, f"{key}.range",
-              f"must have lo > 1 for the stable PD (D > dt K), got {rng}")
-    r.fail_if(v.points is not None and design_kind != "grid", f"{key}.points",
-              f"applies only to design.kind = 'grid', not '{design_kind}'")
-    return Axis(name, lo, hi, v.scale, v.points)
-
-
-def _design(r: TableReader, data: dict, study: Study) -> Design:
-    d = r.read(Design, data.get("design"), "design", allowed=("kind", "n", "points", "seed"), axes=(), seed=study.seed)
-    vary = data.get("vary", {})
-    r.fail_if(not isinstance(vary, dict) or not vary, "vary", "must be a non-empty table of [vary.<gain>] sections")
-    axes = tuple(_axis(r, name, v, d.kind, study.controller().impedance) for name, v in vary.items())
-    grid, missing = d.kind == "grid", [ax.name for ax in axes if ax.points is None and d.points is None]
-    r.fail_if(grid and d.n is not None, "design.n", "does not apply to a grid (its size is the product of the points)")
-    r.fail_if(grid and bool(missing), "design.points",
-              f"is required for the grid axes {missing} (or give vary.<gain>.points)")
-    r.fail_if(not grid and d.n is None, "design.n", f"is required for a {d.kind} design (number of gain sets)")
-    r.fail_if(not grid and d.points is not None, "design.points", f"applies only to kind = 'grid', not '{d.kind}'")
-    return dataclasses.replace(d, axes=axes)
-
-
-def _models(r: TableReader, data: dict, study: Study) -> ModelVariants:
-    m = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
-    r.fail_if(m.apply_to == "real" and not study.nric, "models.apply_to",
-              "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)")
-    return m
-
-
-def _tune(r: TableReader, data: dict, study: Study) -> TuneSettings:
-    s, cc = r.read(TuneSettings, data.get("tune"), "tune"), study.controller()
-    r.fail_if("f_cut" in s.params and cc.saturation == "none", "tune.params",
-              f"includes f_cut but mode '{study.mode}' has no spring-force saturation")
-    r.fail_if(bool({"b0", "a"} & set(s.params)) and not cc.joint_damping, "tune.params",
-              f"includes b0/a but mode '{study.mode}' has no selective joint damping")
-    r.fail_if(s.line_search_paths != "batch" and not s.line_search, "tune.line_search_paths",
-              f"{s.line_search_paths!r} needs tune.line_search >= 1 (trials to judge)")
-    r.fail_if(s.line_search_keep_inside and not s.line_search, "tune.line_search_keep_inside",
-              "needs tune.line_search >= 1 (trials to judge)")
-    r.fail_if(s.descent == "common" and not s.tail_fraction > 0, "tune.descent",
-              '"common" descends the tracking term and the tail together: it needs tune.tail_fraction > 0')
-    return s
+    def tune(self, study: Study) -> TuneSettings:
+        s, cc = self.read(TuneSettings, self.data.get("tune"), "tune"), self.controller
+        for when, key, msg in (
+                ("f_cut" in s.params and cc.saturation == "none", "params",
+                 f"includes f_cut but mode '{study.mode}' has no spring-force saturation"),
+                ({"b0", "a"} & set(s.params) and not cc.joint_damping, "params",
+                 f"includes b0/a but mode '{study.mode}' has no selective joint damping"),
+                (s.line_search_paths != "batch" and not s.line_search, "line_search_paths",
+                 f"{s.line_search_paths!r} needs tune.line_search >= 1 (trials to judge)"),
+                (s.line_search_keep_inside and not s.line_search, "line_search_keep_inside",
+                 "needs tune.line_search >= 1 (trials to judge)"),
+                (s.descent == "common" and not s.tail_fraction > 0, "descent",
+                 '"common" descends the tracking term and the tail together: it needs tune.tail_fraction > 0')):
+            self.fail(f"tune.{key}", msg, when)
+        return s
 
 
 def parse_study_config(data: dict[str, Any], source: str = "<dict>",
                        base_dir: str | Path | None = None) -> SweepConfig | TuneConfig:
-    """Validate a parsed TOML document; relative file paths resolve against `base_dir`.
+    """Validate a parsed TOML document (a dict, named `source` in messages) into a `SweepConfig` or
+    `TuneConfig`; relative file paths resolve against `base_dir` (default: the working directory).
 
-    Args:
-      data: the parsed document (a dict).
-      source: its name in messages.
-      base_dir: folder for relative paths (default: the working directory).
-    Returns:
-      The `SweepConfig` or `TuneConfig`.
     Raises:
       ValueError: (one line, naming the source and field) for an invalid document.
     """
-    r = TableReader(source, Path(base_dir) if base_dir is not None else Path.cwd())
     if not isinstance(data, dict):
         raise ValueError(f"study config {source}: expected a table at top level")
-    is_tune = "tune" in data
+    r, is_tune = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd()), "tune" in data
     tables = ("study", "base", "limits") + (("tune", "train", "holdout") if is_tune else
                                             ("design", "vary", "trajectories", "models", "sweep"))
-    r.fail_if(is_tune and ("design" in data or "vary" in data), "tune",
-              "cannot be combined with [design]/[vary]: a file is either a sweep or a tuning study")
-    r.fail_if(not is_tune and "design" not in data, "design", "is required (a sweep), or give [tune] (a tuning study)")
+    r.fail("tune", "cannot be combined with [design]/[vary]: a file is either a sweep or a tuning study",
+           is_tune and ("design" in data or "vary" in data))
+    r.fail("design", "is required (a sweep), or give [tune] (a tuning study)", not is_tune and "design" not in data)
     for k in data:
-        r.fail_if(k not in tables, k, f"is unknown (expected one of: {', '.join(tables)})")
-    study = _study(r, data)
-    base, limits = _base(r, data, study), _limits(r, data, study)
+        r.fail(k, f"is unknown (expected one of: {', '.join(tables)})", k not in tables)
+    study = r.study()
+    base, limits = r.base(study), r.limits(study)
+    for k in ("train", "holdout") if is_tune else ("trajectories",):
+        r.fail(k, "is required: the trajectories to train on / to judge on" if is_tune else "is required", k not in data)
     if is_tune:
-        for k in ("train", "holdout"):
-            r.fail_if(k not in data, k, "is required: the trajectories to train on / to judge on")
-        return TuneConfig(study, base, limits, _tune(r, data, study),
-                          _trajectories(r, data, "train", study.seed, study, payload=True),
-                          _trajectories(r, data, "holdout", study.seed + 1, study, payload=True), source)
-    r.fail_if("trajectories" not in data, "trajectories", "is required")
+        return TuneConfig(study, base, limits, r.tune(study), r.trajectories("train", study.seed, study, payload=True),
+                          r.trajectories("holdout", study.seed + 1, study, payload=True), source)
     sweep = r.table(data.get("sweep"), "sweep", ("batch_size", "vector_width"))
-    return r.read(SweepConfig, sweep, "sweep", allowed=("batch_size", "vector_width"), study=study,
-                  base=base, limits=limits, design=_design(r, data, study),
-                  trajectories=_trajectories(r, data, "trajectories", study.seed, study),
-                  models=_models(r, data, study), source=source)
+    design, traj = r.design(study), r.trajectories("trajectories", study.seed, study)
+    models = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
+    r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)",
+           models.apply_to == "real" and not study.nric)
+    return r.read(SweepConfig, sweep, "sweep", ("batch_size", "vector_width"), study=study, base=base, limits=limits,
+                  design=design, trajectories=traj, models=models, source=source)
 
 
 def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:
@@ -202,10 +269,8 @@ def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:
 
 def as_config(config, kind: str) -> SweepConfig | TuneConfig:
     """A config object from a path, a dict or a config; ValueError if it is not of `kind`."""
-    if isinstance(config, (str, Path)):
-        config = load_study_config(config)
-    elif isinstance(config, dict):
-        config = parse_study_config(config)
+    config = load_study_config(config) if isinstance(config, (str, Path)) else (
+        parse_study_config(config) if isinstance(config, dict) else config)
     if getattr(config, "kind", None) != kind:
         raise ValueError(f"expected a {kind} study config, got {type(config).__name__}")
     return config
