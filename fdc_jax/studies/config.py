@@ -20,7 +20,7 @@ from pydantic import AfterValidator, AllowInfNan, BeforeValidator, Field, Strict
 from pydantic_core import PydanticCustomError
 
 from fdc_jax.control.config import ControllerConfig, DT, Governor, JERK_TIME, ModeName, Saturation, mode
-from fdc_jax.control.gains import F_CUT_DEFAULT, Gains, make_gains, PAPER_K, TASK_DIM
+from fdc_jax.control.gains import F_CUT_DEFAULT, Gains, make_gains, nric_defaults, PAPER_K, TASK_DIM
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, Limits, make_limits
 from fdc_jax.model.terms import Backend
 
@@ -80,6 +80,7 @@ Descent = Literal["joint", "common"]  # a step down L, or down the tracking term
 VARIABLES, TUNABLE, BUILTIN_PATHS = get_args(Variable), get_args(Tunable), get_args(BuiltinPath)
 LINE_SEARCH_PATHS, DESCENTS = get_args(LineSearchPaths), get_args(Descent)
 NONNEGATIVE = ("b0",)  # variables that may be 0; every other must stay > 0
+_KA, _KP, _KI = nric_defaults(TASK_DIM)  # eq. (25), the Indy7's NRIC gains
 
 # The field types of a TOML file: strict (no "1" for 1, no 1 for true), finite, bounded.
 Real = Annotated[float, Strict(), AllowInfNan(False)]
@@ -100,6 +101,7 @@ Payload = Annotated[tuple[NonNegative, ...], rule(lambda v: len(v) == 2 and v[0]
 @dataclasses.dataclass(frozen=True)
 class Study:
     """What is simulated: controller mode, timing, precision and models."""
+
     name: Text = "study"
     seed: Seed = 0  # seeds the design and the random trajectories unless they give their own
     mode: ModeName = ModeName.JD_CFS  # fdc_jax.control.config.mode name
@@ -129,6 +131,7 @@ class Study:
 @dataclasses.dataclass(frozen=True)
 class LimitSpec:
     """Eq. (3) limits in degrees (eq. (24) by default)."""
+
     qd_max_deg: JointLimits = PAPER_QD_MAX_DEG  # (nv,) [deg/s]
     qdd_max_deg: JointLimits = PAPER_QDD_MAX_DEG  # (nv,) [deg/s^2]
 
@@ -139,15 +142,16 @@ class LimitSpec:
 @dataclasses.dataclass(frozen=True)
 class BaseGains:
     """Arguments of `make_gains` for the gains a study does not vary (eqs. (23), (25) by default)."""
+
     K: TaskVector = tuple(float(k) for k in PAPER_K)  # (6,) [N/m] x3, [N m/rad] x3
     D: TaskVector | None = None  # (6,) [N s/m] x3, [N m s/rad] x3; or damping_ratio
     damping_ratio: Positive | None = 30.0  # r of D = r dt K
     b0: NonNegative = 50.0  # [N m s/rad]
     a: Positive = 1 / 25  # [m^3]
     f_cut: Positive = F_CUT_DEFAULT  # [N]
-    Ka: JointGains = (400.0,) * 4 + (600.0,) * 2  # [N m s/rad]
-    Kp: JointGains = (10.0,) * 4 + (20.0,) * 2  # [1/s]
-    Ki: JointGains = (8.0,) * 6  # [1/s^2]
+    Ka: JointGains = _KA  # [N m s/rad] (config_reader: nric_defaults(nv) for another arm)
+    Kp: JointGains = _KP  # [1/s]
+    Ki: JointGains = (_KI,) * TASK_DIM  # [1/s^2]
 
     def gains(self, dt: float = DT, impedance: str = "spd") -> Gains:
         return make_gains(self.K, self.D, damping_ratio=None if self.D is not None else self.damping_ratio,
@@ -158,6 +162,7 @@ class BaseGains:
 @dataclasses.dataclass(frozen=True)
 class Axis:
     """One varied gain: values from lo to hi on a linear or logarithmic scale."""
+
     name: Variable
     lo: Real
     hi: Real
@@ -174,6 +179,7 @@ class Axis:
 @dataclasses.dataclass(frozen=True)
 class Design:
     """How the gain sets are drawn: a full grid, uniform random or scrambled Sobol points."""
+
     kind: Literal["grid", "uniform", "sobol"]
     axes: tuple[Axis, ...]
     n: PositiveInt | None = None  # number of gain sets (uniform, sobol)
@@ -188,6 +194,7 @@ class Design:
 @dataclasses.dataclass(frozen=True)
 class TrajectorySpec:
     """Which trajectories: built-in singular paths, .npz files, random singular paths."""
+
     builtin: Annotated[tuple[BuiltinPath, ...], Say(f"must be a list of {', '.join(BUILTIN_PATHS)}"),
                        _unique("path")] = ()
     files: Annotated[tuple[Annotated[File, AfterValidator(_existing)], ...], Say("must be a list of file paths")] = ()
@@ -203,6 +210,7 @@ class TrajectorySpec:
 @dataclasses.dataclass(frozen=True)
 class ModelVariants:
     """Model variants, every combination of payload and inertia scale, applied to one model."""
+
     apply_to: Literal["nominal", "real"] = "nominal"  # the real one needs study.nric
     payload_kg: Annotated[tuple[NonNegative, ...], Field(min_length=1)] = ()  # () keeps the model's payload
     inertia_scale: Annotated[tuple[Positive, ...], Field(min_length=1)] = ()  # () keeps 1; scales masses, inertias
@@ -215,6 +223,7 @@ class ModelVariants:
 @dataclasses.dataclass(frozen=True)
 class TuneSettings:
     """Gradient tuning of log-parameters against the tracking loss and eq. (3)."""
+
     params: Annotated[tuple[Tunable, ...], Field(min_length=1), _unique("parameter"),
                       Say(f"must be a non-empty list of {', '.join(TUNABLE)}")] = ("f_cut", "b0", "a")  # in log space
     learning_rate: Positive = 0.05  # adam, on log-parameters
@@ -272,6 +281,7 @@ class _Hashed:
 @dataclasses.dataclass(frozen=True)
 class SweepConfig(_Hashed):
     """A gain sweep: design x trajectories x model variants."""
+
     study: Study
     base: BaseGains
     limits: LimitSpec
@@ -287,6 +297,7 @@ class SweepConfig(_Hashed):
 @dataclasses.dataclass(frozen=True)
 class TuneConfig(_Hashed):
     """A tuning study: optimise on `train`, judge on `holdout`."""
+
     study: Study
     base: BaseGains
     limits: LimitSpec

@@ -26,17 +26,17 @@ from fdc_jax.studies.config import (NONNEGATIVE, VARIABLES, Axis, BaseGains, Des
                                     Points, Real, Say, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig,
                                     TuneSettings, rule)
 
-_BOUNDS = {"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}
-_SIGNS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+_BOUNDS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
 _RANK = {"fdc": 1, **dict.fromkeys(_BOUNDS, 2), "too_short": 3}  # a field's type error first, then its rules
-_WORDS = {"finite_number": "be finite", "bool_type": "be true or false", "string_type": "be a string",
-          "float_type": "be a number", "int_type": "be an integer", "int_from_float": "be an integer",
-          "enum": "be a string", "literal_error": "be a string"}
+_WORDS = {"greater_than": "be > {gt:g}", "greater_than_equal": "be >= {ge:g}", "less_than": "be < {lt:g}",
+          "less_than_equal": "be <= {le:g}", "finite_number": "be finite", "bool_type": "be true or false",
+          "string_type": "be a string", "float_type": "be a number", "int_type": "be an integer",
+          "int_from_float": "be an integer", "enum": "be a string", "literal_error": "be a string"}
 
 
 def _message(err: dict, raw, t) -> str:
     """One pydantic error on a value `raw` of field type `t`, as the rest of the line after the key."""
-    meta, kind, ctx = [], err["type"], err.get("ctx") or {}
+    meta, kind = [], err["type"]
     while (origin := typing.get_origin(t)) in (Annotated, typing.Union, types.UnionType):  # to the base type
         meta += t.__metadata__ if origin is Annotated else ()
         t = t.__origin__ if origin is Annotated else next(a for a in typing.get_args(t) if a is not type(None))
@@ -48,13 +48,10 @@ def _message(err: dict, raw, t) -> str:
         return err["msg"]
     if kind == "missing":
         return "is required" + (f": {note}" if note else f": one of {', '.join(choices)}" if choices else "")
-    if say is not None:
-        return f"{say}, got {raw!r}"
+    if say is not None or kind == "too_short":
+        return "must not be empty" if say is None else f"{say}, got {raw!r}"
     if kind in _BOUNDS:
-        bound = _BOUNDS[kind]
-        return f"must be {_SIGNS[bound]} {ctx[bound]:g}{f' ({note})' if note else ''}, got {raw!r}"
-    if kind == "too_short":
-        return "must not be empty"
+        return f"must {_WORDS[kind].format(**err['ctx'])}{f' ({note})' if note else ''}, got {raw!r}"
     if kind in ("enum", "literal_error") and isinstance(raw, str) and choices:
         return f"must be one of {', '.join(choices)}, got {raw!r}"
     if kind in ("tuple_type", "list_type") or (len(err["loc"]) > 1 and kind != "finite_number"):
@@ -74,6 +71,7 @@ def _adapter(kind) -> TypeAdapter:
 @dataclasses.dataclass(frozen=True)
 class _Vary:
     """A [vary.<gain>] table as written; read into an `Axis`."""
+
     range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"), rule(lambda v: len(v) == 2, "must be [lo, hi], "
                      "got {}"), rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
     scale: Scale = "linear"
@@ -139,7 +137,8 @@ class _Reader:
         """[limits]: qd_max_deg, qdd_max_deg (nv values or one), or `file` (a limits JSON, relative to the
         config). Default: eq. (24) for the Indy7; for another arm its <model>_limits.json if there is one."""
         t = self.table(self.data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg", "file"))
-        self.fail("limits.file", "excludes qd_max_deg and qdd_max_deg: give one or the other", "file" in t and len(t) > 1)
+        self.fail("limits.file", "excludes qd_max_deg and qdd_max_deg: give one or the other",
+                  "file" in t and len(t) > 1)
         path = self.read(_LimitsFile, {"file": t["file"]}, "limits").file if "file" in t else None
         if not t and study.nominal_model is not None:
             beside = Path(study.nominal_model).with_name(Path(study.nominal_model).stem + "_limits.json")
@@ -156,10 +155,8 @@ class _Reader:
     def base(self, study: Study) -> BaseGains:
         t = self.table(self.data.get("base"), "base", BaseGains)
         self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
-        ka, kp, ki = nric_defaults(study.nv)
-        given = ({"damping_ratio": None} if "D" in t else {}) | (
-            dict(Ka=ka, Kp=kp, Ki=(ki,) * study.nv) if study.nv != len(BaseGains.Ka) else {})
-        b = self.read(BaseGains, t, "base", nv=study.nv, **given)
+        (ka, kp, ki), given = nric_defaults(study.nv), {"damping_ratio": None} if "D" in t else {}  # eq. (25) at nv 6
+        b = self.read(BaseGains, t, "base", nv=study.nv, Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
         try:
             b.gains(study.dt, self.controller.impedance)
         except ValueError as exc:
@@ -185,19 +182,22 @@ class _Reader:
         self.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})", name not in VARIABLES)
         v = self.read(_Vary, t, key)
         (lo, hi), zero = v.range, name in NONNEGATIVE and v.scale != "log"
-        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}", lo < 0 or lo == 0 and not zero)
+        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}",
+                  lo < 0 or lo == 0 and not zero)
         self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
                   name == "damping_ratio" and self.controller.impedance == "spd" and lo <= 1)
         self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", v.points and kind != "grid")
         return Axis(name, lo, hi, v.scale, v.points)
 
     def design(self, study: Study) -> Design:
-        d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(), seed=study.seed)
+        d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(),
+                      seed=study.seed)
         vary, grid = self.data.get("vary", {}), d.kind == "grid"
         self.fail("vary", "must be a non-empty table of [vary.<gain>] sections", not isinstance(vary, dict) or not vary)
         axes = tuple(self.axis(name, v, d.kind) for name, v in vary.items())
         missing = [ax.name for ax in axes if ax.points is None and d.points is None]
-        self.fail("design.n", "does not apply to a grid (its size is the product of the points)", grid and d.n is not None)
+        self.fail("design.n", "does not apply to a grid (its size is the product of the points)",
+                  grid and d.n is not None)
         self.fail("design.points", f"is required for the grid axes {missing} (or give vary.<gain>.points)",
                   grid and bool(missing))
         self.fail("design.n", f"is required for a {d.kind} design (number of gain sets)", not grid and d.n is None)
