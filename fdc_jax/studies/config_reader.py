@@ -90,10 +90,10 @@ class _Reader:
         self.data, self.source, self.base_dir = data, source, base_dir
 
     def fail(self, key: str, msg: str, when: bool = True):
-        """Raise the one-line error at `key` (if `when`)."""
+        """Raise the one-line error at `key` (if `when`): one line whatever the key or a path in it holds."""
         if when:
-            key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)  # one line, whatever the key holds
-            raise ValueError(f"study config {self.source}: key '{key}' {msg}")
+            line = f"study config {self.source}: key '{key}' {msg}"
+            raise ValueError("".join(c if c.isprintable() else repr(c)[1:-1] for c in line))
 
     def table(self, value, key: str, allowed) -> dict:
         """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""

@@ -101,3 +101,10 @@ def test_an_unusable_arm_names_the_site_and_the_model():
     with pytest.raises(ValueError, match=r"key 'study.site' is not a usable arm: model .*indy7.xml: no end-effector "
                                          r"site or body named 'nowhere'"):
         parse_study_config(_edit(SWEEP, {"study.site": "nowhere"}), source="a.toml")
+
+
+@pytest.mark.parametrize("edits", [{"study.nominal_model": "a\nb.xml"}, {"limits.file": "a\nb.json"}])
+def test_a_path_with_a_line_break_gets_a_one_line_error(tmp_path, edits):
+    with pytest.raises(ValueError) as info:
+        parse_study_config(_edit(SWEEP, edits), source="a.toml", base_dir=tmp_path)
+    assert "\n" not in str(info.value) and "a\\nb" in str(info.value)
