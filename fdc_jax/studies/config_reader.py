@@ -63,9 +63,7 @@ def _names(cls) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
 
-@functools.cache
-def _adapter(kind) -> TypeAdapter:
-    return TypeAdapter(kind)
+_adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built once
 
 
 @dataclasses.dataclass(frozen=True)
