@@ -291,6 +291,7 @@ class SweepConfig(_Hashed):
     batch_size: Annotated[PositiveInt | None, Auto] = None  # rows per batch and part file; None: the most that fit
     vector_width: PositiveInt | None = None  # rows vmapped together per device; None: the device's share
     source: str = "<dict>"
+
     kind = "sweep"
 
 
@@ -305,9 +306,11 @@ class TuneConfig(_Hashed):
     train: TrajectorySpec
     holdout: TrajectorySpec
     source: str = "<dict>"
+
     kind = "tune"
 
 
 def config_hash(cfg: _Hashed, extra: str = "") -> str:
-    """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()` and then `extra`."""
+    """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()` (the source path excluded; the
+    fields of `_LATER` left out while at their defaults) and then `extra`."""
     return hashlib.sha256((json.dumps(cfg.to_dict(), sort_keys=True, default=str) + extra).encode()).hexdigest()[:16]
