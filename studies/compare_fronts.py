@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -44,12 +43,8 @@ def main(argv=None) -> int:
     from fdc_jax.sim.trajectories import random_singular
     from fdc_jax.studies import compare_fronts as cf
     from fdc_jax.studies.hypervolume import REF_MARGIN, hypervolume
-    jax.config.update("jax_enable_x64", True)
-    if os.environ.get("FDC_JAX_CACHE_DIR"):  # compiled programs reused across runs, as the fdc-jax command does
-        jax.config.update("jax_compilation_cache_dir", os.environ["FDC_JAX_CACHE_DIR"])
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.copy(args.config, out / "config.toml")
+    from fdc_jax.studies.results import start_run
+    out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
     t_start = time.perf_counter()
     bench = cf.make_bench(cfg["duration"], cfg["dt"], cfg["batch"])
     paths = lambda seed, n: jax.tree_util.tree_map(jnp.asarray, random_singular(seed, n, duration=cfg["duration"]))

@@ -116,13 +116,10 @@ class Judge:
 Evaluator = Judge  # the name studies/compare_tuners.py has always used
 
 
-def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail_target=1.0):
-    """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
-    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess. With
-    tail_fraction alpha > 0, J += mu (CVaR_alpha(r) - tail_target)+, r_k = max(r_qd,k, r_qdd,k)
-    (10 where path k diverged), CVaR_alpha the mean of the worst ceil(alpha n) paths (as the
-    gradient tuner's tune.tail_fraction)."""
-    from fdc_jax.sim.metrics import cvar
+def path_terms(m, refs, tracking="ratio", margin=0.0):
+    """Each path's terms of J from metrics (N, n): tracking e_k, excess g_k over (1 - margin) x the
+    limits, both DIVERGED_COST where path k diverged or a term is not finite, and that mask (N, n).
+    J without its tail is the mean over the paths of e_k + mu g_k."""
     pos, rot = np.asarray(m.pos_err_rms_mm) / refs[0], np.asarray(m.rot_err_rms_deg) / refs[1]
     if tracking == "log":  # as fdc_jax.studies.tune (tune.tracking = "log")
         pos, rot = np.log(np.maximum(pos, 1e-9)), np.log(np.maximum(rot, 1e-9))
@@ -130,7 +127,17 @@ def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail
     r_qd, r_qdd = np.asarray(m.qd_ratio_max) / (1 - margin), np.asarray(m.qdd_ratio_max) / (1 - margin)
     g = np.maximum(r_qd - 1, 0) + np.maximum(r_qdd - 1, 0)
     bad = np.asarray(m.diverged) | ~np.isfinite(e) | ~np.isfinite(g)
-    e, g = np.where(bad, DIVERGED_COST, e), np.where(bad, DIVERGED_COST, g)
+    return np.where(bad, DIVERGED_COST, e), np.where(bad, DIVERGED_COST, g), bad
+
+
+def objective(m, refs, mu, tracking="ratio", margin=0.0, tail_fraction=0.0, tail_target=1.0):
+    """J per gain set (N,) from metrics (N, n): mean tracking + mu x mean per-path excess, the
+    excess over (1 - margin) x the limits (as tune.margin), and each set's worst excess. With
+    tail_fraction alpha > 0, J += mu (CVaR_alpha(r) - tail_target)+, r_k = max(r_qd,k, r_qdd,k)
+    (10 where path k diverged), CVaR_alpha the mean of the worst ceil(alpha n) paths (as the
+    gradient tuner's tune.tail_fraction)."""
+    from fdc_jax.sim.metrics import cvar
+    e, g, bad = path_terms(m, refs, tracking, margin)
     J = e.mean(axis=1) + mu * g.mean(axis=1)
     if tail_fraction > 0:
         r = np.where(bad, DIVERGED_COST, peak_ratios(m, margin))

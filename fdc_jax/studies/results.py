@@ -43,6 +43,24 @@ def device_label() -> str:
 
 
 
+def start_run(config: str | Path, out: str | Path, cache_dir: str | None = None) -> Path:
+    """A study driver's start: float64, XLA's persistent compilation cache in `cache_dir` (if
+    given; the drivers pass $FDC_JAX_CACHE_DIR, as the fdc-jax command does), the output folder
+    made and the config copied into it as config.toml.
+
+    Returns:
+      The output folder.
+    """
+    import shutil
+    jax.config.update("jax_enable_x64", True)
+    if cache_dir:
+        jax.config.update("jax_compilation_cache_dir", cache_dir)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copy(config, out / "config.toml")
+    return out
+
+
 def part_path(out: Path, batch: int) -> Path:
     """Where batch `batch`'s rows are stored.
 

@@ -57,9 +57,11 @@ def paper_gains() -> dict:
     return {k: float(getattr(g, k)) for k in PARAMS}
 
 
-def run_optuna(kind, ev, trajs, refs, cfg, seed, log=_quiet, box: dict = LOG_BOX, x0: dict | None = None):
+def run_optuna(kind, ev, trajs, refs, cfg, seed, log=_quiet, box: dict = LOG_BOX, x0: dict | None = None,
+               x0_first: bool = False):
     """Optuna's "tpe" or "cmaes" sampler through ask-and-tell, cfg["batch"] trials per judged batch,
-    cfg["n_trials"] in all: (theta, J, worst). CMA-ES starts from x0 (default: the paper's gains)."""
+    cfg["n_trials"] in all: (theta, J, worst). CMA-ES starts from x0 (default: the paper's gains),
+    its first trial; with x0_first, TPE's first trial is x0 too."""
     import optuna
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     x0 = paper_gains() if x0 is None else x0
@@ -72,6 +74,8 @@ def run_optuna(kind, ev, trajs, refs, cfg, seed, log=_quiet, box: dict = LOG_BOX
     study = optuna.create_study(sampler=sampler, direction="minimize")
     th_all, J_all, w_all = [], [], []
     sizes = [cfg["batch"]] * -(-cfg["n_trials"] // cfg["batch"])
+    if kind == "tpe" and x0_first:  # asked first, in the first batch
+        study.enqueue_trial(x0)
     if kind != "tpe":
         # CMA-ES learns its search space from completed trials: a first batch asked before any tell
         # would be sampled at random, x0 unused. So x0 is trial 0, told alone; then batches follow.
