@@ -60,21 +60,21 @@ def main(argv=None) -> int:
 
     t = time.perf_counter()
     thetas = np.vstack([cp.paper_theta()] + [p.theta for name in runs for p in runs[name]])
-    PJ, PI = cp.judge_paths(bench, thetas, held, refs)
+    PJ, PI, PE = cp.judge_paths(bench, thetas, held, refs)
     judge_s = time.perf_counter() - t
     S = len(cfg["seeds"])
-    J, inside = {cp.PAPER_ROW: PJ[:1]}, {cp.PAPER_ROW: PI[:1]}
-    for i, name in enumerate(runs):
-        J[name], inside[name] = PJ[1 + i * S:1 + (i + 1) * S], PI[1 + i * S:1 + (i + 1) * S]
-    rows = cp.paired_table(J, inside, runs, n_resamples=cfg["n_resamples"])
+    rows_of = lambda A: {cp.PAPER_ROW: A[:1], **{n: A[1 + i * S:1 + (i + 1) * S] for i, n in enumerate(runs)}}
+    J, inside, err = rows_of(PJ), rows_of(PI), rows_of(PE)
+    rows = cp.paired_table(J, inside, runs, n_resamples=cfg["n_resamples"], err=err)
 
     picks = [{"contestant": name, "seed": seed, **dict(zip(PARAMS, np.exp(p.theta).tolist())),
               "train_J": p.train_J, "heldout_J": float(J[name][s].mean()), "inside": float(inside[name][s].mean()),
+              "err_mm": float(np.nanmean(err[name][s])),
               "evals": p.evals, "seconds": p.seconds, "trials": p.trials, "steps": p.steps}
              for name in runs for s, (seed, p) in enumerate(zip(cfg["seeds"], runs[name]))]
     pd.DataFrame(picks).to_csv(out / "picks.csv", index=False)
     long = [{"contestant": name, "seed": (cfg["seeds"][s] if name != cp.PAPER_ROW else None), "path": k,
-             "J": float(J[name][s, k]), "inside": bool(inside[name][s, k])}
+             "J": float(J[name][s, k]), "inside": bool(inside[name][s, k]), "err_mm": float(err[name][s, k])}
             for name in J for s in range(len(J[name])) for k in range(J[name].shape[1])]
     pd.DataFrame(long).to_csv(out / "heldout_paths.csv", index=False)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()

@@ -214,7 +214,7 @@ def run_sampler(bench: SingleBench, trajs, refs, budget: int, seed: int, kind: s
     """Optuna's "tpe" or "cmaes" (`samplers.run_optuna`), `budget` trials, the paper's gains first."""
     t0 = time.perf_counter()
     ev = lambda th, tr: bench.metrics(th, tr)
-    cfg = {"mu": bench.mu, "batch": bench.batch, "n_trials": budget}
+    cfg = {"mu": bench.mu, "batch": bench.batch, "n_trials": budget, "tracking": bench.tracking}  # J as the bench's
     th, J, _ = run_optuna(kind, ev, trajs, refs, cfg, seed, box=bench.box, x0=paper_gains(), x0_first=True)
     return _best(th, J, t0, len(th))
 
@@ -269,26 +269,32 @@ def run_contestant(name: str, bench: SingleBench, trajs, refs, budget: int, seed
     raise ValueError(f"contestant must be one of {list(CONTESTANTS)}, got {name!r}")
 
 
-def judge_paths(bench: SingleBench, thetas: np.ndarray, held, refs) -> tuple[np.ndarray, np.ndarray]:
-    """Each gain row's J term e_k + mu g_k and inside flag on every held-out path, both (N, n)."""
+def judge_paths(bench: SingleBench, thetas: np.ndarray, held, refs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each gain row's J term e_k + mu g_k, inside flag (1 or 0) and RMS position error [mm] (NaN
+    where the path diverged) on every held-out path, each (N, n)."""
     from fdc_jax.sim.metrics import within_limits
     m = bench.metrics(thetas, held)
-    inside = np.asarray(within_limits(np.asarray(m.diverged), np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)))
-    return bench.path_J(m, refs), inside.astype(float)
+    div = np.asarray(m.diverged)
+    inside = np.asarray(within_limits(div, np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max)))
+    return bench.path_J(m, refs), inside.astype(float), np.where(div, np.nan, np.asarray(m.pos_err_rms_mm))
 
 
-def paired_table(J: dict, inside: dict, runs: dict, level: float = 0.95, n_resamples: int = 10_000) -> list[dict]:
+def paired_table(J: dict, inside: dict, runs: dict, level: float = 0.95, n_resamples: int = 10_000,
+                 err: dict | None = None) -> list[dict]:
     """One row per contestant and one for the paper's gains: held-out J, its paired difference to the
     paper's gains and to the best other contestant, the fraction inside and its paired difference
-    to the paper's, each a mean with its crossed bootstrap interval over seeds and paths; the
-    evaluations and wall seconds charged (mean and range over seeds).
+    to the paper's (and with `err` the position error and its), each a mean with its crossed
+    bootstrap interval over seeds and paths; the evaluations and wall seconds charged (range and
+    mean over seeds).
 
     Args:
       J: {name: (S, P) held-out per-path J of each seed's pick}, with PAPER_ROW (1, P).
       inside: the same for the inside flags.
       runs: {name: [Pick per seed]}.
+      err: the same for the RMS position errors [mm]; a contestant with a diverged path (NaN) gets None.
     """
     iv = lambda x: bootstrap_mean(x, level, n_resamples)
+    ivn = lambda x: iv(x) if np.all(np.isfinite(x)) else None
     ref_J, ref_in = J[PAPER_ROW][0], inside[PAPER_ROW][0]
     names = [n for n in J if n != PAPER_ROW]
     order = sorted(names, key=lambda n: float(np.mean(J[n])))
@@ -296,6 +302,10 @@ def paired_table(J: dict, inside: dict, runs: dict, level: float = 0.95, n_resam
     for name in [PAPER_ROW] + names:
         j, ins = J[name], inside[name]
         row = {"contestant": name, "heldout_J": iv(j), "inside": iv(ins)}
+        if err is not None:
+            row["err_mm"] = ivn(err[name])
+            if name != PAPER_ROW:
+                row["derr_vs_paper"] = ivn(err[name] - err[PAPER_ROW])
         if name != PAPER_ROW:
             other = order[1] if name == order[0] and len(order) > 1 else order[0]
             row.update(dJ_vs_paper=iv(j - ref_J[None]), dinside_vs_paper=iv(ins - ref_in[None]),
@@ -315,16 +325,21 @@ def markdown(rows: list[dict]) -> str:
     """The table of `paired_table` as Markdown: each interval as mean [lo, hi]."""
     f = lambda v, d=4: "" if v is None else f"{v.mean:+.{d}f} [{v.lo:+.{d}f}, {v.hi:+.{d}f}]"
     g = lambda v: "" if v is None else f"{v.mean:.4f} [{v.lo:.4f}, {v.hi:.4f}]"
+    e = lambda r, k: "" if k not in r else (f(r[k], 2) if k.startswith("d") else
+                                             ("" if r[k] is None else f"{r[k].mean:.2f} [{r[k].lo:.2f}, {r[k].hi:.2f}]"))
     head = ("| contestant | held-out J | dJ vs paper's gains | dJ vs best other (which) | inside | "
-            "d inside vs paper's | evaluations charged | wall s (mean, range) | picks = paper's |")
-    lines = [head, "|" + "---|" * 9]
+            "d inside vs paper's | error [mm] | d error vs paper's [mm] | evaluations charged | "
+            "wall s (mean, range) | picks = paper's |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         if r["contestant"] == PAPER_ROW:
-            lines.append(f"| {PAPER_ROW} | {g(r['heldout_J'])} | 0 | | {g(r['inside'])} | 0 | 1 | 0 | |")
+            lines.append(f"| {PAPER_ROW} | {g(r['heldout_J'])} | 0 | | {g(r['inside'])} | 0 | {e(r, 'err_mm')} | 0 "
+                         f"| 1 | 0 | |")
             continue
         n = len(r["steps"])
         lines.append(f"| {r['contestant']} | {g(r['heldout_J'])} | {f(r['dJ_vs_paper'])} | "
                      f"{f(r['dJ_vs_best'])} ({r['vs_best']}) | {g(r['inside'])} | {f(r['dinside_vs_paper'], 3)} | "
+                     f"{e(r, 'err_mm')} | {e(r, 'derr_vs_paper')} | "
                      f"{r['evals'][0]:.0f}-{r['evals'][1]:.0f} | {r['seconds'][1]:.1f} "
                      f"({r['seconds'][0]:.1f}-{r['seconds'][2]:.1f}) | {r['returned_paper']} of {n} |")
     return "\n".join(lines) + "\n"

@@ -31,13 +31,15 @@ def test_paired_table_differences_and_best_other():
     J = {cp.PAPER_ROW: paper, "a": np.repeat(paper - 0.5, 3, axis=0), "b": paper + rng.normal(0.2, 0.01, (3, 30))}
     inside = {cp.PAPER_ROW: np.ones((1, 30)), "a": np.ones((3, 30)), "b": np.zeros((3, 30))}
     runs = {"a": [_pick(cp.paper_theta())] * 3, "b": [_pick(cp.paper_theta() + 0.1, steps=2)] * 3}
-    rows = {r["contestant"]: r for r in cp.paired_table(J, inside, runs, n_resamples=500)}
+    err = {cp.PAPER_ROW: paper * 0 + 20.0, "a": np.full((3, 30), 19.0), "b": np.full((3, 30), np.nan)}
+    rows = {r["contestant"]: r for r in cp.paired_table(J, inside, runs, n_resamples=500, err=err)}
     a, b = rows["a"], rows["b"]
     assert a["dJ_vs_paper"] == pytest.approx((-0.5, -0.5, -0.5), abs=1e-12)  # a constant difference: a point
     assert a["vs_best"] == "b" and b["vs_best"] == "a"  # the best is compared with the runner-up
     assert b["dJ_vs_best"].mean == pytest.approx(0.7, abs=0.01) and b["dJ_vs_best"].lo > 0.6
     assert b["dinside_vs_paper"].mean == pytest.approx(-1.0)
     assert a["returned_paper"] == 3 and b["returned_paper"] == 0
+    assert a["derr_vs_paper"].mean == pytest.approx(-1.0) and b["err_mm"] is None  # a diverged path: no interval
     assert "| a |" in cp.markdown(list(rows.values()))
 
 
@@ -49,7 +51,7 @@ def test_every_contestant_starts_at_the_paper_gains_and_keeps_its_budget():
     import jax
     from fdc_jax.studies.judge import tracking_refs
     with jax.enable_x64(True):
-        bench = cp.make_single_bench(0.05, 0.0005, 4, 2, cp.centred_box(1.0), 1.0, 100.0, 0.1)
+        bench = cp.make_single_bench(0.05, 0.0005, 4, 2, cp.centred_box(1.0), 1.0, 100.0, 0.1, tracking="log")
         trajs = cp.path_set(3, 3, 0.05)
         train = jax.tree_util.tree_map(lambda x: x[:2], trajs)
         refs = tracking_refs(bench.metrics(cp.paper_theta()[None], train))
@@ -59,12 +61,13 @@ def test_every_contestant_starts_at_the_paper_gains_and_keeps_its_budget():
         for name in cp.CONTESTANTS:
             p = cp.run_contestant(name, bench, train, refs, 8, 0, price)
             assert p.train_J <= J0 + 1e-12, name
+            assert p.train_J == pytest.approx(float(bench.evaluate(p.theta[None], train, refs)[0]), rel=1e-12), name
             if name == "gradient":
                 assert p.steps >= 1 and p.trials == p.steps + 1 and p.evals > p.trials
             else:
                 assert p.trials == 8 and p.evals == 8
         th = np.vstack([cp.paper_theta(), cp.paper_theta() + 0.3])
-        whole, _ = cp.judge_paths(bench, th, trajs, refs)  # 3 paths in chunks of 2, the last padded
+        whole = cp.judge_paths(bench, th, trajs, refs)[0]  # 3 paths in chunks of 2, the last padded
         one = np.hstack([cp.judge_paths(bench, th, jax.tree_util.tree_map(lambda x: x[k:k + 1], trajs), refs)[0]
                          for k in range(3)])
         np.testing.assert_allclose(whole, one, rtol=1e-12)
