@@ -86,3 +86,24 @@ def test_config_check_names_the_field():
             cp.check_config({**good, **change})
     with pytest.raises(ValueError, match="missing keys"):
         cp.check_config({k: v for k, v in good.items() if k != "mu"})
+
+
+def test_tpe_asks_the_paper_gains_first_when_told():
+    """samplers.run_optuna(x0_first=True): TPE's first trial is x0 (here the paper's gains), and not without it."""
+    from typing import NamedTuple
+    from fdc_jax.studies.samplers import LOG_BOX, run_optuna
+
+    class M(NamedTuple):  # the metrics fields J reads, (N, 1)
+        pos_err_rms_mm: np.ndarray
+        rot_err_rms_deg: np.ndarray
+        qd_ratio_max: np.ndarray
+        qdd_ratio_max: np.ndarray
+        diverged: np.ndarray
+
+    ev = lambda th, _: M(np.exp(th[:, :1]), np.ones((len(th), 1)), np.zeros((len(th), 1)), np.zeros((len(th), 1)),
+                         np.zeros((len(th), 1), bool))
+    cfg = {"mu": 1.0, "batch": 4, "n_trials": 8}
+    first = run_optuna("tpe", ev, None, (1.0, 1.0), cfg, 0, box=LOG_BOX, x0=paper_gains(), x0_first=True)[0][0]
+    plain = run_optuna("tpe", ev, None, (1.0, 1.0), cfg, 0, box=LOG_BOX, x0=paper_gains())[0][0]
+    np.testing.assert_allclose(first, cp.paper_theta(), rtol=1e-12)
+    assert not np.allclose(plain, cp.paper_theta())
