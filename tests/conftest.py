@@ -64,7 +64,7 @@ SHARED_GROUPS = {"control/test_constraint.py": "control/hard_cases", "control/te
 # The files that load Pinocchio (the peers extra) run as one work unit, dealt last: XLA's CPU compiler
 # has crashed in worker processes that had Pinocchio's libraries loaded and went on compiling.
 PINOCCHIO_FILES = ("model/test_pinocchio_model.py", "control/test_qp_peers.py", "control/test_peer_pinocchio.py",
-                   "control/test_peers_cli.py", "test_ci.py")
+                   "control/test_peers_cli.py", "control/test_qp_peers_real.py", "test_ci.py")
 SHARED_GROUPS.update({rel: "pinocchio" for rel in PINOCCHIO_FILES})
 LAST = -10**6  # the weight that deals a group after every other
 

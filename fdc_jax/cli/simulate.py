@@ -18,11 +18,12 @@ from fdc_jax.sim.metrics import to_dict
 
 
 def _simulate_qp_peer(name, nominal, traj, limits, real):
-    """The limits-aware QP peers ("qp": JAX, "pink": Pink), keeping the judged limits."""
+    """The limits-aware QP peers ("qp": JAX, "pink": Pink), keeping the judged limits; on a real
+    plant followed through NRIC with FDC's NRIC gains for the arm (`fdc_jax.studies.peer_gains`)."""
     from fdc_jax.control.baselines.pink_ik import pink_available
-    from fdc_jax.control.baselines.qp_ik import make_qp_gains
     from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit
-    gains = make_qp_gains(limits, nominal)
+    from fdc_jax.studies.peer_gains import qp_peer_gains
+    gains = qp_peer_gains(limits, nominal, real=real is not None)
     if name == "qp":
         return simulate_qp_jit(nominal, gains, traj, limits, real=real)
     why = pink_available()
@@ -118,6 +119,9 @@ def run_simulate(args) -> int:
                                                  real=real if args.nric else None)
         label = args.controller + (" + real plant" if args.nric else "")
         gains_source = "the baseline's documented defaults"
+        if args.controller in baselines.QP_PEERS:
+            gains_source = "the QP peer's defaults at 0.95 x the limits" + \
+                ("; NRIC: FDC's gains for the arm and limits" if args.nric else "")
     result = {"controller": label, "trajectory": str(args.trajectory), "steps": int(traj.t.shape[0]),
               "model": nominal.path, "site": nominal.site, "nv": nominal.nv, "limits": limits_source,
               "gains": gains_source,

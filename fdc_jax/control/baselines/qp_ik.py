@@ -96,7 +96,8 @@ def joint_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 def make_qp_gains(limits: Limits, robot: Robot, margin: float = QP_MARGIN, gain=QP_GAIN,
                   position_cost=QP_POSITION_COST, orientation_cost=QP_ORIENTATION_COST, damping=QP_DAMPING,
-                  config_gain=QP_CONFIG_GAIN, posture_cost=QP_POSTURE_COST, dt: float = DT) -> QPGains:
+                  config_gain=QP_CONFIG_GAIN, posture_cost=QP_POSTURE_COST, dt: float = DT,
+                  nric: tuple | None = None) -> QPGains:
     """Validated `QPGains`: the QP keeps margin x `limits` and `robot`'s joint ranges.
 
     Args:
@@ -110,6 +111,9 @@ def make_qp_gains(limits: Limits, robot: Robot, margin: float = QP_MARGIN, gain=
       config_gain: configuration-limit gain, in (0, 1].
       posture_cost: posture-task cost for nv > 6, >= 0.
       dt: control period [s] (the posture gain is dt * NULL_GAIN).
+      nric: (Ka, Kp, Ki) of eq. (6), each (nv,) or one value, for following the reference on a
+        real plant; None: `nric_defaults(nv)` (eq. (25) on a 6-joint arm). On another arm pass
+        the NRIC gains FDC follows its nominal plant with (`fdc_jax.studies.peer_gains`).
 
     Returns:
       The `QPGains`.
@@ -124,7 +128,7 @@ def make_qp_gains(limits: Limits, robot: Robot, margin: float = QP_MARGIN, gain=
         if not 0 < float(v) <= 1:
             raise ValueError(f"gain '{name}' must be in (0, 1], got {v}")
     lo, hi = joint_ranges(robot)
-    ka, kp, ki = nric_defaults(nv)
+    ka, kp, ki = nric_defaults(nv) if nric is None else nric
     return QPGains(qd_max=margin * limits.qd_max, qdd_max=margin * limits.qdd_max, q_min=jnp.asarray(lo),
                    q_max=jnp.asarray(hi), gain=_vec("gain", gain, None),
                    cost=jnp.concatenate([_vec("position_cost", position_cost, 3), _vec("orientation_cost", orientation_cost, 3)]),
