@@ -1,12 +1,16 @@
 """FDC (governor) beside its peers on random singular crossings of the Indy7, UR5e and Panda.
 
-    python studies/peers_compare.py [--paths 1] [--arms indy7,ur5e,panda] [--kinds wrist,elbow,shoulder] [--out DIR]
+    python studies/peers_compare.py [--paths 1] [--arms indy7,ur5e,panda] [--kinds wrist,elbow,shoulder]
+                                    [--plant nominal|real] [--out DIR]
 
 Per arm, kind and speed (one pass of 1.0, 0.6 or 0.3 s in 1.2 s), `--paths` `singular_line`s through
 singular postures of the models' comments (Indy7: its random family's), at 0.5x and 1x the arm's
-limits, nominal plant. FDC: `recommendation` for the limits (JD+CFS, governor "clip", margin 0.95);
-QP peers: 0.95 x the same limits. Wall per path: a vmapped batch / its size, compile apart; Pink
-path by path (Python loop plus replay)."""
+limits, on the nominal plant or (`--plant real`) on the arm's real plant (`real_plant_for`: the Indy7's
+models/indy7_real.xml, a derived one elsewhere) driven through NRIC toward each controller's joint
+reference (FDC's: its nominal robot). FDC: `recommendation` for the limits (JD+CFS, governor "clip",
+margin 0.95); QP peers: 0.95 x the same limits, on the real plant FDC's NRIC gains (`qp_peer_gains`);
+the other peers their documented gains for the plant. Wall per path: a vmapped batch / its size,
+compile apart; Pink path by path (Python loop plus replay)."""
 
 import argparse
 import json
@@ -16,8 +20,9 @@ import jax
 import numpy as np
 jax.config.update("jax_enable_x64", True)
 from fdc_jax.control import baselines as B  # noqa: E402
-from fdc_jax.control.baselines.qp_ik import joint_ranges, make_qp_gains  # noqa: E402
+from fdc_jax.control.baselines.qp_ik import joint_ranges  # noqa: E402
 from fdc_jax.control.limits import load_limits, paper_limits  # noqa: E402
+from fdc_jax.model.real_plant import real_plant_for  # noqa: E402
 from fdc_jax.model.robot import MODELS_DIR, load_robot  # noqa: E402
 from fdc_jax.model.terms import robot_terms  # noqa: E402
 from fdc_jax.sim.metrics import within_limits  # noqa: E402
@@ -25,6 +30,7 @@ from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp  # noqa: E402
 from fdc_jax.sim.rollout import simulate, simulate_baseline  # noqa: E402
 from fdc_jax.sim.trajectories import (KINDS, SingularSpec, nonsingular, random_singular_specs,  # noqa: E402
                                      singular_line, stack)
+from fdc_jax.studies.peer_gains import qp_peer_gains  # noqa: E402
 from fdc_jax.studies.recommended import recommendation  # noqa: E402
 
 DT, DURATION, MOVES, SCALES = 5e-4, 1.2, (1.0, 0.6, 0.3), (0.5, 1.0)  # [s], [s], [s] per pass, x limits
@@ -83,8 +89,9 @@ def crossings(arm, robot, kinds, n, rng):
     return out
 
 
-def run_arm(arm, n, rng, names, kinds):
+def run_arm(arm, n, rng, names, kinds, plant="nominal"):
     robot = load_robot(MODELS_DIR / f"{arm}.xml")
+    real = real_plant_for(robot)[0] if plant == "real" else None
     base = paper_limits() if arm == "indy7" else load_limits(MODELS_DIR / f"{arm}_limits.json", nv=robot.nv)
     paths = crossings(arm, robot, [k for k in kinds if k in ("none", *(POSTURES.get(arm) or KINDS))], n, rng)
     trajs = stack([p[2] for p in paths for _ in SCALES])
@@ -94,20 +101,22 @@ def run_arm(arm, n, rng, names, kinds):
         if name == "fdc+governor":
             recs = [recommendation(x, robot) for x in lims]
             g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[r.gains for r in recs])
-            f = jax.vmap(lambda g, tr, li: simulate(robot, g, tr, recs[0].config, li, decimation=T)[0])
+            config = recs[0].config.replace(nric=real is not None)
+            f = jax.vmap(lambda g, tr, li: simulate(robot, g, tr, config, li, real=real, decimation=T)[0])
         elif name == "qp":
-            g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[make_qp_gains(x, robot) for x in lims])
-            f = jax.vmap(lambda g, tr, li: simulate_qp(robot, g, tr, li, decimation=T)[0])
+            g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[qp_peer_gains(x, robot, real is not None) for x in lims])
+            f = jax.vmap(lambda g, tr, li: simulate_qp(robot, g, tr, li, real=real, decimation=T)[0])
         elif name != "pink":
-            g0 = B.default_gains(name, plant="nominal", robot=robot)
+            g0 = B.default_gains(name, plant=plant, robot=robot)
             g = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (b,) + np.shape(x)), g0)
-            f = jax.vmap(lambda g, tr, li, nm=name: simulate_baseline(nm, robot, g, tr, li, decimation=T)[0])
+            f = jax.vmap(lambda g, tr, li, nm=name: simulate_baseline(nm, robot, g, tr, li, real=real, decimation=T)[0])
         if name == "pink":
             ms, wall, comp = [], 0.0, 0.0
             for i, x in enumerate(lims):
                 tr = jax.tree_util.tree_map(lambda a: a[i], trajs)
                 t = time.perf_counter()
-                ms.append(jax.device_get(simulate_pink(robot, make_qp_gains(x, robot), tr, x, decimation=T)[0]))
+                gx = qp_peer_gains(x, robot, real is not None)
+                ms.append(jax.device_get(simulate_pink(robot, gx, tr, x, real=real, decimation=T)[0]))
                 (comp := comp + (time.perf_counter() - t)) if i == 0 else (wall := wall + time.perf_counter() - t)
             m = jax.tree_util.tree_map(lambda *x: np.stack(x), *ms)
             per_path = wall / max(b - 1, 1)
@@ -119,13 +128,13 @@ def run_arm(arm, n, rng, names, kinds):
             per_path = (time.perf_counter() - t) / b
         inside = within_limits((m := jax.device_get(m)).diverged, m.qd_ratio_max, m.qdd_ratio_max)
         for i, (kind, t_move, _) in enumerate(p for p in paths for _ in SCALES):
-            rows.append(dict(arm=arm, controller=name, kind=kind, t_move_s=t_move, scale=SCALES[i % len(SCALES)],
+            rows.append(dict(arm=arm, plant=plant, controller=name, kind=kind, t_move_s=t_move, scale=SCALES[i % len(SCALES)],
                              inside=bool(inside[i]), diverged=bool(m.diverged[i]),
                              pos_mean_mm=float(m.pos_err_mean_mm[i]), pos_max_mm=float(m.pos_err_max_mm[i]),
                              rot_mean_deg=float(m.rot_err_mean_deg[i]), time_outside_s=float(m.time_outside_s[i]),
                              peak_ratio=float(max(m.qd_ratio_max[i], m.qdd_ratio_max[i])),
                              wall_per_path_s=per_path, compile_s=comp))
-        print(f"{arm} {name}: {inside.mean():.0%} inside, {np.mean(m.pos_err_mean_mm):.2f} mm mean, "
+        print(f"{arm} {plant} {name}: {inside.mean():.0%} inside, {np.mean(m.pos_err_mean_mm):.2f} mm mean, "
               f"{per_path * 1e3:.1f} ms/path (compile {comp:.0f} s)", flush=True)
     return rows
 
@@ -134,14 +143,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for flag, default in (("--paths", 1), ("--seed", 0), ("--arms", "indy7,ur5e,panda"), ("--out", "studies/results/peers"),
                           ("--kinds", "wrist,elbow,shoulder"),  # "none": away from singularities
+                          ("--plant", "nominal"),  # "real": the arm's real plant through NRIC
                           ("--controllers", "fdc+governor,qp,pink,dls,dls_adaptive,jt,hinf")):
         ap.add_argument(flag, type=type(default), default=default)
     a = ap.parse_args(argv)
+    if a.plant not in B.PLANTS:
+        ap.error(f"--plant must be one of {', '.join(B.PLANTS)}, got {a.plant!r}")
     (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
     rows = []
     for arm in a.arms.split(","):  # one stream per arm: --arms X alone draws the same paths for X
         rng = np.random.default_rng([a.seed, sum(map(ord, arm))])
-        rows += run_arm(arm, a.paths, rng, a.controllers.split(","), a.kinds.split(","))
+        rows += run_arm(arm, a.paths, rng, a.controllers.split(","), a.kinds.split(","), a.plant)
         (out / "rows.json").write_text(json.dumps(rows, indent=1) + "\n")  # after each arm: partial results survive
     print(f"wrote {out / 'rows.json'}: {len(rows)} rows")
 
