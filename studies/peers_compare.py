@@ -10,7 +10,7 @@ models/indy7_real.xml, a derived one elsewhere) driven through NRIC toward each 
 reference (FDC's: its nominal robot). FDC: `recommendation` for the limits (JD+CFS, governor "clip",
 margin 0.95); QP peers: 0.95 x the same limits, on the real plant FDC's NRIC gains (`qp_peer_gains`);
 the other peers their documented gains for the plant. Wall per path: a vmapped batch / its size,
-compile apart; Pink path by path (Python loop plus replay)."""
+compile apart; Pink and Drake path by path (Python loop plus replay)."""
 
 import argparse
 import json
@@ -26,7 +26,7 @@ from fdc_jax.model.real_plant import real_plant_for  # noqa: E402
 from fdc_jax.model.robot import MODELS_DIR, load_robot  # noqa: E402
 from fdc_jax.model.terms import robot_terms  # noqa: E402
 from fdc_jax.sim.metrics import within_limits  # noqa: E402
-from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp  # noqa: E402
+from fdc_jax.sim.qp_peers import simulate_qp, simulate_recorded  # noqa: E402
 from fdc_jax.sim.rollout import simulate, simulate_baseline  # noqa: E402
 from fdc_jax.sim.trajectories import (KINDS, SingularSpec, nonsingular, random_singular_specs,  # noqa: E402
                                      singular_line, stack)
@@ -106,17 +106,17 @@ def run_arm(arm, n, rng, names, kinds, plant="nominal"):
         elif name == "qp":
             g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[qp_peer_gains(x, robot, real is not None) for x in lims])
             f = jax.vmap(lambda g, tr, li: simulate_qp(robot, g, tr, li, real=real, decimation=T)[0])
-        elif name != "pink":
+        elif name not in ("pink", "drake"):
             g0 = B.default_gains(name, plant=plant, robot=robot)
             g = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (b,) + np.shape(x)), g0)
             f = jax.vmap(lambda g, tr, li, nm=name: simulate_baseline(nm, robot, g, tr, li, real=real, decimation=T)[0])
-        if name == "pink":
+        if name in ("pink", "drake"):  # a Python loop per path, then the jitted replay
             ms, wall, comp = [], 0.0, 0.0
             for i, x in enumerate(lims):
                 tr = jax.tree_util.tree_map(lambda a: a[i], trajs)
                 t = time.perf_counter()
                 gx = qp_peer_gains(x, robot, real is not None)
-                ms.append(jax.device_get(simulate_pink(robot, gx, tr, x, real=real, decimation=T)[0]))
+                ms.append(jax.device_get(simulate_recorded(name, robot, gx, tr, x, real=real, decimation=T)[0]))
                 (comp := comp + (time.perf_counter() - t)) if i == 0 else (wall := wall + time.perf_counter() - t)
             m = jax.tree_util.tree_map(lambda *x: np.stack(x), *ms)
             per_path = wall / max(b - 1, 1)

@@ -61,10 +61,12 @@ LONGEST_FILES = {
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
 SHARED_GROUPS = {"control/test_constraint.py": "control/hard_cases", "control/test_governor.py": "control/hard_cases"}
-# The files that load Pinocchio (the peers extra) run as one work unit, dealt last: XLA's CPU compiler
-# has crashed in worker processes that had Pinocchio's libraries loaded and went on compiling.
+# The files that load Pinocchio (the peers extra) or Drake (the drake extra) run as one work unit, dealt
+# last: XLA's CPU compiler has crashed in worker processes that had Pinocchio's libraries loaded and went
+# on compiling (Drake's native libraries are kept with them as a precaution).
 PINOCCHIO_FILES = ("model/test_pinocchio_model.py", "control/test_qp_peers.py", "control/test_peer_pinocchio.py",
-                   "control/test_peers_cli.py", "control/test_qp_peers_real.py", "test_ci.py")
+                   "control/test_peers_cli.py", "control/test_qp_peers_real.py", "model/test_drake_model.py",
+                   "control/test_drake_peer.py", "test_ci.py")
 SHARED_GROUPS.update({rel: "pinocchio" for rel in PINOCCHIO_FILES})
 LAST = -10**6  # the weight that deals a group after every other
 

@@ -84,3 +84,17 @@ def assert_drawn(png, min_colour_share: float = 2e-3, min_colours: int = 3) -> N
     counts = np.bincount((hue // 30).astype(int), minlength=12)
     hues = int(np.sum(counts > 0.02 * coloured.sum()))
     assert hues >= min_colours, f"{hues} hues: the lines are not all drawn"
+
+
+def mujoco_site_kinematics(robot, mj, md, q):
+    """MuJoCo C's end-effector site at q: (position (3,), rotation (3, 3), Jp (3, nv), Jr (3, nv)).
+
+    The independent reference of the Pinocchio and Drake chains' tests.
+    """
+    import mujoco
+    md.qpos[:] = q
+    mujoco.mj_kinematics(mj, md)
+    mujoco.mj_comPos(mj, md)
+    jp, jr = np.zeros((3, robot.nv)), np.zeros((3, robot.nv))
+    mujoco.mj_jacSite(mj, md, jp, jr, robot.site_id)
+    return md.site_xpos[robot.site_id].copy(), md.site_xmat[robot.site_id].reshape(3, 3).copy(), jp, jr

@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="run one controller on one trajectory file")
     s.add_argument("--trajectory", required=True, help=".npz with t, p, quat [w,x,y,z] (optional v, w, q0 (nv,))")
-    s.add_argument("--controller", default="fdc", choices=["fdc", "hinf", "dls", "dls_adaptive", "jt", "qp", "pink"])
+    s.add_argument("--controller", default="fdc", choices=["fdc", "hinf", "dls", "dls_adaptive", "jt", "qp", "pink", "drake"])
     s.add_argument("--mode", default=None, help="FDC variant: Simple, JD, JD+CFS, FDC "
                    "(default: the --gains file's controller, else JD+CFS)")
     s.add_argument("--saturation", default=None,

@@ -18,18 +18,19 @@ from fdc_jax.sim.metrics import to_dict
 
 
 def _simulate_qp_peer(name, nominal, traj, limits, real):
-    """The limits-aware QP peers ("qp": JAX, "pink": Pink), keeping the judged limits; on a real
-    plant followed through NRIC with FDC's NRIC gains for the arm (`fdc_jax.studies.peer_gains`)."""
+    """The limits-aware QP peers ("qp": JAX, "pink": Pink, "drake": Drake), keeping the judged limits;
+    on a real plant followed through NRIC with FDC's NRIC gains for the arm (`fdc_jax.studies.peer_gains`)."""
+    from fdc_jax.control.baselines.drake_ik import drake_available
     from fdc_jax.control.baselines.pink_ik import pink_available
-    from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit
+    from fdc_jax.sim.qp_peers import simulate_qp_jit, simulate_recorded
     from fdc_jax.studies.peer_gains import qp_peer_gains
     gains = qp_peer_gains(limits, nominal, real=real is not None)
     if name == "qp":
         return simulate_qp_jit(nominal, gains, traj, limits, real=real)
-    why = pink_available()
+    why = pink_available() if name == "pink" else drake_available()
     if why is not None:
         raise ValueError(why)
-    metrics, log, _ = simulate_pink(nominal, gains, traj, limits, real=real)
+    metrics, log, _ = simulate_recorded(name, nominal, gains, traj, limits, real=real)
     return metrics, log
 
 

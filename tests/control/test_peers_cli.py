@@ -11,6 +11,7 @@ import pytest
 
 from fdc_jax import cli
 from fdc_jax.control import baselines as B
+from fdc_jax.control.baselines.drake_ik import drake_available
 from fdc_jax.control.baselines.pink_ik import pink_available
 from fdc_jax.control.baselines.qp_ik import joint_ranges
 from fdc_jax.model.robot import MODELS_DIR, load_robot
@@ -43,6 +44,8 @@ def crossing(tmp_path_factory):
 def test_simulate_every_peer_on_the_panda(crossing, tmp_path, name, nric):
     if name == "pink" and pink_available() is not None:
         pytest.skip(pink_available())
+    if name == "drake" and drake_available() is not None:
+        pytest.skip(drake_available())
     if nric and name not in B.QP_PEERS:
         pytest.skip("the JAX peers' real-plant runs are covered by test_baselines (Indy7)")
     out = tmp_path / "m.json"

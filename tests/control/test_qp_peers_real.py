@@ -1,6 +1,7 @@
 """The QP peers through NRIC on the real plant: the real plant follows the peer's joint reference
-(the JAX QP's and Pink's) with FDC's NRIC gains for the arm, on the Indy7 (models/indy7_real.xml)
-and the Panda (its derived real plant), and `fdc-jax simulate --controller qp|pink --nric` exits 0."""
+(the JAX QP's, Pink's and Drake's) with FDC's NRIC gains for the arm, on the Indy7
+(models/indy7_real.xml) and the Panda (its derived real plant), and `fdc-jax simulate --controller
+qp|pink|drake --nric` exits 0."""
 
 from __future__ import annotations
 
@@ -10,10 +11,11 @@ import numpy as np
 import pytest
 
 from fdc_jax import cli
+from fdc_jax.control.config import DT
 from fdc_jax.control.limits import load_limits, paper_limits
 from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import MODELS_DIR, load_robot
-from fdc_jax.sim.qp_peers import simulate_pink, simulate_qp_jit
+from fdc_jax.sim.qp_peers import simulate_drake, simulate_pink, simulate_qp_jit
 from fdc_jax.sim.trajectories import SingularSpec, save_npz, singular_line, wrist_fig5
 from fdc_jax.studies.peer_gains import fdc_nric_gains, qp_peer_gains
 
@@ -75,11 +77,26 @@ def test_pink_real_plant_follows_pinks_reference(case):
     _check_follows(log, traj)
 
 
+def test_drake_real_plant_follows_drakes_reference_within_the_limits(case):
+    pytest.importorskip("pydrake.multibody.inverse_kinematics", reason="the optional drake extra is not installed")
+    name, robot, real, limits, traj = case
+    gains = qp_peer_gains(limits, robot, real=True)
+    m, log, ref = simulate_drake(robot, gains, traj, limits, real=real)
+    assert not bool(m.diverged)
+    np.testing.assert_array_equal(np.asarray(log.q_n), ref.q)
+    _check_follows(log, traj)
+    a = np.asarray(gains.qdd_max)  # the reference keeps Drake's bounds (0.95 x the limits) to OSQP's tolerance
+    assert np.all(np.abs(ref.qd) <= np.asarray(gains.qd_max) * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(np.vstack([np.zeros(robot.nv), ref.qd]), axis=0)) <= a * DT * (1 + 1e-9))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("peer", ["qp", "pink"])
+@pytest.mark.parametrize("peer", ["qp", "pink", "drake"])
 def test_simulate_qp_peers_nric_exits_0(case, tmp_path, peer):
     if peer == "pink":
         pytest.importorskip("pink")
+    if peer == "drake":
+        pytest.importorskip("pydrake.multibody.inverse_kinematics", reason="the optional drake extra is not installed")
     name, robot, real, limits, traj = case
     path = tmp_path / "path.npz"
     save_npz(traj, path)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fdc_jax.model.robot import MODELS_DIR, load_robot
+from testlib import mujoco_site_kinematics
 
 from fdc_jax.model.pinocchio_model import to_pinocchio  # imports Pinocchio only when called
 
@@ -35,16 +36,12 @@ def test_fk_jacobian_and_ranges_match_mujoco(arm, pin):
     rng = np.random.default_rng(7)
     for _ in range(20):
         q = rng.uniform(-3.0, 3.0, robot.nv)
-        md.qpos[:] = q
-        mujoco.mj_kinematics(mj, md)
-        mujoco.mj_comPos(mj, md)
-        jp, jr = np.zeros((3, robot.nv)), np.zeros((3, robot.nv))
-        mujoco.mj_jacSite(mj, md, jp, jr, robot.site_id)
+        pos, R, jp, jr = mujoco_site_kinematics(robot, mj, md, q)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         T = data.oMf[fid]
-        np.testing.assert_allclose(T.translation, md.site_xpos[robot.site_id], rtol=0, atol=_TOL_FK)
-        np.testing.assert_allclose(T.rotation, md.site_xmat[robot.site_id].reshape(3, 3), rtol=0, atol=_TOL_FK)
+        np.testing.assert_allclose(T.translation, pos, rtol=0, atol=_TOL_FK)
+        np.testing.assert_allclose(T.rotation, R, rtol=0, atol=_TOL_FK)
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(J, np.vstack([jp, jr]), rtol=0, atol=_TOL_JAC)
     limited = mj.jnt_limited.astype(bool)

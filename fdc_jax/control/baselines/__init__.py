@@ -15,9 +15,11 @@ StepLog)``, and a factory that packs it as a `Controller` (`hinf(...)`, `dls(...
   reference: its logs carry q_n = q and (qd_n, qdd_n) = (qd_ref, qdd_ref).
 - ``"dls"``, ``"dls_adaptive"``: closed-loop damped-least-squares inverse kinematics with constant or
   manipulability-adaptive damping, integrated at the control period into a joint reference.
-- ``"qp"``, ``"pink"`` (`QP_PEERS`, ours): QP differential IK keeping the joint limits (velocity,
-  acceleration, the braking bound to the joint ranges), in JAX (`qp_ik`) and through Pink
-  (`pink_ik`, a Python loop; the optional `peers` extra).
+- ``"qp"``, ``"pink"``, ``"drake"`` (`QP_PEERS`, ours): QP differential IK keeping the joint limits
+  (velocity, acceleration, the braking bound to the joint ranges), in JAX (`qp_ik`) and through
+  Pink (`pink_ik`, a Python loop; the optional `peers` extra); Drake's DoDifferentialInverseKinematics
+  (`drake_ik`, a Python loop; the optional `drake` extra): velocity, acceleration and position
+  bounds, the commanded direction kept and its speed scaled.
 - ``"jt"``: the Jacobian-transpose "forward dynamics solver" of the ROS cartesian_controllers
   package: a light virtual arm pulled by a Cartesian PD spring, explicit Euler with 10 % velocity
   damping per internal step.
@@ -74,7 +76,7 @@ BASELINES = {
 
 # The limits-aware QP differential-IK peers (ours, after Pink): their gains carry the judged limits
 # (`make_qp_gains(limits, nominal)`), so they are rolled out by `fdc_jax.sim.qp_peers`.
-QP_PEERS = ("qp", "pink")
+QP_PEERS = ("qp", "pink", "drake")
 
 
 def _baseline(name: str) -> Baseline:
