@@ -20,6 +20,7 @@ import jax
 from hypothesis import settings
 
 from jax_cache import default_cache_dir
+import xla_maps
 
 REPO = Path(__file__).resolve().parents[1]
 # Test modules share helpers across the layer folders (e.g. the MuJoCo C references of
@@ -84,6 +85,21 @@ def pytest_collection_modifyitems(config, items):
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
             item.add_marker(pytest.mark.xdist_group(group[_rel(item)]))
+
+
+_last_file = [None]
+
+
+def pytest_runtest_setup(item):
+    """Before the first test of each file: clear JAX's caches if this process nears the kernel's
+    limit on memory maps, at which XLA's CPU compiler segfaults (tests/xla_maps.py)."""
+    if item.fspath != _last_file[0]:
+        _last_file[0] = item.fspath
+        xla_maps.release_if_near_limit()
+
+
+def pytest_sessionfinish(session):
+    xla_maps.report()
 
 
 @pytest.fixture(scope="session")
