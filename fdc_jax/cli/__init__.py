@@ -24,6 +24,7 @@ from fdc_jax.cli.arm import add_arm_options, load_arm
 from fdc_jax.common.devices import ENV as ENV_CPU_DEVICES, set_cpu_devices
 
 EXIT_USAGE = 2
+EXIT_PEER_LOST = 1  # a distributed sweep lost a peer process: resume it
 
 
 class _Parser(argparse.ArgumentParser):
@@ -88,7 +89,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from fdc_jax.studies.sweep import init_distributed, run_sweep
+    from fdc_jax.studies.sweep import PeerLost, init_distributed, run_sweep
     from fdc_jax.studies.config_reader import load_study_config
     distributed = args.distributed
     if args.coordinator is None and (args.num_processes is not None or args.process_id is not None):
@@ -108,8 +109,15 @@ def _cmd_sweep(args) -> int:
         init_distributed(distributed)  # before the config builds any array
     cfg = load_study_config(args.config)
     out = Path(args.out or Path("out") / Path(args.config).stem)
-    path = run_sweep(cfg, out, resume=args.resume, progress=not args.no_progress, overwrite=args.overwrite,
-                     distributed=distributed)
+    try:
+        path = run_sweep(cfg, out, resume=args.resume, progress=not args.no_progress, overwrite=args.overwrite,
+                         distributed=distributed)
+    except PeerLost as exc:
+        # One line, then out at once: jax.distributed's shutdown at exit would wait for the lost peer,
+        # then abort with the runtime's logs.
+        print(f"fdc-jax sweep: error: {exc}", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(EXIT_PEER_LOST)
     print(f"results: {path}")
     return 0
 

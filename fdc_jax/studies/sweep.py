@@ -13,7 +13,9 @@ Output folder::
 
 A batch is done exactly when its part file exists and reads back with the expected rows, so a run
 killed at any moment and resumed with `resume=True` recomputes only the missing batches and ends
-with the rows of an uninterrupted run. Diverged rows are kept and flagged (`diverged`);
+with the rows of an uninterrupted run. Under jax.distributed, a process that loses a peer mid-run
+(killed, crashed) raises `PeerLost` naming the batches kept, and a resume (on any number of
+processes, the same config) ends the same way. Diverged rows are kept and flagged (`diverged`);
 `summarize` leaves them out of every aggregate and counts them.
 """
 
@@ -197,6 +199,19 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
         return _run(cfg, out, old, progress, trajectories, variants, lead, B)
 
 
+class PeerLost(ConnectionError):
+    """A process of a distributed sweep stopped mid-run (its collective failed): the parts written so
+    far are kept, and `run_sweep(..., resume=True)` completes the sweep."""
+
+
+def _peer_lost(exc: Exception, out: Path, b: int, n_batches: int) -> PeerLost:
+    saved = len(list((out / "parts").glob("part-*.parquet"))) if jax.process_index() == 0 else None
+    kept = f"{saved} of {n_batches} batches are saved" if saved is not None else "the batches process 0 wrote are kept"
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return PeerLost(f"process {jax.process_index()} of {jax.process_count()} lost a peer during batch {b} ({first}); "
+                    f"{kept} in {out / 'parts'}: run the sweep again with --resume")
+
+
 def init_distributed(distributed: bool | dict = True) -> None:
     """`jax.distributed.initialize` once, with gloo for CPU collectives, before any JAX computation
     (parsing a config builds arrays, so the CLI calls this first). True: JAX finds the cluster
@@ -320,7 +335,12 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         for b in todo:
             ids, g, t, v, rows = rows_of(b)
             t0 = time.perf_counter()
-            metrics = _to_host(compiled(*static, rows))
+            try:
+                metrics = _to_host(compiled(*static, rows))
+            except jax.errors.JaxRuntimeError as exc:  # a collective with a process that is gone
+                if jax.process_count() == 1:
+                    raise
+                raise _peer_lost(exc, out, b, n_batches) from exc
             timing["run_s"] += time.perf_counter() - t0
             n = len(ranges[b])
             timing["rows_run"] += n
