@@ -58,6 +58,7 @@ LONGEST_FILES = {
     "studies/test_tune_checkpoint.py": 290, "control/test_constraint.py": 277, "cli/test_cli.py": 214,
     "model/test_arms.py": 191, "control/test_governor.py": 177, "paper/test_fig8_jd_cfs.py": 60,
     "paper/test_fig8_simple.py": 60, "sim/test_precision_cli.py": 60, "control/test_nric_mujoco.py": 40,
+    "sim/test_precision_paper_cli.py": 120, "studies/test_sweep_peer_killed.py": 60,  # estimated: 16 and 3 CLI programs
 }
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
