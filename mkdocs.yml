@@ -13,6 +13,7 @@ nav:
   - Gain studies: studies.md
   - Trade-off fronts, measured: studies_frontier.md
   - Design: design.md
+  - Testing: testing.md
   - Command line: cli.md
   - API reference:
       - fdc_jax.model: api/model.md
