@@ -13,9 +13,8 @@ Output folder::
 
 A batch is done exactly when its part file exists and reads back with the expected rows, so a run
 killed at any moment and resumed with `resume=True` recomputes only the missing batches and ends
-with the rows of an uninterrupted run. Under jax.distributed, a process that loses a peer mid-run
-(killed, crashed) raises `PeerLost` naming the batches kept, and a resume (on any number of
-processes, the same config) ends the same way. Diverged rows are kept and flagged (`diverged`);
+with the rows of an uninterrupted run; so does a distributed run whose peer died (the survivor raises
+`PeerLost`), resumed on any number of processes. Diverged rows are kept and flagged (`diverged`);
 `summarize` leaves them out of every aggregate and counts them.
 """
 
@@ -150,8 +149,6 @@ def _to_host(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
-
-
 def _rows_frame(ids: np.ndarray, metrics, g, t, v, plan) -> pd.DataFrame:
     """One row per id: indices, parameters, resolved gains, every Metrics field, provenance."""
     cols = {"row_id": ids, "gain_set": g, "trajectory": np.asarray(plan["traj_names"], dtype=object)[t],
@@ -200,13 +197,12 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
 
 
 class PeerLost(ConnectionError):
-    """A process of a distributed sweep stopped mid-run (its collective failed): the parts written so
-    far are kept, and `run_sweep(..., resume=True)` completes the sweep."""
+    """A distributed sweep lost a process mid-run: the parts written are kept, `resume=True` completes it."""
 
 
 def _peer_lost(exc: Exception, out: Path, b: int, n_batches: int) -> PeerLost:
-    saved = len(list((out / "parts").glob("part-*.parquet"))) if jax.process_index() == 0 else None
-    kept = f"{saved} of {n_batches} batches are saved" if saved is not None else "the batches process 0 wrote are kept"
+    kept = (f"{len(list((out / 'parts').glob('part-*.parquet')))} of {n_batches} batches are saved"
+            if jax.process_index() == 0 else "the batches process 0 wrote are kept")
     first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     return PeerLost(f"process {jax.process_index()} of {jax.process_count()} lost a peer during batch {b} ({first}); "
                     f"{kept} in {out / 'parts'}: run the sweep again with --resume")
