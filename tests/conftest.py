@@ -20,6 +20,7 @@ import jax
 from hypothesis import settings
 
 from jax_cache import default_cache_dir
+import xla_maps
 
 REPO = Path(__file__).resolve().parents[1]
 # Test modules share helpers across the layer folders (e.g. the MuJoCo C references of
@@ -57,6 +58,7 @@ LONGEST_FILES = {
     "studies/test_tune_checkpoint.py": 290, "control/test_constraint.py": 277, "cli/test_cli.py": 214,
     "model/test_arms.py": 191, "control/test_governor.py": 177, "paper/test_fig8_jd_cfs.py": 60,
     "paper/test_fig8_simple.py": 60, "sim/test_precision_cli.py": 60, "control/test_nric_mujoco.py": 40,
+    "sim/test_precision_paper_cli.py": 120, "studies/test_sweep_peer_killed.py": 60,  # estimated: 16 and 3 CLI programs
 }
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
@@ -86,6 +88,21 @@ def pytest_collection_modifyitems(config, items):
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
             item.add_marker(pytest.mark.xdist_group(group[_rel(item)]))
+
+
+_last_file = [None]
+
+
+def pytest_runtest_setup(item):
+    """Before the first test of each file: clear JAX's caches if this process nears the kernel's
+    limit on memory maps, at which XLA's CPU compiler segfaults (tests/xla_maps.py)."""
+    if item.fspath != _last_file[0]:
+        _last_file[0] = item.fspath
+        xla_maps.release_if_near_limit()
+
+
+def pytest_sessionfinish(session):
+    xla_maps.report()
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,8 @@ Output folder::
 
 A batch is done exactly when its part file exists and reads back with the expected rows, so a run
 killed at any moment and resumed with `resume=True` recomputes only the missing batches and ends
-with the rows of an uninterrupted run. Diverged rows are kept and flagged (`diverged`);
+with the rows of an uninterrupted run; so does a distributed run whose peer died (the survivor raises
+`PeerLost`), resumed on any number of processes. Diverged rows are kept and flagged (`diverged`);
 `summarize` leaves them out of every aggregate and counts them.
 """
 
@@ -148,8 +149,6 @@ def _to_host(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
-
-
 def _rows_frame(ids: np.ndarray, metrics, g, t, v, plan) -> pd.DataFrame:
     """One row per id: indices, parameters, resolved gains, every Metrics field, provenance."""
     cols = {"row_id": ids, "gain_set": g, "trajectory": np.asarray(plan["traj_names"], dtype=object)[t],
@@ -195,6 +194,18 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     B = _batch_rows(cfg, old, trajectories, n_rows, n_traj)
     with jax.enable_x64(cfg.study.dtype == "float64"):
         return _run(cfg, out, old, progress, trajectories, variants, lead, B)
+
+
+class PeerLost(ConnectionError):
+    """A distributed sweep lost a process mid-run: the parts written are kept, `resume=True` completes it."""
+
+
+def _peer_lost(exc: Exception, out: Path, b: int, n_batches: int) -> PeerLost:
+    kept = (f"{len(list((out / 'parts').glob('part-*.parquet')))} of {n_batches} batches are saved"
+            if jax.process_index() == 0 else "the batches process 0 wrote are kept")
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return PeerLost(f"process {jax.process_index()} of {jax.process_count()} lost a peer during batch {b} ({first}); "
+                    f"{kept} in {out / 'parts'}: run the sweep again with --resume")
 
 
 def init_distributed(distributed: bool | dict = True) -> None:
@@ -320,7 +331,12 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         for b in todo:
             ids, g, t, v, rows = rows_of(b)
             t0 = time.perf_counter()
-            metrics = _to_host(compiled(*static, rows))
+            try:
+                metrics = _to_host(compiled(*static, rows))
+            except jax.errors.JaxRuntimeError as exc:  # a collective with a process that is gone
+                if jax.process_count() == 1:
+                    raise
+                raise _peer_lost(exc, out, b, n_batches) from exc
             timing["run_s"] += time.perf_counter() - t0
             n = len(ranges[b])
             timing["rows_run"] += n
