@@ -103,7 +103,7 @@ _SECTION_KEYS = {
     "vary": list(VARIABLES),
     "trajectories": _TRAJ_KEYS, "train": _TRAJ_KEYS, "holdout": _TRAJ_KEYS,
     "models": ["apply_to", "payload_kg", "inertia_scale"],
-    "sweep": ["batch_size", "vector_width"],
+    "sweep": ["batch_size", "vector_width", "unroll"],
     "tune": [f.name for f in dataclasses.fields(TuneSettings)],
 }
 _WORDS = st.sampled_from(["wrist", "elbow", "knee", "grid", "sobol", "uniform", "log", "linear", "JD+CFS", "FDC",

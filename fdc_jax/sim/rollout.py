@@ -30,7 +30,8 @@ from fdc_jax.control.targets import Trajectory
 
 @full_precision
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
-            decimation: int = 1, checkpoint: bool = False, unroll: int = 1) -> tuple[Metrics, StepLog]:
+            decimation: int = 1, checkpoint: bool = False, unroll: int = 1,
+            path: jax.Array | None = None) -> tuple[Metrics, StepLog]:
     """Scan `step` over `traj`; return (metrics over every step, the logs of steps 0, d, 2d, ...).
 
     Any length T works: the last chunk is padded with the final target and the padded steps
@@ -48,6 +49,11 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
       unroll: steps per iteration of the compiled loop within a chunk (`lax.scan`'s unroll): fewer
         loop iterations, and on accelerators fewer kernel launches, for a larger program; the
         arithmetic of each step is unchanged.
+      path: None: `traj` is the trajectory. An integer index: `traj` is a stack of trajectories
+        (leading axis) and the rollout follows `traj[path]`, reading each step's target from the
+        stack inside the loop, so a vmap over `path` shares one copy of the stack instead of
+        gathering a whole trajectory per batch member. The targets, and so the results, are the
+        same.
 
     Returns:
       (`Metrics`, `StepLog` with leading axis ceil(T / d)).
@@ -55,7 +61,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
     Raises:
       ValueError: if `decimation` or `unroll` < 1.
     """
-    T = traj.t.shape[0]
+    T = traj.t.shape[-1]
     if decimation < 1:
         raise ValueError(f"decimation must be a positive integer, got {decimation}")
     if isinstance(unroll, bool) or not isinstance(unroll, int) or unroll < 1:
@@ -67,12 +73,18 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
         x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]) if pad else x
         return x.reshape((n_chunks, decimation) + x.shape[1:])
 
-    targets = jax.tree_util.tree_map(chunked, traj.samples())
     index = jnp.arange(n_chunks * decimation).reshape(n_chunks, decimation)
+    if path is None:
+        targets = jax.tree_util.tree_map(chunked, traj.samples())
+        target_at = lambda target, k: target
+    else:  # padded steps (k >= T) read the final target, as `chunked` repeats it
+        targets, stack = None, traj.samples()
+        target_at = lambda _, k: jax.tree_util.tree_map(lambda x: x[path, jnp.minimum(k, T - 1)], stack)
 
     def one(carry, xs):
         state, acc = carry
         target, k = xs
+        target = target_at(target, k)
         active = k < T
         new, log = step(state, target)
         valid = ~acc.diverged & ~blew_up(new)
@@ -93,7 +105,8 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
 
 
 def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: int = 1,
-             checkpoint: bool = False, unroll: int = 1, **kwargs) -> tuple[Metrics, StepLog]:
+             checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None,
+             **kwargs) -> tuple[Metrics, StepLog]:
     """Run one controller over one trajectory; vmap over gains or trajectories to batch.
 
     Two forms::
@@ -111,25 +124,27 @@ def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: in
       decimation: keep one log sample every `decimation` steps.
       checkpoint: rematerialise each chunk of `decimation` steps in the backward pass.
       unroll: steps per compiled loop iteration (`rollout`); static.
+      path: None, or the index of the trajectory to follow in a stack `traj` (`rollout`).
 
     Returns:
       (`Metrics` over every step, `StepLog` of steps 0, d, 2d, ...).
     """
     if not isinstance(controller, Controller):
         return _simulate_fdc(controller, traj, limits, *args, decimation=decimation, checkpoint=checkpoint,
-                             unroll=unroll, **kwargs)
+                             unroll=unroll, path=path, **kwargs)
     if args or kwargs:
-        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=..., unroll=...) takes no "
-                        "other arguments")
-    return rollout(controller.step, controller.init(traj.q0), traj, limits, controller.dt, decimation, checkpoint,
-                   unroll)
+        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=..., unroll=..., path=...) "
+                        "takes no other arguments")
+    q0 = traj.q0 if path is None else traj.q0[path]
+    return rollout(controller.step, controller.init(q0), traj, limits, controller.dt, decimation, checkpoint,
+                   unroll, path)
 
 
 def _simulate_fdc(nominal: Robot, gains: Gains, traj: Trajectory, config: ControllerConfig,
                   limits: Limits, real: Robot | None = None, decimation: int = 1,
-                  checkpoint: bool = False, unroll: int = 1) -> tuple[Metrics, StepLog]:
+                  checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None) -> tuple[Metrics, StepLog]:
     return simulate(fdc(nominal, real, gains, config, limits), traj, limits, decimation=decimation,
-                    checkpoint=checkpoint, unroll=unroll)
+                    checkpoint=checkpoint, unroll=unroll, path=path)
 
 
 simulate_jit = jax.jit(_simulate_fdc, static_argnames=("config", "decimation", "checkpoint", "unroll"))

@@ -1,9 +1,7 @@
 """How many rows a sweep batch may hold: its memory, estimated before anything is compiled.
 
-A batch too large for the host fails only after XLA has compiled it, with
-`RESOURCE_EXHAUSTED: Out of memory allocating N bytes`. `plan_batch_rows` answers before any
-compute: a requested size that cannot fit is refused with one line naming the size
-that would, and without a request the largest size that fits is chosen.
+`plan_batch_rows` answers before any compute: a requested size that cannot fit is refused with
+one line naming the size that would, and without a request the largest size that fits is chosen.
 """
 
 from __future__ import annotations
@@ -15,8 +13,9 @@ import jax
 
 from fdc_jax.sim.trajectories.timing import _times
 
-_FLOATS_PER_SAMPLE = 24  # target p, R, v, w, a, dw: what a vmapped row gathers per step
+_FLOATS_PER_SAMPLE = 24  # target p, R, v, w, a, dw
 _BYTES_PER_ROW_STATE = 4096  # a bound on a row's gains, state, metrics and outputs (a few hundred floats)
+_FLOATS_PER_VMAPPED_ROW = 2048  # a bound on a step's intermediates per row vmapped together
 _MEMORY_FRACTION = 0.6  # of the available memory a batch may plan to use
 AUTO_BATCH_MAX = 16384  # rows: parts of ~20 MB; larger batches gain nothing on a CPU
 
@@ -29,13 +28,15 @@ def samples_per_path(duration: float, dt: float) -> int:
 def batch_memory_bytes(rows: int, width: int, n_traj: int, samples: int, itemsize: int) -> int:
     """Estimated peak memory of one device's share of a batch, before anything is compiled.
 
-    Each of the `width` rows vmapped together gathers its trajectory (24 floats a sample), the
-    trajectories are replicated on every device, and every row keeps a few KiB of gains, state and
-    metrics. An upper bound on XLA's memory analysis of the compiled batch (temporaries plus
-    arguments), within 1.6x of it on CPU in float64 (tests/studies/test_batch_memory.py checks both).
+    The trajectories (24 floats a sample) are replicated on every device, and the rows read their
+    targets from them step by step (`rollout`'s `path`), so a row keeps only a few KiB of gains,
+    state and metrics, and each of the `width` rows vmapped together the intermediates of a step.
+    The tests check it against XLA's memory analysis of the compiled batch (at least the measured
+    temporaries plus arguments on CPU, float64).
     """
     per_sample = _FLOATS_PER_SAMPLE * itemsize
-    return int((width + n_traj) * samples * per_sample + rows * _BYTES_PER_ROW_STATE + (1 << 20))
+    return int(n_traj * samples * per_sample + rows * _BYTES_PER_ROW_STATE + width * _FLOATS_PER_VMAPPED_ROW * itemsize
+               + (1 << 20))
 
 
 def available_memory_bytes(device=None) -> int:
@@ -55,9 +56,11 @@ def available_memory_bytes(device=None) -> int:
 
 
 def plan_batch_rows(requested: int | None, vector_width: int | None, n_rows: int, n_traj: int, samples: int,
-                    itemsize: int, n_dev: int, available: int) -> int:
+                    itemsize: int, n_dev: int, available: int, cap: int | None = AUTO_BATCH_MAX) -> int:
     """Rows per batch: `requested` if it fits, else a ValueError naming a size that does; None:
-    the largest that fits (a multiple of the device count, at most n_rows and AUTO_BATCH_MAX)."""
+    the largest that fits (a multiple of the device count, at most n_rows and `cap`, None: no
+    cap), raised to the rows vmapped together on all devices where they fit, and then a multiple
+    of them, so that no batch but the last is padded."""
     budget = _MEMORY_FRACTION * available
 
     def need(B):
@@ -80,7 +83,10 @@ def plan_batch_rows(requested: int | None, vector_width: int | None, n_rows: int
                          f"({samples} samples per path), more than {_MEMORY_FRACTION:.0%} of the "
                          f"{available / 2**30:.1f} GiB available: batch_size = {max(fit, 1)} fits"
                          + ("" if fit else " only if memory is freed") + " (omit it to choose automatically)")
-    B = min(largest(), n_rows, AUTO_BATCH_MAX)
+    whole = n_dev * (vector_width or 1)  # rows one compiled call runs
+    B = min(largest(), n_rows, max(cap or n_rows, whole))
+    if B >= whole:
+        B -= B % whole
     if B < 1:
         raise ValueError(f"one row of this sweep needs about {need(1) / 2**30:.1f} GiB, more than "
                          f"{_MEMORY_FRACTION:.0%} of the {available / 2**30:.1f} GiB available: "

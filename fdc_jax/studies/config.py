@@ -261,7 +261,8 @@ class TuneSettings:
 _LATER = {"study": ("governor", "margin", "jerk_time"), "train": ("payload_kg",), "holdout": ("payload_kg",),
           "trajectories": ("payload_kg",), "tune": ("tracking", "schedule", "gradient_saturation", "line_search",
                                                     "line_search_paths", "line_search_keep_inside", "data_seed",
-                                                    "clip_norm", "tail_fraction", "tail_target", "descent")}
+                                                    "clip_norm", "tail_fraction", "tail_target", "descent"),
+          None: ("unroll",)}  # None: the config's own fields
 
 
 class _Hashed:
@@ -272,6 +273,9 @@ class _Hashed:
             for key in _LATER[table]:
                 if d[table][key] == getattr(type(getattr(self, table)), key):
                     d[table].pop(key)
+        for key in set(_LATER[None]) & d.keys():
+            if d[key] == getattr(type(self), key):
+                d.pop(key)
         return d
 
     def hash(self) -> str:
@@ -290,6 +294,7 @@ class SweepConfig(_Hashed):
     models: ModelVariants
     batch_size: Annotated[PositiveInt | None, Auto] = None  # rows per batch and part file; None: the most that fit
     vector_width: PositiveInt | None = None  # rows vmapped together per device; None: the device's share
+    unroll: PositiveInt = 1  # steps per compiled loop iteration (`rollout`): fewer kernel launches on a GPU
     source: str = "<dict>"
 
     kind = "sweep"

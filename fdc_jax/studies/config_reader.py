@@ -244,12 +244,13 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     if is_tune:
         return TuneConfig(study, base, limits, r.tune(study), r.trajectories("train", study.seed, study, payload=True),
                           r.trajectories("holdout", study.seed + 1, study, payload=True), source)
-    sweep = r.table(data.get("sweep"), "sweep", ("batch_size", "vector_width"))
+    keys = ("batch_size", "vector_width", "unroll")
+    sweep = r.table(data.get("sweep"), "sweep", keys)
     design, traj = r.design(study), r.trajectories("trajectories", study.seed, study)
     models = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
     r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)",
            models.apply_to == "real" and not study.nric)
-    return r.read(SweepConfig, sweep, "sweep", ("batch_size", "vector_width"), study=study, base=base, limits=limits,
+    return r.read(SweepConfig, sweep, "sweep", keys, study=study, base=base, limits=limits,
                   design=design, trajectories=traj, models=models, source=source)
 
 

@@ -41,7 +41,8 @@ from fdc_jax.sim.metrics import SUMMARY_METRICS, within_limits
 from fdc_jax.studies.config import config_hash, SweepConfig, VARIABLES
 from fdc_jax.studies.config_reader import as_config
 from fdc_jax.control.targets import Trajectory
-from fdc_jax.studies.batch_memory import available_memory_bytes, batch_memory_bytes, plan_batch_rows, samples_per_path
+from fdc_jax.studies.batch_memory import (AUTO_BATCH_MAX, available_memory_bytes, batch_memory_bytes, plan_batch_rows,
+                                         samples_per_path)
 from fdc_jax.studies.designs import design_gains, design_points, load_trajectories, model_variant, payload_body, stack_trajectories, study_robot, trajectory_digest
 from fdc_jax.common.files import atomic_write_bytes, write_json
 from fdc_jax.studies.results import device_label, library_version, _prepare_out_dir, part_path, read_part, write_part
@@ -61,28 +62,29 @@ class RowBatch(NamedTuple):
 
 
 def row_metrics(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, gains: Gains, traj, payload,
-                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool):
+                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool, unroll: int = 1):
     """Metrics of one row: one gain set on trajectory `traj` (an index into `trajs`), one variant."""
     T = trajs.t.shape[1]
-    tr = jax.tree_util.tree_map(lambda x: x[traj], trajs)
     if apply_to == "nominal":
         nominal = model_variant(nominal, payload, inertia_scale, set_payload, scale)
     else:
         real = model_variant(real, payload, inertia_scale, set_payload, scale)
-    metrics, _ = simulate(nominal, gains, tr, config, limits, real=real, decimation=T)
+    # path=traj: every row reads its targets from the one stack step by step (no per-row copy)
+    metrics, _ = simulate(nominal, gains, trajs, config, limits, real=real, decimation=T, path=traj, unroll=unroll)
     return metrics
 
 
-@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh"))
+@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh", "unroll"))
 def sweep_batch(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, rows: RowBatch, *,
-                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh):
+                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh, unroll: int = 1):
     """Metrics of every row of a batch, the rows split evenly over the devices of `mesh`.
 
     Each device runs its rows `width` at a time (`lax.map` over `vmap`s of `row_metrics`), so the
     per-row arithmetic is the same program whatever the device count: results are bitwise equal
     on 1 or n devices when each device's share is a multiple of `width`.
     """
-    one = functools.partial(row_metrics, config=config, apply_to=apply_to, set_payload=set_payload, scale=scale)
+    one = functools.partial(row_metrics, config=config, apply_to=apply_to, set_payload=set_payload, scale=scale,
+                            unroll=unroll)
 
     def local(nominal, real, trajs, limits, rows):
         n = rows.traj.shape[0]
@@ -225,8 +227,9 @@ def _batch_rows(cfg: SweepConfig, old, trajectories, n_rows: int, n_traj: int) -
     requested = cfg.batch_size
     if requested is None and old is not None:
         requested = old.get("batch_rows")  # a resumed automatic size keeps the size it started with
+    cap = AUTO_BATCH_MAX if jax.default_backend() == "cpu" else None  # accelerators: the more rows, the faster
     B = plan_batch_rows(requested, cfg.vector_width, n_rows, n_traj, samples, np.dtype(cfg.study.dtype).itemsize,
-                        jax.device_count(), available_memory_bytes())
+                        jax.device_count(), available_memory_bytes(), cap)
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
         B = int(multihost_utils.broadcast_one_to_all(np.int64(B)))
@@ -311,7 +314,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         return ids, g, t, v, jax.tree_util.tree_map(lambda x: _to_global(x, row_sh), batch)
 
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
-              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh)
+              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
     todo = [b for b in range(n_batches) if not done[b]]
     timing = {"compile_s": 0.0, "run_s": 0.0, "rows_run": 0}
     if todo:

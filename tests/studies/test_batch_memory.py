@@ -42,25 +42,35 @@ def test_estimate_brackets_compiled_memory(tmp_path, monkeypatch, width):
 
 def test_requested_size_that_cannot_fit_names_one_that_does():
     gib = 2**30
-    with pytest.raises(ValueError, match=r"batch_size = 200000 needs about .* batch_size = \d+ fits") as e:
-        bm.plan_batch_rows(200000, None, 10**6, 16, 20001, 8, 1, 16 * gib)
+    with pytest.raises(ValueError, match=r"batch_size = 2000000 needs about .* batch_size = \d+ fits") as e:
+        bm.plan_batch_rows(2000000, None, 10**7, 16, 20001, 8, 1, 16 * gib)
     fit = int(str(e.value).split("batch_size = ")[-1].split()[0])
     assert bm.batch_memory_bytes(fit, fit, 16, 20001, 8) <= 0.6 * 16 * gib
     assert bm.batch_memory_bytes(fit + 1, fit + 1, 16, 20001, 8) > 0.6 * 16 * gib
     # automatic: the same size, a multiple of the device count, and never above the rows there are
-    assert bm.plan_batch_rows(None, None, 10**6, 16, 20001, 8, 1, 16 * gib) == min(fit, bm.AUTO_BATCH_MAX)
-    assert bm.plan_batch_rows(None, None, 10**6, 16, 20001, 8, 4, 16 * gib) % 4 == 0
+    assert bm.plan_batch_rows(None, None, 10**7, 16, 20001, 8, 1, 16 * gib) == min(fit, bm.AUTO_BATCH_MAX)
+    assert bm.plan_batch_rows(None, None, 10**7, 16, 20001, 8, 4, 16 * gib) % 4 == 0
     assert bm.plan_batch_rows(None, None, 7, 1, 101, 8, 1, 16 * gib) == 7
 
 
 def test_cli_refuses_before_compute(tmp_path):
     cfg = tmp_path / "big.toml"
-    cfg.write_text('[study]\nduration = 10.0\n[design]\nkind = "sobol"\nn = 200000\n'
+    cfg.write_text('[study]\nduration = 10.0\n[design]\nkind = "sobol"\nn = 4000000\n'
                    '[vary.f_cut]\nrange = [10.0, 3000.0]\n[trajectories]\nbuiltin = ["wrist"]\n'
-                   '[sweep]\nbatch_size = 200000\n')
+                   '[sweep]\nbatch_size = 4000000\n')
     r = subprocess.run([sys.executable, "-c", "import sys; from fdc_jax.cli import main; sys.exit(main())", "sweep", str(cfg), "--out", str(tmp_path / "o"),
                         "--no-progress"], capture_output=True, text=True, timeout=120, cwd=REPO)
     assert r.returncode == 2, r.stderr
     lines = [x for x in r.stderr.splitlines() if x.strip() and "Warning" not in x]
-    assert len(lines) == 1 and "batch_size = 200000 needs about" in lines[0] and "fits" in lines[0], r.stderr
+    assert len(lines) == 1 and "batch_size = 4000000 needs about" in lines[0] and "fits" in lines[0], r.stderr
     assert not (tmp_path / "o" / "manifest.json").exists()
+
+
+def test_automatic_size_runs_whole_vmapped_widths():
+    gib = 2**30
+    plan = lambda width, n_dev, cap=bm.AUTO_BATCH_MAX: bm.plan_batch_rows(None, width, 10**7, 32, 12001, 4, n_dev,
+                                                                          64 * gib, cap)
+    assert plan(1000, 2) % 2000 == 0 and plan(1000, 2) <= bm.AUTO_BATCH_MAX  # no padded batch but the last
+    assert plan(40000, 1) == 40000  # a width above the CPU's cap is run whole, not padded from 16,384 rows
+    assert plan(None, 1, cap=None) > bm.AUTO_BATCH_MAX  # accelerators: no cap, as many rows as fit
+    assert bm.batch_memory_bytes(plan(None, 1, cap=None), plan(None, 1, cap=None), 32, 12001, 4) <= 0.6 * 64 * gib
