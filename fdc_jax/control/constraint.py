@@ -114,21 +114,29 @@ def worst_violation(s, c, d, L):
 
 
 def least_violation_scale(c, d, L, s_cap):
-    """argmin over s in [0, s_cap] of max_j |c_j + s d_j| / L_j, exactly.
+    """argmin over s in [0, s_cap] of f(s) = max_j |c_j + s d_j| / L_j, exactly (ties: the largest s).
 
-    The objective is the upper envelope of the 2 x (2 nv) lines +-(c_j + s d_j) / L_j, convex and
-    piecewise linear, so a minimiser is an end point or a crossing of two lines: every candidate
-    is evaluated (about 280 for nv = 6) and the smallest value taken (ties: the largest s).
+    f is the upper envelope of the lines +-(a_j s + b_j), a_j = |d_j| / L_j >= 0, convex and
+    piecewise linear. By LP duality its unconstrained minimum is reached where an increasing line
+    a_j s + b_j meets a decreasing one -(a_k s + b_k), at the pair whose crossing is highest
+    (m^2 pairs for m rows): s_u = -(b_j + b_k) / (a_j + a_k). By convexity the minimiser on
+    [0, s_cap] is s_u clipped, of value f*; the largest minimiser is where the first increasing
+    line reaches f*: min(s_cap, min_j (f* - b_j) / a_j). Without any d_j != 0, f is flat: s_cap.
     """
-    slope = jnp.concatenate([d / L, -d / L])
-    icpt = jnp.concatenate([c / L, -c / L])
-    ds = slope[:, None] - slope[None, :]
-    cross = (icpt[None, :] - icpt[:, None]) / jnp.where(ds != 0, ds, 1.0)
-    cand = jnp.where(ds != 0, cross, 0.0).reshape(-1)
-    cand = jnp.clip(jnp.concatenate([cand, jnp.stack([jnp.zeros_like(s_cap), s_cap])]), 0.0, s_cap)
-    val = jnp.max(cand[:, None] * slope[None, :] + icpt[None, :], axis=1)
-    best = jnp.min(val)
-    return jnp.max(jnp.where(val <= best, cand, -jnp.inf))
+    a = jnp.abs(d) / L
+    b = jnp.where(d < 0, -c, c) / L
+    rising = a > 0
+    den = a[:, None] + a[None, :]
+    pair = rising[:, None] & rising[None, :]
+    den = jnp.where(pair, den, 1.0)
+    height = jnp.where(pair, (a[None, :] * b[:, None] - a[:, None] * b[None, :]) / den, -jnp.inf)
+    best = jnp.argmax(height.reshape(-1))
+    j, k = best // a.shape[0], best % a.shape[0]
+    s_c = jnp.clip(-(b[j] + b[k]) / den[j, k], 0.0, s_cap)
+    f_star = worst_violation(s_c, c, d, L)
+    reach = jnp.min(jnp.where(rising, (f_star - b) / jnp.where(rising, a, 1.0), jnp.inf))
+    s = jnp.maximum(s_c, jnp.minimum(s_cap, reach))
+    return jnp.where(jnp.any(rising), s, s_cap)
 
 
 def constraint_spring_scale(c, d, L, s_cap, smooth: bool = False, sharpness: float = 8.0) -> SpringScale:
