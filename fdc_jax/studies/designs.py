@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 import warnings
 from pathlib import Path
@@ -197,9 +199,21 @@ def _arm_limits(robot: Robot, limits):
     return load_limits(beside, robot.nv)
 
 
+def _host_device():
+    """Where paths are built: the host CPU when the default device is an accelerator (inverse
+    kinematics along a path is a long chain of small sequential steps, which a CPU runs faster)."""
+    if jax.default_backend() == "cpu":
+        return contextlib.nullcontext()
+    try:
+        return jax.default_device(jax.devices("cpu")[0])
+    except RuntimeError:  # no CPU platform (JAX_PLATFORMS names the accelerator alone)
+        return contextlib.nullcontext()
+
+
 def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
                       robot: Robot | None = None, limits=None) -> dict[str, Trajectory]:
-    """The trajectories a spec names, in order builtin, files, random (NumPy leaves).
+    """The trajectories a spec names, in order builtin, files, random (NumPy leaves), built on the
+    host CPU when the default device is an accelerator.
 
     On the Indy7 (models/indy7.xml, or no robot) builtin and random are the paper's paths
     (`singular_paths`, `random_singular`). Any other arm gets its own (our addition): builtin entry i
@@ -223,6 +237,11 @@ def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
       ValueError: as `load_npz` for a bad file; for another arm without limits, or with more builtin
         entries than singular kinds.
     """
+    with _host_device():
+        return _load_trajectories(spec, dt, duration, robot, limits)
+
+
+def _load_trajectories(spec, dt, duration, robot, limits) -> dict[str, Trajectory]:
     out: dict[str, Trajectory] = {}
     paper = is_paper_arm(robot)
 
