@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from typing import Literal
 
 import jax
 
@@ -56,10 +57,10 @@ def available_memory_bytes(device=None) -> int:
 
 
 def plan_batch_rows(requested: int | None, vector_width: int | None, n_rows: int, n_traj: int, samples: int,
-                    itemsize: int, n_dev: int, available: int, cap: int | None = AUTO_BATCH_MAX) -> int:
+                    itemsize: int, n_dev: int, available: int, cap: int | None | Literal["auto"] = "auto") -> int:
     """Rows per batch: `requested` if it fits, else a ValueError naming a size that does; None:
-    the largest that fits (a multiple of the device count, at most n_rows and `cap`, None: no
-    cap), raised to the rows vmapped together on all devices where they fit, and then a multiple
+    the largest that fits (a multiple of the device count, at most n_rows and `cap`; None: no
+    cap; "auto": AUTO_BATCH_MAX on a CPU, none on accelerators, where more rows run faster), raised to the rows vmapped together on all devices where they fit, and then a multiple
     of them, so that no batch but the last is padded."""
     budget = _MEMORY_FRACTION * available
 
@@ -83,6 +84,8 @@ def plan_batch_rows(requested: int | None, vector_width: int | None, n_rows: int
                          f"({samples} samples per path), more than {_MEMORY_FRACTION:.0%} of the "
                          f"{available / 2**30:.1f} GiB available: batch_size = {max(fit, 1)} fits"
                          + ("" if fit else " only if memory is freed") + " (omit it to choose automatically)")
+    if cap == "auto":
+        cap = AUTO_BATCH_MAX if jax.default_backend() == "cpu" else None
     whole = n_dev * (vector_width or 1)  # rows one compiled call runs
     B = min(largest(), n_rows, max(cap or n_rows, whole))
     if B >= whole:

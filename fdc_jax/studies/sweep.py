@@ -41,8 +41,7 @@ from fdc_jax.sim.metrics import SUMMARY_METRICS, within_limits
 from fdc_jax.studies.config import config_hash, SweepConfig, VARIABLES
 from fdc_jax.studies.config_reader import as_config
 from fdc_jax.control.targets import Trajectory
-from fdc_jax.studies.batch_memory import (AUTO_BATCH_MAX, available_memory_bytes, batch_memory_bytes, plan_batch_rows,
-                                         samples_per_path)
+from fdc_jax.studies.batch_memory import available_memory_bytes, batch_memory_bytes, plan_batch_rows, samples_per_path
 from fdc_jax.studies.designs import design_gains, design_points, load_trajectories, model_variant, payload_body, stack_trajectories, study_robot, trajectory_digest
 from fdc_jax.common.files import atomic_write_bytes, write_json
 from fdc_jax.studies.results import device_label, library_version, _prepare_out_dir, part_path, read_part, write_part
@@ -63,13 +62,12 @@ class RowBatch(NamedTuple):
 
 def row_metrics(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, gains: Gains, traj, payload,
                 inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool, unroll: int = 1):
-    """Metrics of one row: one gain set on trajectory `traj` (an index into `trajs`), one variant."""
+    """Metrics of one row: one gain set on path `traj` of `trajs` (read step by step, not copied), one variant."""
     T = trajs.t.shape[1]
     if apply_to == "nominal":
         nominal = model_variant(nominal, payload, inertia_scale, set_payload, scale)
     else:
         real = model_variant(real, payload, inertia_scale, set_payload, scale)
-    # path=traj: every row reads its targets from the one stack step by step (no per-row copy)
     metrics, _ = simulate(nominal, gains, trajs, config, limits, real=real, decimation=T, path=traj, unroll=unroll)
     return metrics
 
@@ -227,9 +225,8 @@ def _batch_rows(cfg: SweepConfig, old, trajectories, n_rows: int, n_traj: int) -
     requested = cfg.batch_size
     if requested is None and old is not None:
         requested = old.get("batch_rows")  # a resumed automatic size keeps the size it started with
-    cap = AUTO_BATCH_MAX if jax.default_backend() == "cpu" else None  # accelerators: the more rows, the faster
     B = plan_batch_rows(requested, cfg.vector_width, n_rows, n_traj, samples, np.dtype(cfg.study.dtype).itemsize,
-                        jax.device_count(), available_memory_bytes(), cap)
+                        jax.device_count(), available_memory_bytes())
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
         B = int(multihost_utils.broadcast_one_to_all(np.int64(B)))
