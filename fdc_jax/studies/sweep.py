@@ -61,28 +61,28 @@ class RowBatch(NamedTuple):
 
 
 def row_metrics(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, gains: Gains, traj, payload,
-                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool):
-    """Metrics of one row: one gain set on trajectory `traj` (an index into `trajs`), one variant."""
+                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool, unroll: int = 1):
+    """Metrics of one row: one gain set on path `traj` of `trajs` (read step by step, not copied), one variant."""
     T = trajs.t.shape[1]
-    tr = jax.tree_util.tree_map(lambda x: x[traj], trajs)
     if apply_to == "nominal":
         nominal = model_variant(nominal, payload, inertia_scale, set_payload, scale)
     else:
         real = model_variant(real, payload, inertia_scale, set_payload, scale)
-    metrics, _ = simulate(nominal, gains, tr, config, limits, real=real, decimation=T)
+    metrics, _ = simulate(nominal, gains, trajs, config, limits, real=real, decimation=T, path=traj, unroll=unroll)
     return metrics
 
 
-@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh"))
+@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh", "unroll"))
 def sweep_batch(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, rows: RowBatch, *,
-                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh):
+                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh, unroll: int = 1):
     """Metrics of every row of a batch, the rows split evenly over the devices of `mesh`.
 
     Each device runs its rows `width` at a time (`lax.map` over `vmap`s of `row_metrics`), so the
     per-row arithmetic is the same program whatever the device count: results are bitwise equal
     on 1 or n devices when each device's share is a multiple of `width`.
     """
-    one = functools.partial(row_metrics, config=config, apply_to=apply_to, set_payload=set_payload, scale=scale)
+    one = functools.partial(row_metrics, config=config, apply_to=apply_to, set_payload=set_payload, scale=scale,
+                            unroll=unroll)
 
     def local(nominal, real, trajs, limits, rows):
         n = rows.traj.shape[0]
@@ -311,7 +311,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         return ids, g, t, v, jax.tree_util.tree_map(lambda x: _to_global(x, row_sh), batch)
 
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
-              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh)
+              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
     todo = [b for b in range(n_batches) if not done[b]]
     timing = {"compile_s": 0.0, "run_s": 0.0, "rows_run": 0}
     if todo:
