@@ -14,129 +14,14 @@ compile apart; Pink and Drake path by path (Python loop plus replay)."""
 
 import argparse
 import json
-import time
 from pathlib import Path
+
 import jax
 import numpy as np
+
 jax.config.update("jax_enable_x64", True)
 from fdc_jax.control import baselines as B  # noqa: E402
-from fdc_jax.control.baselines.qp_ik import joint_ranges  # noqa: E402
-from fdc_jax.control.limits import load_limits, paper_limits  # noqa: E402
-from fdc_jax.model.real_plant import real_plant_for  # noqa: E402
-from fdc_jax.model.robot import MODELS_DIR, load_robot  # noqa: E402
-from fdc_jax.model.terms import robot_terms  # noqa: E402
-from fdc_jax.sim.metrics import within_limits  # noqa: E402
-from fdc_jax.sim.qp_peers import simulate_qp, simulate_recorded  # noqa: E402
-from fdc_jax.sim.rollout import simulate, simulate_baseline  # noqa: E402
-from fdc_jax.sim.trajectories import (KINDS, SingularSpec, nonsingular, random_singular_specs,  # noqa: E402
-                                     singular_line, stack)
-from fdc_jax.studies.peer_gains import qp_peer_gains  # noqa: E402
-from fdc_jax.studies.recommended import recommendation  # noqa: E402
-
-DT, DURATION, MOVES, SCALES = 5e-4, 1.2, (1.0, 0.6, 0.3), (0.5, 1.0)  # [s], [s], [s] per pass, x limits
-
-
-def _ur_shoulder(q, a2=-0.425, a3=-0.3922, d5=0.0997):  # q2 zeroing a2 c2 + a3 c23 + d5 s234 (models/ur5e.xml)
-    A = a2 + a3 * np.cos(q[2]) + d5 * np.sin(q[2] + q[3])  # A cos q2 + B sin q2 = 0, DH numbers [m]
-    B_ = -a3 * np.sin(q[2]) + d5 * np.cos(q[2] + q[3])
-    q[1] = np.arctan2(A, -B_)
-    return q
-
-
-POSTURES = {  # singular postures (models/*.xml comments): kind -> (set the singular joints, crossing joint)
-    "ur5e": {"elbow": (lambda q: q.__setitem__(2, 0.0) or q, 2), "wrist": (lambda q: q.__setitem__(4, 0.0) or q, 4),
-             "shoulder": (_ur_shoulder, 1)},
-    "panda": {"elbow": (lambda q: (q.__setitem__(3, -np.arctan(0.0825 / 0.316) - np.arctan(0.0825 / 0.384)),
-                                   q.__setitem__(4, 0.0)) and q, 3),  # q4 = -26.757 deg exactly: the stretch
-              "shoulder": (lambda q: (q.__setitem__(1, 0.0), q.__setitem__(2, np.sign(q[2]) * np.pi / 2),
-                                      q.__setitem__(4, 0.0)) and q, 1)},
-}
-FREE = {"ur5e": [(-90, 90), (-150, -30), (-150, 150), (-150, 150), (30, 150), (-90, 90)],
-        "panda": [(-90, 90), (-60, 60), (-60, 60), (-150, -60), (-60, 60), (30, 150), (-90, 90)]}  # [deg]
-
-
-def crossings(arm, robot, kinds, n, rng):
-    out, (lo, hi) = [], joint_ranges(robot)
-    for kind in kinds:
-        for t_move in MOVES:
-            t0, got = round((DURATION - t_move) / 2 / DT) * DT, 0
-            while got < n:
-                if kind == "none":  # away from singularities: a figure-eight about home, 0.6 / t_move x its size
-                    amp, tilt = np.array([.04, .075, .02]) * rng.uniform(.5, 1.2, 3) * .6 / t_move, rng.uniform(2, 10, 2)
-                    out.append((kind, t_move, nonsingular(robot, DURATION, DT, tuple(amp), tuple(tilt), 0.3)))
-                    got += 1
-                    continue
-                if arm == "indy7":
-                    spec = random_singular_specs(int(rng.integers(1 << 30)), 1, DURATION, DT, robot, (kind,))[0]
-                    spec = spec._replace(c=np.zeros(6))
-                else:
-                    setter, j = POSTURES[arm][kind]
-                    q = setter(np.deg2rad([rng.uniform(*b) for b in FREE[arm]]))
-                    sv = np.linalg.svd(np.asarray(robot_terms(robot, q, 0 * q).J), compute_uv=False)
-                    if sv[-1] > 1e-9 * sv[0]:
-                        continue  # not singular (guards the posture rules; w = sqrt(det J J^T) is ~1e-8 there)
-                    d = np.deg2rad(rng.uniform(-15, 15, robot.nv))
-                    d[j] = np.deg2rad(rng.choice([-1, 1]) * rng.uniform(15, 30))
-                    spec = SingularSpec(kind, q, d, np.zeros(robot.nv), 0.0, 1.0, 1)
-                try:
-                    traj = singular_line(robot, spec._replace(t_start=t0, t_move=t_move, passes=1), DURATION, DT)
-                except ValueError:
-                    continue  # start out of reach: redraw
-                if np.any(traj.q0 < lo + 0.05) or np.any(traj.q0 > hi - 0.05):
-                    continue  # starts outside (or within 3 deg of) the joint ranges: redraw
-                out.append((kind, t_move, traj))
-                got += 1
-    return out
-
-
-def run_arm(arm, n, rng, names, kinds, plant="nominal"):
-    robot = load_robot(MODELS_DIR / f"{arm}.xml")
-    real = real_plant_for(robot)[0] if plant == "real" else None
-    base = paper_limits() if arm == "indy7" else load_limits(MODELS_DIR / f"{arm}_limits.json", nv=robot.nv)
-    paths = crossings(arm, robot, [k for k in kinds if k in ("none", *(POSTURES.get(arm) or KINDS))], n, rng)
-    trajs = stack([p[2] for p in paths for _ in SCALES])
-    lim = jax.tree_util.tree_map(lambda *x: np.stack(x), *(lims := [base.scaled(s) for _ in paths for s in SCALES]))
-    rows, b, T = [], len(lims), int(trajs.t.shape[-1])  # decimation T: one log sample, all metrics
-    for name in names:
-        if name == "fdc+governor":
-            recs = [recommendation(x, robot) for x in lims]
-            g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[r.gains for r in recs])
-            config = recs[0].config.replace(nric=real is not None)
-            f = jax.vmap(lambda g, tr, li: simulate(robot, g, tr, config, li, real=real, decimation=T)[0])
-        elif name == "qp":
-            g = jax.tree_util.tree_map(lambda *x: np.stack(x), *[qp_peer_gains(x, robot, real is not None) for x in lims])
-            f = jax.vmap(lambda g, tr, li: simulate_qp(robot, g, tr, li, real=real, decimation=T)[0])
-        elif name not in ("pink", "drake"):
-            g0 = B.default_gains(name, plant=plant, robot=robot)
-            g = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (b,) + np.shape(x)), g0)
-            f = jax.vmap(lambda g, tr, li, nm=name: simulate_baseline(nm, robot, g, tr, li, real=real, decimation=T)[0])
-        if name in ("pink", "drake"):  # a Python loop per path, then the jitted replay
-            ms, wall, comp = [], 0.0, 0.0
-            for i, x in enumerate(lims):
-                tr = jax.tree_util.tree_map(lambda a: a[i], trajs)
-                t = time.perf_counter()
-                gx = qp_peer_gains(x, robot, real is not None)
-                ms.append(jax.device_get(simulate_recorded(name, robot, gx, tr, x, real=real, decimation=T)[0]))
-                (comp := comp + (time.perf_counter() - t)) if i == 0 else (wall := wall + time.perf_counter() - t)
-            m = jax.tree_util.tree_map(lambda *x: np.stack(x), *ms)
-            per_path = wall / max(b - 1, 1)
-        else:
-            t = time.perf_counter()
-            compiled = jax.jit(f).lower(g, trajs, lim).compile()
-            comp, t = time.perf_counter() - t, time.perf_counter()
-            m = jax.block_until_ready(compiled(g, trajs, lim))
-            per_path = (time.perf_counter() - t) / b
-        inside = within_limits((m := jax.device_get(m)).diverged, m.qd_ratio_max, m.qdd_ratio_max)
-        for i, (kind, t_move, _) in enumerate(p for p in paths for _ in SCALES):
-            rows.append(dict(arm=arm, plant=plant, controller=name, kind=kind, t_move_s=t_move, scale=SCALES[i % len(SCALES)],
-                             inside=bool(inside[i]), diverged=bool(m.diverged[i]),
-                             pos_mean_mm=float(m.pos_err_mean_mm[i]), pos_max_mm=float(m.pos_err_max_mm[i]),
-                             rot_mean_deg=float(m.rot_err_mean_deg[i]), time_outside_s=float(m.time_outside_s[i]),
-                             peak_ratio=float(max(m.qd_ratio_max[i], m.qdd_ratio_max[i])),
-                             wall_per_path_s=per_path, compile_s=comp))
-        print(f"{arm} {plant} {name}: {inside.mean():.0%} inside, {np.mean(m.pos_err_mean_mm):.2f} mm mean, "
-              f"{per_path * 1e3:.1f} ms/path (compile {comp:.0f} s)", flush=True)
-    return rows
+from fdc_jax.studies.peers_study import run_arm  # noqa: E402
 
 
 def main(argv=None):

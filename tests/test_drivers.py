@@ -33,9 +33,10 @@ def _all_scripts():
 
 def local_modules() -> set[str]:
     """Module names that only a script's own folder or a sys.path edit could import: the stems of
-    every .py file of the repository outside the package (scripts, tests), less the standard library's."""
-    stems = {p.stem for p in REPO.rglob("*.py") if p.parts[len(REPO.parts)] not in ("fdc_jax", ".git", ".venv")}
-    return stems - set(sys.stdlib_module_names) - {"__init__"}
+    every script and test file (not of a virtual environment or other folder inside the clone),
+    less the standard library's."""
+    files = [*_all_scripts(), *(REPO / "tests").rglob("*.py")]
+    return {p.stem for p in files} - set(sys.stdlib_module_names) - {"__init__"}
 
 
 def problems(path: Path, siblings: set[str]) -> list[str]:

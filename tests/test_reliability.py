@@ -386,6 +386,7 @@ def test_rows_record_version_config_seed_device_dtype(seeded):
     for key, default in (("governor", "none"), ("margin", 0.95), ("jerk_time", 0.05)):
         assert fields["study"].pop(key) == default  # added later: left out at its default (config_hash)
     assert fields["trajectories"].pop("payload_kg") is None  # likewise
+    assert fields.pop("unroll") == 1  # likewise (sweep.unroll)
     expected_hash = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
     d = jax.devices()[0]
     expected = {"fdc_jax_version": project["version"], "config_hash": expected_hash, "seed": 11,
