@@ -7,7 +7,7 @@ compiled program, however small, between runs. The suite passes with it empty.
 
 Under CI (``CI=true``) hypothesis runs the "ci" profile: derandomized (the examples follow from
 each test's code, so a CI failure reproduces locally with ``CI=true``), no deadline (a shared
-2-core machine's timing is noise) and no example database.
+2-core machine's timing is noise) and no example database; and a skipped test fails.
 """
 
 from __future__ import annotations
@@ -103,6 +103,16 @@ def pytest_runtest_setup(item):
 
 def pytest_sessionfinish(session):
     xla_maps.report()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under CI (``CI=true``) a skipped test fails: `.ci/run` installs every extra the tests use, so
+    a skip there would hide a test that never ran."""
+    report = (yield).get_result()
+    if os.environ.get("CI", "").lower() == "true" and report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome, report.longrepr = "failed", f"skipped under CI ({reason}): CI must run every test"
 
 
 @pytest.fixture(scope="session")
