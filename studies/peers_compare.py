@@ -10,7 +10,10 @@ models/indy7_real.xml, a derived one elsewhere) driven through NRIC toward each 
 reference (FDC's: its nominal robot). FDC: `recommendation` for the limits (JD+CFS, governor "clip",
 margin 0.95); QP peers: 0.95 x the same limits, on the real plant FDC's NRIC gains (`qp_peer_gains`);
 the other peers their documented gains for the plant. Wall per path: a vmapped batch / its size,
-compile apart; Pink and Drake path by path (Python loop plus replay)."""
+compile apart; Pink and Drake path by path (Python loop plus replay).
+
+Your own arm: give its MJCF or URDF in `--arms` (with `<model>_limits.json` beside it): `--paths`
+crossings of each singular kind found in its model, at 0.3, 0.6 and 0.9 of its limits."""
 
 import argparse
 import json

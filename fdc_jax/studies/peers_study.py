@@ -13,6 +13,7 @@ a vmapped batch / its size, compile apart; Pink and Drake path by path (Python l
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -27,10 +28,12 @@ from fdc_jax.sim.metrics import within_limits
 from fdc_jax.sim.qp_peers import simulate_qp, simulate_recorded
 from fdc_jax.sim.rollout import simulate, simulate_baseline
 from fdc_jax.sim.trajectories import KINDS, SingularSpec, nonsingular, random_singular_specs, singular_line, stack
+from fdc_jax.sim.trajectories.arm_paths import arm_families
 from fdc_jax.studies.peer_gains import qp_peer_gains
 from fdc_jax.studies.recommended import recommendation
 
 DT, DURATION, MOVES, SCALES = 5e-4, 1.2, (1.0, 0.6, 0.3), (0.5, 1.0)  # [s], [s], [s] per pass, x limits
+SPEEDS = (0.3, 0.6, 0.9)  # another arm's crossings: peak joint rate / its limits
 
 
 def _ur_shoulder(q, a2=-0.425, a3=-0.3922, d5=0.0997):  # q2 zeroing a2 c2 + a3 c23 + d5 s234 (models/ur5e.xml)
@@ -86,11 +89,26 @@ def crossings(arm, robot, kinds, n, rng):
     return out
 
 
+def own_arm_crossings(robot, limits, n, seed):
+    """Any other arm: `n` crossings of each singular kind `find_singularities` finds (at most four), at
+    each fraction of `SPEEDS` of its limits (`arm_families`), as (kind, speed fraction, path)."""
+    return [(p.kind, f, p.traj) for f in SPEEDS
+            for p in arm_families(robot, limits, seed, per_kind=n, duration=DURATION, speed_fraction=f, dt=DT,
+                                  families=("crossing",))]
+
+
 def run_arm(arm, n, rng, names, kinds, plant="nominal"):
-    robot = load_robot(MODELS_DIR / f"{arm}.xml")
+    """One arm's rows: `arm` a name of `POSTURES` or "indy7" (the written-out crossings), or the path of
+    any arm's MJCF or URDF with `<model>_limits.json` beside it (`own_arm_crossings`)."""
+    own = arm.endswith((".xml", ".urdf"))
+    robot = load_robot(arm if own else MODELS_DIR / f"{arm}.xml")
     real = real_plant_for(robot)[0] if plant == "real" else None
-    base = paper_limits() if arm == "indy7" else load_limits(MODELS_DIR / f"{arm}_limits.json", nv=robot.nv)
-    paths = crossings(arm, robot, [k for k in kinds if k in ("none", *(POSTURES.get(arm) or KINDS))], n, rng)
+    base = paper_limits() if arm == "indy7" else load_limits(
+        Path(robot.path).with_name(Path(robot.path).stem + "_limits.json"), nv=robot.nv)
+    if own:
+        paths, arm = own_arm_crossings(robot, base, n, int(rng.integers(1 << 30))), Path(arm).stem
+    else:
+        paths = crossings(arm, robot, [k for k in kinds if k in ("none", *(POSTURES.get(arm) or KINDS))], n, rng)
     trajs = stack([p[2] for p in paths for _ in SCALES])
     lim = jax.tree_util.tree_map(lambda *x: np.stack(x), *(lims := [base.scaled(s) for _ in paths for s in SCALES]))
     rows, b, T = [], len(lims), int(trajs.t.shape[-1])  # decimation T: one log sample, all metrics
@@ -125,7 +143,8 @@ def run_arm(arm, n, rng, names, kinds, plant="nominal"):
             per_path = (time.perf_counter() - t) / b
         inside = within_limits((m := jax.device_get(m)).diverged, m.qd_ratio_max, m.qdd_ratio_max)
         for i, (kind, t_move, _) in enumerate(p for p in paths for _ in SCALES):
-            rows.append(dict(arm=arm, plant=plant, controller=name, kind=kind, t_move_s=t_move, scale=SCALES[i % len(SCALES)],
+            speed = {"speed_fraction": t_move, "t_move_s": None} if own else {"t_move_s": t_move}
+            rows.append(dict(arm=arm, plant=plant, controller=name, kind=kind, **speed, scale=SCALES[i % len(SCALES)],
                              inside=bool(inside[i]), diverged=bool(m.diverged[i]),
                              pos_mean_mm=float(m.pos_err_mean_mm[i]), pos_max_mm=float(m.pos_err_max_mm[i]),
                              rot_mean_deg=float(m.rot_err_mean_deg[i]), time_outside_s=float(m.time_outside_s[i]),
