@@ -38,20 +38,19 @@ from fdc_jax.common.benchmarking import (cpu_peak_gflops, load_line, machine, me
                                          timed_compile)
 from fdc_jax.control.config import mode  # noqa: E402
 from fdc_jax.control.gains import paper  # noqa: E402
-from fdc_jax.control.limits import paper_limits  # noqa: E402
-from fdc_jax.model.robot import REAL_MODEL, load_robot  # noqa: E402
+from fdc_jax.model.robot import load_robot  # noqa: E402
 from fdc_jax.sim import numpy_peer  # noqa: E402
-from fdc_jax.sim.benchmark_problem import batch_gains, circle, lapack_reference, scaled_gains_loss  # noqa: E402
+from fdc_jax.sim.benchmark_problem import (batch_gains, circle, lapack_reference, problem_models,  # noqa: E402
+                                           scaled_gains_loss)
 from fdc_jax.sim.rollout import simulate  # noqa: E402
 
 
 def bench_forward(variant, dtype, B, steps, backend, repeats, dec=100, devices=1):
     """(compile s, steps/s, metrics, FLOPs per step) of `variant` at batch B over `devices`."""
     dt_ = jnp.dtype(dtype)
-    nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
+    nom, real, lim = problem_models(dt_)
     traj = circle(nom, steps)
     cfg = mode("JD+CFS", nric=(variant == "nric"), backend=backend)
-    lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
     f = jax.jit(jax.vmap(lambda g: simulate(nom, g, traj, cfg, lim, real=real, decimation=dec)[0]))
     gb = batch_gains(paper(), B, dt_)
     if devices > 1:
@@ -69,10 +68,9 @@ def bench_forward(variant, dtype, B, steps, backend, repeats, dec=100, devices=1
 
 def bench_grad(dtype, B, steps, backend, dec=100):
     dt_ = jnp.dtype(dtype)
-    nom = load_robot(dtype=dt_)
+    nom, _, lim = problem_models(dt_)
     traj = circle(nom, steps)
     cfg = mode("JD+CFS", saturation="smooth", backend=backend)
-    lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
     loss = scaled_gains_loss(nom, batch_gains(paper(), B, dt_), traj, cfg, lim, dec)
     theta = jnp.zeros(4, dt_)
     fwd, tcf = timed_compile(jax.jit(loss), theta)

@@ -13,9 +13,7 @@ import jax.numpy as jnp
 from fdc_jax.common.benchmarking import compile_iter, gpu_lock, machine, median_time, seconds_left
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
-from fdc_jax.control.limits import paper_limits
-from fdc_jax.model.robot import load_robot
-from fdc_jax.sim.benchmark_problem import batch_gains, circle, scaled_gains_loss
+from fdc_jax.sim.benchmark_problem import batch_gains, circle, problem_models, scaled_gains_loss
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--dtype", required=True)
@@ -27,10 +25,9 @@ a = ap.parse_args()
 jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
-nom = load_robot(dtype=dt_)
+nom, _, lim = problem_models(dt_)
 traj = circle(nom, a.steps)
 cfg = mode("JD+CFS", saturation="smooth", backend=a.backend)
-lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
 loss = scaled_gains_loss(nom, batch_gains(paper(), a.batch, dt_), traj, cfg, lim, decimation=100)
 theta = jnp.zeros(4, dt_)
 t0 = time.perf_counter()

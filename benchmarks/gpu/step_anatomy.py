@@ -18,9 +18,7 @@ import jax.numpy as jnp
 from fdc_jax.common.benchmarking import machine
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
-from fdc_jax.control.limits import paper_limits
-from fdc_jax.model.robot import REAL_MODEL, load_robot
-from fdc_jax.sim.benchmark_problem import batch_gains, circle
+from fdc_jax.sim.benchmark_problem import batch_gains, circle, problem_models
 from fdc_jax.sim.rollout import simulate
 
 LAUNCHES = re.compile(r"=\s*\S+\s+(fusion|custom-call|copy|cublas\S*|convolution|dot|reduce|scatter|gather)\(")
@@ -36,8 +34,7 @@ a = ap.parse_args()
 jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
-nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
-lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
+nom, real, lim = problem_models(dt_)
 traj = circle(nom, a.steps)
 gb = batch_gains(paper(), a.batch, dt_)
 

@@ -19,9 +19,7 @@ import jax.numpy as jnp
 from fdc_jax.common.benchmarking import compile_iter, gpu_lock, machine, median_time, seconds_left
 from fdc_jax.control.config import mode
 from fdc_jax.control.gains import paper
-from fdc_jax.control.limits import paper_limits
-from fdc_jax.model.robot import REAL_MODEL, load_robot
-from fdc_jax.sim.benchmark_problem import batch_gains, circle
+from fdc_jax.sim.benchmark_problem import batch_gains, circle, problem_models
 from fdc_jax.sim.rollout import simulate
 
 ap = argparse.ArgumentParser()
@@ -38,8 +36,7 @@ a = ap.parse_args()
 jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
-nom, real = load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_)
-lim = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
+nom, real, lim = problem_models(dt_)
 trajs = {}
 order = [(be, var, B, u) for B in a.batch for be in a.backend for var in a.variant for u in a.unroll]
 builders, meta = {}, {}

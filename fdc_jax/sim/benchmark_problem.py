@@ -15,14 +15,21 @@ import jax
 import jax.numpy as jnp
 
 from fdc_jax.control.gains import Gains
-from fdc_jax.control.limits import Limits
+from fdc_jax.control.limits import Limits, paper_limits
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.model.chain import site_pose
 from fdc_jax.model.ik import HOME
-from fdc_jax.model.robot import Robot
+from fdc_jax.model.robot import REAL_MODEL, Robot, load_robot
 from fdc_jax.sim.rollout import simulate
 
 F_CUT_RANGE = (50.0, 5000.0)  # [N] the batch's f_cut, geometrically spaced
+
+
+def problem_models(dtype) -> tuple[Robot, Robot, Limits]:
+    """The benchmarks' Indy7: (nominal, real plant, eq. (24) limits), all in `dtype`."""
+    dt_ = jnp.dtype(dtype)
+    limits = jax.tree_util.tree_map(lambda x: x.astype(dt_), paper_limits())
+    return load_robot(dtype=dt_), load_robot(REAL_MODEL, dtype=dt_), limits
 
 
 def circle(robot: Robot, steps: int, dt: float = 5e-4, radius: float = 0.08, period: float = 2.0) -> Trajectory:
