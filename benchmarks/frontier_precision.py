@@ -1,0 +1,63 @@
+"""float32 against float64 on the 6 s frontier's paths: the first N gain sets of
+studies/configs/frontier_10k.toml (its Sobol design, its 32 paths) swept on this machine in both
+dtypes (`fdc-jax sweep`, chain backend), each compared row by row, and the float64 rows also
+against the committed float64 summary of the whole frontier (studies/results/frontier_10k/).
+
+    python benchmarks/frontier_precision.py [--n 64] [--out out/frontier_precision]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from fdc_jax.common.benchmarking import machine
+from fdc_jax.studies.sweep import summarize
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG, SUMMARY = REPO / "studies/configs/frontier_10k.toml", REPO / "studies/results/frontier_10k/summary.csv"
+COLUMNS = ("qd_ratio_max", "qdd_ratio_max", "pos_err_mean_mm", "pos_err_max_mm", "time_outside_s")
+
+
+def sweep(n: int, dtype: str, out: Path) -> pd.DataFrame:
+    text = CONFIG.read_text()
+    for key, value in (("n", str(n)), ("dtype", f'"{dtype}"'), ("backend", '"chain"')):
+        text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
+    cfg = out / f"frontier_{dtype}.toml"
+    cfg.write_text(text)
+    subprocess.run([sys.executable, "-m", "fdc_jax.cli", "sweep", str(cfg), "--out", str(out / dtype), "--overwrite",
+                    "--no-progress"], check=True)
+    return pd.read_parquet(out / dtype / "results.parquet").sort_values(["gain_set", "trajectory"]).reset_index(drop=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=64)
+    ap.add_argument("--out", default="out/frontier_precision")
+    a = ap.parse_args(argv)
+    (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
+    print(machine())
+    f32, f64 = sweep(a.n, "float32", out), sweep(a.n, "float64", out)
+    ref = pd.read_csv(SUMMARY).set_index("gain_set")
+    s64 = summarize(f64).set_index("gain_set")
+    r = ref.loc[s64.index]
+    common = [c for c in r.columns if c in s64.columns and c not in ("feasible", "n_rows", "n_diverged")]
+    rel = (s64[common] - r[common]).abs() / r[common].abs().clip(lower=1e-6)
+    print(f"float64 here against the committed float64 summary ({len(s64)} sets): max relative {np.nanmax(rel.to_numpy()):.1e}")
+    inside = lambda d: (d.qd_ratio_max <= 1) & (d.qdd_ratio_max <= 1) & ~d.diverged
+    print(f"float32 against float64, {len(f64)} rows: inside agrees on {int((inside(f32) == inside(f64)).sum())}; "
+          f"feasible sets agree on {int((summarize(f32).feasible.to_numpy() == summarize(f64).feasible.to_numpy()).sum())} "
+          f"of {len(s64)}")
+    for c in COLUMNS:
+        d = (f32[c] - f64[c]).abs()
+        print(f"  {c}: max abs {d.max():.2e}, max rel {(d / f64[c].abs().clip(lower=1e-6)).max():.2e}")
+
+
+if __name__ == "__main__":
+    main()
