@@ -4,6 +4,8 @@
 #   bash benchmarks/gpu/frontier.sh DTYPE BACKEND WIDTH BUDGET_S     results: $OUT/frontier.tgz, $OUT/*_summary.csv
 # e.g. bash benchmarks/gpu/frontier.sh float64 chain 8192 540. NAMES selects the configs (default:
 # frontier_10k frontier_10k_constraint); a sweep is skipped when less than 60 s of BUDGET_S are left.
+# HEAD_ROWS=N also writes the sweep's first N rows to $OUT/NAME_head.parquet (for the CPU check:
+# benchmarks/frontier_precision.py --gpu-rows).
 set -uo pipefail
 S=$(date +%s); DT=$1; BE=$2; W=$3; END=$((S + $4))
 OUT=${OUT:-/tmp/out}; R=/tmp/fr_$S; mkdir -p "$OUT" "$R"
@@ -38,6 +40,9 @@ print("last_run", m.get("last_run"))
 df = pd.read_parquet(f"/tmp/{name}/results.parquet")
 s = summarize(df)
 s.to_csv(f"{out}/{name}_summary.csv", index=False)
+import os
+if int(os.environ.get("HEAD_ROWS", 0)):
+    df.head(int(os.environ["HEAD_ROWS"])).to_parquet(f"{out}/{name}_head.parquet")
 print(f"results.parquet rows {len(df)}, diverged {int(df.diverged.sum())}; summary {s.shape} -> {name}_summary.csv")
 PYEOF
 done

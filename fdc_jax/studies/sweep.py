@@ -242,10 +242,12 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     st = cfg.study
     dtype = np.dtype(st.dtype)
     control = st.controller()
+    t_paths = time.perf_counter()
     trajs = trajectories if trajectories is not None else load_trajectories(cfg.trajectories, st.dt, st.duration,
                                                                             study_robot(st))
     names = list(trajs)
     stacked = stack_trajectories(trajs, st.dt, dtype)
+    t_paths = time.perf_counter() - t_paths
     chash, tdigest = config_hash(cfg), trajectory_digest(stacked)
     axes = [ax.name for ax in cfg.design.axes]
     params = design_points(cfg.design)
@@ -313,7 +315,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
               scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
     todo = [b for b in range(n_batches) if not done[b]]
-    timing = {"compile_s": 0.0, "run_s": 0.0, "rows_run": 0}
+    timing = {"paths_s": t_paths, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0, "rows_run": 0}
     if todo:
         t0 = time.perf_counter()
         compiled = sweep_batch.lower(*static, rows_of(todo[0])[-1], **kw).compile()
@@ -341,15 +343,19 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
             n = len(ranges[b])
             timing["rows_run"] += n
             if lead:
+                t0 = time.perf_counter()
                 m = type(metrics)(*(np.asarray(x)[:n] for x in metrics))  # drop padding rows
                 write_part(out, b, _rows_frame(ids[:n], m, g[:n], t[:n], v[:n], plan), chash)
+                timing["write_s"] += time.perf_counter() - t0
             bar.update(n)
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
         multihost_utils.sync_global_devices("fdc_jax.studies.sweep.parts")
     result = out / "results.parquet"
     if lead:
+        t0 = time.perf_counter()
         _assemble(out, ranges, chash, result)
+        timing["write_s"] += time.perf_counter() - t0
         steps = manifest["samples_per_trajectory"]
         if timing["run_s"] > 0:
             timing["rows_per_s"] = timing["rows_run"] / timing["run_s"]

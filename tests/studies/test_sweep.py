@@ -266,7 +266,10 @@ def test_corrupt_part_is_recomputed(reference, tmp_path):
     (out / "results.parquet").unlink()
     run_sweep(SWEEP, out, resume=True, progress=False, trajectories=trajectories())
     _assert_same_rows(reference, out)
-    assert json.loads((out / "manifest.json").read_text())["last_run"]["rows_run"] == 6
+    last = json.loads((out / "manifest.json").read_text())["last_run"]
+    assert last["rows_run"] == 6
+    # the stages of the run, timed apart (paths built, compile, rollouts, Parquet written)
+    assert all(last[k] > 0 for k in ("paths_s", "compile_s", "run_s", "write_s")), last
 
 
 def test_four_devices_equal_one(reference, tmp_path):
