@@ -3,7 +3,10 @@ studies/configs/frontier_10k.toml (its Sobol design, its 32 paths) swept on this
 dtypes (`fdc-jax sweep`, chain backend), each compared row by row, and the float64 rows also
 against the committed float64 summary of the whole frontier (studies/results/frontier_10k/).
 
-    python benchmarks/frontier_precision.py [--n 64] [--out out/frontier_precision]
+    python benchmarks/frontier_precision.py [--n 64] [--out out/frontier_precision] [--gpu-rows HEAD.parquet]
+
+`--gpu-rows` also compares rows a GPU computed (the first rows of its sweep,
+`HEAD_ROWS=... benchmarks/gpu/frontier.sh`) with this machine's rows of the same dtype and with float64.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--out", default="out/frontier_precision")
+    ap.add_argument("--gpu-rows", help="a GPU sweep's first rows (Parquet), compared with this machine's")
     a = ap.parse_args(argv)
     (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
     print(machine())
@@ -54,9 +58,22 @@ def main(argv=None):
     print(f"float32 against float64, {len(f64)} rows: inside agrees on {int((inside(f32) == inside(f64)).sum())}; "
           f"feasible sets agree on {int((summarize(f32).feasible.to_numpy() == summarize(f64).feasible.to_numpy()).sum())} "
           f"of {len(s64)}")
+    compare(f32, f64, "float32 against float64")
+    if a.gpu_rows:
+        gpu = pd.read_parquet(a.gpu_rows).sort_values(["gain_set", "trajectory"]).reset_index(drop=True)
+        gpu = gpu[gpu.gain_set < a.n].reset_index(drop=True)
+        if len(gpu) != len(f64) or not (gpu[["gain_set", "trajectory"]] == f64[["gain_set", "trajectory"]]).all().all():
+            raise SystemExit(f"error: {a.gpu_rows}: its rows are not the first {a.n} gain sets x every path")
+        for label, host in (("float32", f32), ("float64", f64)):
+            print(f"GPU rows against {label} here: inside agrees on {int((inside(gpu) == inside(host)).sum())} of {len(gpu)}")
+            compare(gpu, host, f"GPU against {label} here")
+
+
+def compare(a: pd.DataFrame, b: pd.DataFrame, label: str) -> None:
+    print(label)
     for c in COLUMNS:
-        d = (f32[c] - f64[c]).abs()
-        print(f"  {c}: max abs {d.max():.2e}, max rel {(d / f64[c].abs().clip(lower=1e-6)).max():.2e}")
+        d = (a[c].astype(np.float64) - b[c]).abs()
+        print(f"  {c}: max abs {d.max():.2e}, max rel {(d / b[c].abs().clip(lower=1e-6)).max():.2e}")
 
 
 if __name__ == "__main__":
