@@ -32,11 +32,10 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from fdc_jax.control.gains import Gains
+from fdc_jax.control.gains import GAIN_FIELDS, Gains
 from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import Robot
 from fdc_jax.sim.rollout import simulate
-from fdc_jax.control.gains import GAIN_FIELDS
 from fdc_jax.sim.metrics import SUMMARY_METRICS, within_limits
 from fdc_jax.studies.config import config_hash, SweepConfig, VARIABLES
 from fdc_jax.studies.config_reader import as_config
@@ -47,8 +46,6 @@ from fdc_jax.common.files import atomic_write_bytes, write_json
 from fdc_jax.studies.results import device_label, library_version, _prepare_out_dir, part_path, read_part, write_part
 
 FORMAT = "fdc_jax.sweep/1"
-
-
 
 
 class RowBatch(NamedTuple):
@@ -233,11 +230,6 @@ def _batch_rows(cfg: SweepConfig, old, trajectories, n_rows: int, n_traj: int) -
     return B
 
 
-def _estimate(B, vector_width, n_traj, samples, dtype) -> int:
-    share = -(-B // jax.device_count())
-    return batch_memory_bytes(share, min(vector_width or share, share), n_traj, samples, dtype.itemsize)
-
-
 def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lead, B: int) -> Path:
     st = cfg.study
     dtype = np.dtype(st.dtype)
@@ -259,11 +251,13 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
             "provenance": {"fdc_jax_version": library_version(), "config_hash": chash, "seed": cfg.design.seed,
                            "device": device_label(), "dtype": st.dtype, "mode": st.mode,
                            "saturation": control.saturation, "nric": st.nric}}
+    share = -(-B // jax.device_count())  # rows a device runs per batch
     manifest = {"format": FORMAT, "config_hash": chash, "trajectory_digest": tdigest,
                 "fdc_jax_version": library_version(), "config": cfg.to_dict(), "trajectories": names,
                 "n_gain_sets": n_g, "n_trajectories": n_t, "n_variants": n_v, "n_rows": n_rows,
                 "batch_rows": B, "n_batches": n_batches,
-                "batch_memory_estimate_bytes": _estimate(B, cfg.vector_width, n_t, int(stacked.t.shape[1]), dtype), "samples_per_trajectory": int(stacked.t.shape[1]),
+                "batch_memory_estimate_bytes": batch_memory_bytes(share, min(cfg.vector_width or share, share), n_t,
+                                                                  int(stacked.t.shape[1]), dtype.itemsize), "samples_per_trajectory": int(stacked.t.shape[1]),
                 "row_order": "row_id = (gain_set * n_trajectories + trajectory_id) * n_variants + variant",
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(), "complete": False}
     if lead:
