@@ -182,8 +182,15 @@ _ik_scan_jit = jax.jit(ik_scan)
 _SCAN_CHUNK = 256  # poses per compiled `ik_scan` call (one compilation for every path length > 1)
 
 
+_FLOAT64: dict = {}  # (id(model), x64, default device) -> (model, its float64 cast); an entry keeps its model alive
+_FLOAT64_KEPT = 16
+
+
 def as_float64(robot: Robot) -> Robot:
     """The robot with its model cast to float64 (call under `jax.enable_x64(True)`).
+
+    The cast of a model is made once and reused (the path builders call this per path and per IK
+    solve; casting every field of an MJX model costs about as much as the solve).
 
     Args:
       robot: the arm.
@@ -191,7 +198,13 @@ def as_float64(robot: Robot) -> Robot:
     Returns:
       The float64 `Robot`.
     """
-    return dataclasses.replace(robot, model=cast_model(robot.model, jnp.float64))
+    key = (id(robot.model), bool(jax.config.jax_enable_x64), str(jax.config.jax_default_device))
+    hit = _FLOAT64.get(key)
+    if hit is None or hit[0] is not robot.model:
+        if len(_FLOAT64) >= _FLOAT64_KEPT:
+            _FLOAT64.pop(next(iter(_FLOAT64)))
+        hit = _FLOAT64[key] = (robot.model, cast_model(robot.model, jnp.float64))
+    return dataclasses.replace(robot, model=hit[1])
 
 
 def solve_ik(robot: Robot, p, R, q_seed=None) -> IKSolution:
