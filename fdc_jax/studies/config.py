@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 from pathlib import Path
 from typing import Annotated, Literal, get_args
 
@@ -39,26 +38,23 @@ def rule(ok, msg: str) -> AfterValidator:
     return AfterValidator(lambda v: v if ok(v) else fail(msg.format(list(v))))
 
 
-def _path(p, info: ValidationInfo):
-    """A file path; a relative one resolved against the config's folder (the validation context)."""
-    if isinstance(p, str) and ("\x00" in p or not p):
-        fail(f"must be a file path (a non-empty string), got {p!r}")
-    try:
-        q = Path(p).expanduser() if isinstance(p, str) else None
-        return p if q is None else str(q if q.is_absolute() else (info.context["base_dir"] / q).resolve())
-    except (RuntimeError, OSError) as exc:
-        fail(f"is not a usable path: {p!r} ({exc})")
-
-
 def _unique(what: str) -> AfterValidator:
     return rule(lambda v: len(set(v)) == len(v), f"lists a {what} twice: {{}}")
 
 
-def _existing(f: str) -> str:
+def _path(p, info: ValidationInfo, exists: bool = False):
+    """A file path (of a file that exists, if `exists`); a relative one resolved against the config's
+    folder (the validation context)."""
+    if not isinstance(p, str):
+        return p  # then refused as not a string
+    if "\x00" in p or not p:
+        fail(f"must be a file path (a non-empty string), got {p!r}")
     try:
-        return f if Path(f).is_file() else fail(f"names a missing file: {f}")
-    except OSError as exc:
-        fail(f"is not a usable path: {f!r} ({exc})")
+        q = Path(p).expanduser()
+        p = str(q if q.is_absolute() else (info.context["base_dir"] / q).resolve())
+        return p if not exists or Path(p).is_file() else fail(f"names a missing file: {p}")
+    except (RuntimeError, OSError) as exc:
+        fail(f"is not a usable path: {p!r} ({exc})")
 
 
 def _per_joint(n: int | None = None):
@@ -88,8 +84,8 @@ Positive, NonNegative = Annotated[Real, Field(gt=0)], Annotated[Real, Field(ge=0
 Int = Annotated[int, Strict()]
 PositiveInt, Seed, Points = Annotated[Int, Field(gt=0)], Annotated[Int, Field(ge=0)], Annotated[Int, Field(ge=2)]
 Flag, Text = Annotated[bool, Strict()], Annotated[str, Strict()]
-File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]  # relative: to the
-# config's folder
+File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]  # relative: to
+ExistingFile = Annotated[Text, BeforeValidator(lambda p, info: _path(p, info, exists=True))]  # the config's folder
 Auto = BeforeValidator(lambda v: None if v == "auto" else v)  # "auto": None, the library's choice
 TaskVector = Annotated[tuple[Positive, ...], _per_joint(TASK_DIM)]  # (6,), or one number for all
 JointLimits = Annotated[tuple[Positive, ...], _per_joint()]  # (nv,), or one number
@@ -119,6 +115,9 @@ class Study:
     site: Text = "tcp"  # end effector: a site, or a body / URDF link of the nominal (and real) model
     nv: Annotated[Int, BeforeValidator(lambda v: fail("is read from the nominal model, not given"))] = 6  # joints
     # of the nominal model (read from it; sizes [limits] and [base] Ka, Kp, Ki)
+    # Fields added after studies were first saved: left out of the hash at their default, so that a
+    # sweep or tuning run started before they existed still resumes (`_Hashed.to_dict`).
+    _later = ("governor", "margin", "jerk_time")
 
     def controller(self, **overrides) -> ControllerConfig:
         """The static controller configuration of this study."""
@@ -197,10 +196,11 @@ class TrajectorySpec:
 
     builtin: Annotated[tuple[BuiltinPath, ...], Say(f"must be a list of {', '.join(BUILTIN_PATHS)}"),
                        _unique("path")] = ()
-    files: Annotated[tuple[Annotated[File, AfterValidator(_existing)], ...], Say("must be a list of file paths")] = ()
+    files: Annotated[tuple[ExistingFile, ...], Say("must be a list of file paths")] = ()
     random_n: Annotated[PositiveInt, Field(description="number of random singular paths")] = 0
     random_seed: Seed = 0  # of the random paths, and of the payload draw
     payload_kg: Payload | None = None  # [kg] the real plant's payload, uniform per path in [lo, hi]
+    _later = ("payload_kg",)  # hashed only when given (Study._later)
 
     @property
     def count(self) -> int:
@@ -217,7 +217,7 @@ class ModelVariants:
 
     def table(self) -> list[tuple[float, float]]:
         """(payload [kg] or NaN for the model's own, inertia scale) for each variant."""
-        return [(p, s) for p in (self.payload_kg or (math.nan,)) for s in (self.inertia_scale or (1.0,))]
+        return [(p, s) for p in (self.payload_kg or (float("nan"),)) for s in (self.inertia_scale or (1.0,))]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -254,28 +254,18 @@ class TuneSettings:
     # alpha > 0: + penalty x (CVaR_alpha of the peak ratios - tail_target)+ (tune.py)
     tail_target: Positive = 1.0  # the CVaR of the members' peak ratios that costs nothing
     descent: Descent = "joint"  # "common": each step lowers the tracking term and the tail CVaR together
-
-
-# Fields added after studies were first saved: left out of the hash at their default, so that a
-# sweep or tuning run started before they existed still resumes.
-_LATER = {"study": ("governor", "margin", "jerk_time"), "train": ("payload_kg",), "holdout": ("payload_kg",),
-          "trajectories": ("payload_kg",), "tune": ("tracking", "schedule", "gradient_saturation", "line_search",
-                                                    "line_search_paths", "line_search_keep_inside", "data_seed",
-                                                    "clip_norm", "tail_fraction", "tail_target", "descent"),
-          None: ("unroll",)}  # None: the config's own fields
+    _later = ("tracking", "schedule", "gradient_saturation", "line_search", "line_search_paths",  # (Study._later)
+              "line_search_keep_inside", "data_seed", "clip_norm", "tail_fraction", "tail_target", "descent")
 
 
 class _Hashed:
     def to_dict(self) -> dict:
-        """The fields but `source`; those of `_LATER` left out while at their defaults."""
+        """The fields but `source`; a table's `_later` fields left out while at their defaults."""
         d = {k: v for k, v in dataclasses.asdict(self).items() if k != "source"}
-        for table in _LATER.keys() & d.keys():
-            for key in _LATER[table]:
-                if d[table][key] == getattr(type(getattr(self, table)), key):
-                    d[table].pop(key)
-        for key in set(_LATER[None]) & d.keys():
-            if d[key] == getattr(type(self), key):
-                d.pop(key)
+        for t, obj in [(d, self), *((d[k], v) for k in d if dataclasses.is_dataclass(v := getattr(self, k)))]:
+            for key in getattr(obj, "_later", ()):
+                if t[key] == getattr(type(obj), key):
+                    t.pop(key)
         return d
 
     def hash(self) -> str:
@@ -297,7 +287,7 @@ class SweepConfig(_Hashed):
     unroll: PositiveInt = 1  # steps per compiled loop iteration (`rollout`): fewer kernel launches on a GPU
     source: str = "<dict>"
 
-    kind = "sweep"
+    kind, _later = "sweep", ("unroll",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -317,5 +307,5 @@ class TuneConfig(_Hashed):
 
 def config_hash(cfg: _Hashed, extra: str = "") -> str:
     """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()` (the source path excluded; the
-    fields of `_LATER` left out while at their defaults) and then `extra`."""
+    `_later` fields left out while at their defaults) and then `extra`."""
     return hashlib.sha256((json.dumps(cfg.to_dict(), sort_keys=True, default=str) + extra).encode()).hexdigest()[:16]

@@ -32,6 +32,7 @@ _WORDS = {"greater_than": "be > {gt:g}", "greater_than_equal": "be >= {ge:g}", "
           "less_than_equal": "be <= {le:g}", "finite_number": "be finite", "bool_type": "be true or false",
           "string_type": "be a string", "float_type": "be a number", "int_type": "be an integer",
           "int_from_float": "be an integer", "enum": "be a string", "literal_error": "be a string"}
+_adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built once
 
 
 def _message(err: dict, raw, t) -> str:
@@ -63,9 +64,6 @@ def _names(cls) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
 
-_adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built once
-
-
 @dataclasses.dataclass(frozen=True)
 class _Vary:
     """A [vary.<gain>] table as written; read into an `Axis`."""
@@ -85,13 +83,20 @@ class _Reader:
     """Reads the tables of one study document: each validated, then the rules that join them."""
 
     def __init__(self, data: dict, source: str, base_dir: Path):
-        self.data, self.source, self.base_dir = data, source, base_dir
+        self.data, self.source, self.base_dir, self.nv = data, source, base_dir, None
 
     def fail(self, key: str, msg: str, when: bool = True):
         """Raise the one-line error at `key` (if `when`): one line whatever the key or a path in it holds."""
         if when:
             line = f"study config {self.source}: key '{key}' {msg}"
             raise ValueError("".join(c if c.isprintable() else repr(c)[1:-1] for c in line))
+
+    def call(self, key: str, what: str, f, *args):
+        """`f(*args)`, a ValueError or OSError of it failing at `key` as `what` and its message."""
+        try:
+            return f(*args)
+        except (ValueError, OSError) as exc:
+            self.fail(key, f"{what}{exc}")
 
     def table(self, value, key: str, allowed) -> dict:
         """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
@@ -101,13 +106,13 @@ class _Reader:
             self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
         return value
 
-    def read(self, cls, value, key: str, allowed=None, rename=None, nv: int | None = None, **given):
+    def read(self, cls, value, key: str, allowed=None, rename=None, **given):
         """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
         `cls`: TOML names mapped to fields by `rename`; `given`, fields not in the table or their defaults."""
         t, rename, fields = self.table(value, key, allowed or cls), rename or {}, _names(cls)
         data = {**given, **{rename.get(k, k): v for k, v in t.items()}}
         try:
-            return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": nv})
+            return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": self.nv})
         except ValidationError as exc:  # the first field's first error
             err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
         name = err["loc"][0]
@@ -117,18 +122,13 @@ class _Reader:
     def study(self) -> Study:
         s = self.read(Study, self.data.get("study"), "study")
         if s.nominal_model is not None or s.site != Study.site:
-            try:
-                nv = chain_nv(s.nominal_model or NOMINAL_MODEL, s.site)
-            except ValueError as exc:
-                self.fail("study.nominal_model" if s.nominal_model else "study.site", f"is not a usable arm: {exc}")
+            nv = self.call("study.nominal_model" if s.nominal_model else "study.site", "is not a usable arm: ",
+                           chain_nv, s.nominal_model or NOMINAL_MODEL, s.site)
             self.fail("study.nominal_model", f"has {nv} hinge joints; a 6-D task needs at least 6", nv < TASK_DIM)
             s = dataclasses.replace(s, nv=nv)
         self.fail("study.duration", f"must span at least two control periods ({2 * s.dt} s), got {s.duration}",
                   s.duration < 2 * s.dt)
-        try:
-            self.controller = s.controller()
-        except ValueError as exc:
-            self.fail("study", f"gives an invalid controller: {exc}")
+        self.controller, self.nv = self.call("study", "gives an invalid controller: ", s.controller), s.nv
         return s
 
     def limits(self, study: Study) -> LimitSpec:
@@ -137,28 +137,22 @@ class _Reader:
         t = self.table(self.data.get("limits"), "limits", ("qd_max_deg", "qdd_max_deg", "file"))
         self.fail("limits.file", "excludes qd_max_deg and qdd_max_deg: give one or the other",
                   "file" in t and len(t) > 1)
-        path = self.read(_LimitsFile, {"file": t["file"]}, "limits").file if "file" in t else None
+        path = self.read(_LimitsFile, t, "limits").file if "file" in t else None
         if not t and study.nominal_model is not None:
             beside = Path(study.nominal_model).with_name(Path(study.nominal_model).stem + "_limits.json")
             path = str(beside) if beside.is_file() else None
             self.fail("limits", f"is required for a {study.nv}-joint arm (qd_max_deg, qdd_max_deg or file)",
                       path is None and study.nv != len(LimitSpec.qd_max_deg))
         if path is None:
-            return self.read(LimitSpec, t, "limits", nv=study.nv)
-        try:
-            return LimitSpec(*read_limits_deg(path, study.nv))
-        except ValueError as exc:
-            self.fail("limits.file", str(exc))
+            return self.read(LimitSpec, t, "limits")
+        return LimitSpec(*self.call("limits.file", "", read_limits_deg, path, study.nv))
 
     def base(self, study: Study) -> BaseGains:
         t = self.table(self.data.get("base"), "base", BaseGains)
         self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
         (ka, kp, ki), given = nric_defaults(study.nv), {"damping_ratio": None} if "D" in t else {}  # eq. (25) at nv 6
-        b = self.read(BaseGains, t, "base", nv=study.nv, Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
-        try:
-            b.gains(study.dt, self.controller.impedance)
-        except ValueError as exc:
-            self.fail("base", f"gives invalid gains: {exc}")
+        b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
+        self.call("base", "gives invalid gains: ", b.gains, study.dt, self.controller.impedance)
         return b
 
     def trajectories(self, key: str, seed: int, study: Study, payload=False) -> TrajectorySpec:
