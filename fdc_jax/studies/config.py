@@ -115,9 +115,7 @@ class Study:
     site: Text = "tcp"  # end effector: a site, or a body / URDF link of the nominal (and real) model
     nv: Annotated[Int, BeforeValidator(lambda v: fail("is read from the nominal model, not given"))] = 6  # joints
     # of the nominal model (read from it; sizes [limits] and [base] Ka, Kp, Ki)
-    # Fields added after studies were first saved: left out of the hash at their default, so that a
-    # sweep or tuning run started before they existed still resumes (`_Hashed.to_dict`).
-    _later = ("governor", "margin", "jerk_time")
+    _later = ("governor", "margin", "jerk_time")  # hashed only when not at their defaults (`_Hashed`)
 
     def controller(self, **overrides) -> ControllerConfig:
         """The static controller configuration of this study."""
@@ -200,7 +198,7 @@ class TrajectorySpec:
     random_n: Annotated[PositiveInt, Field(description="number of random singular paths")] = 0
     random_seed: Seed = 0  # of the random paths, and of the payload draw
     payload_kg: Payload | None = None  # [kg] the real plant's payload, uniform per path in [lo, hi]
-    _later = ("payload_kg",)  # hashed only when given (Study._later)
+    _later = ("payload_kg",)  # hashed only when given (`_Hashed`)
 
     @property
     def count(self) -> int:
@@ -254,11 +252,14 @@ class TuneSettings:
     # alpha > 0: + penalty x (CVaR_alpha of the peak ratios - tail_target)+ (tune.py)
     tail_target: Positive = 1.0  # the CVaR of the members' peak ratios that costs nothing
     descent: Descent = "joint"  # "common": each step lowers the tracking term and the tail CVaR together
-    _later = ("tracking", "schedule", "gradient_saturation", "line_search", "line_search_paths",  # (Study._later)
+    _later = ("tracking", "schedule", "gradient_saturation", "line_search", "line_search_paths",  # (`_Hashed`)
               "line_search_keep_inside", "data_seed", "clip_norm", "tail_fraction", "tail_target", "descent")
 
 
 class _Hashed:
+    """A config and its hash. A table's `_later` fields were added after studies were first saved: they are
+    left out of the hash at their defaults, so that a sweep or tuning run started before they existed resumes."""
+
     def to_dict(self) -> dict:
         """The fields but `source`; a table's `_later` fields left out while at their defaults."""
         d = {k: v for k, v in dataclasses.asdict(self).items() if k != "source"}
