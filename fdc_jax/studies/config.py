@@ -84,8 +84,9 @@ Positive, NonNegative = Annotated[Real, Field(gt=0)], Annotated[Real, Field(ge=0
 Int = Annotated[int, Strict()]
 PositiveInt, Seed, Points = Annotated[Int, Field(gt=0)], Annotated[Int, Field(ge=0)], Annotated[Int, Field(ge=2)]
 Flag, Text = Annotated[bool, Strict()], Annotated[str, Strict()]
-File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]  # relative: to
-ExistingFile = Annotated[Text, BeforeValidator(lambda p, info: _path(p, info, exists=True))]  # the config's folder
+# A relative path is relative to the config's folder.
+File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]
+ExistingFile = Annotated[Text, BeforeValidator(lambda p, info: _path(p, info, exists=True))]
 Auto = BeforeValidator(lambda v: None if v == "auto" else v)  # "auto": None, the library's choice
 TaskVector = Annotated[tuple[Positive, ...], _per_joint(TASK_DIM)]  # (6,), or one number for all
 JointLimits = Annotated[tuple[Positive, ...], _per_joint()]  # (nv,), or one number

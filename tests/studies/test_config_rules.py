@@ -108,3 +108,10 @@ def test_a_path_with_a_line_break_gets_a_one_line_error(tmp_path, edits):
     with pytest.raises(ValueError) as info:
         parse_study_config(_edit(SWEEP, edits), source="a.toml", base_dir=tmp_path)
     assert "\n" not in str(info.value) and "a\\nb" in str(info.value)
+
+
+def test_an_unusable_limits_file_name_is_a_one_line_value_error(tmp_path):
+    """The file name is longer than the file system allows: an OSError of the limits reader, said at the key."""
+    with pytest.raises(ValueError, match=r"^study config a.toml: key 'limits.file' .*x{200}") as info:
+        parse_study_config(_edit(SWEEP, {"limits.file": "x" * 300 + ".json"}), source="a.toml", base_dir=tmp_path)
+    assert "\n" not in str(info.value)
