@@ -4,9 +4,12 @@ dtypes (`fdc-jax sweep`, chain backend), each compared row by row, and the float
 against the committed float64 summary of the whole frontier (studies/results/frontier_10k/).
 
     python benchmarks/frontier_precision.py [--n 64] [--out out/frontier_precision] [--gpu-rows HEAD.parquet]
+        [--config studies/configs/frontier_10k_constraint.toml --gpu-summary SUMMARY.csv]
 
 `--gpu-rows` also compares rows a GPU computed (the first rows of its sweep,
-`HEAD_ROWS=... benchmarks/gpu/frontier.sh`) with this machine's rows of the same dtype and with float64.
+`HEAD_ROWS=... benchmarks/gpu/frontier.sh`) with this machine's rows of both dtypes; `--gpu-summary`
+compares a GPU sweep's per-gain-set summary (`frontier.sh`'s NAME_summary.csv) with this machine's.
+`--config` sweeps another frontier config (the committed float64 summary is used only for frontier_10k).
 """
 
 from __future__ import annotations
@@ -28,8 +31,8 @@ CONFIG, SUMMARY = REPO / "studies/configs/frontier_10k.toml", REPO / "studies/re
 COLUMNS = ("qd_ratio_max", "qdd_ratio_max", "pos_err_mean_mm", "pos_err_max_mm", "time_outside_s")
 
 
-def sweep(n: int, dtype: str, out: Path) -> pd.DataFrame:
-    text = CONFIG.read_text()
+def sweep(n: int, dtype: str, out: Path, config: Path = CONFIG) -> pd.DataFrame:
+    text = config.read_text()
     for key, value in (("n", str(n)), ("dtype", f'"{dtype}"'), ("backend", '"chain"')):
         text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
     cfg = out / f"frontier_{dtype}.toml"
@@ -44,16 +47,17 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--out", default="out/frontier_precision")
     ap.add_argument("--gpu-rows", help="a GPU sweep's first rows (Parquet), compared with this machine's")
+    ap.add_argument("--gpu-summary", help="a GPU sweep's summary (CSV), its first --n sets compared with this machine's")
+    ap.add_argument("--config", type=Path, default=CONFIG)
     a = ap.parse_args(argv)
     (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
     print(machine())
-    f32, f64 = sweep(a.n, "float32", out), sweep(a.n, "float64", out)
-    ref = pd.read_csv(SUMMARY).set_index("gain_set")
+    f32, f64 = sweep(a.n, "float32", out, a.config), sweep(a.n, "float64", out, a.config)
     s64 = summarize(f64).set_index("gain_set")
-    r = ref.loc[s64.index]
-    common = [c for c in r.columns if c in s64.columns and c not in ("feasible", "n_rows", "n_diverged")]
-    rel = (s64[common] - r[common]).abs() / r[common].abs().clip(lower=1e-6)
-    print(f"float64 here against the committed float64 summary ({len(s64)} sets): max relative {np.nanmax(rel.to_numpy()):.1e}")
+    if a.config.resolve() == CONFIG:
+        ref = pd.read_csv(SUMMARY).set_index("gain_set").loc[s64.index]
+        print(f"float64 here against the committed float64 summary ({len(s64)} sets): "
+              f"max relative {max_relative(s64, ref):.1e}")
     inside = lambda d: (d.qd_ratio_max <= 1) & (d.qdd_ratio_max <= 1) & ~d.diverged
     print(f"float32 against float64, {len(f64)} rows: inside agrees on {int((inside(f32) == inside(f64)).sum())}; "
           f"feasible sets agree on {int((summarize(f32).feasible.to_numpy() == summarize(f64).feasible.to_numpy()).sum())} "
@@ -67,6 +71,22 @@ def main(argv=None):
         for label, host in (("float32", f32), ("float64", f64)):
             print(f"GPU rows against {label} here: inside agrees on {int((inside(gpu) == inside(host)).sum())} of {len(gpu)}")
             compare(gpu, host, f"GPU against {label} here")
+    if a.gpu_summary:
+        gs = pd.read_csv(a.gpu_summary).set_index("gain_set").loc[s64.index]
+        for label, host in (("float32", summarize(f32).set_index("gain_set")), ("float64", s64)):
+            print(f"GPU summary against {label} here ({len(s64)} sets): feasible agrees on "
+                  f"{int((gs.feasible.to_numpy() == host.feasible.to_numpy()).sum())}; "
+                  f"max relative {max_relative(gs, host):.1e}; per column:")
+            for c in COLUMNS:
+                cols = [k for k in (f"{c}_mean", f"{c}_max") if k in host.columns]
+                print(f"  {c}: max rel {max_relative(gs[cols], host[cols]):.2e}")
+
+
+def max_relative(a: pd.DataFrame, b: pd.DataFrame) -> float:
+    """Largest |a - b| / |b| (|b| floored at 1e-6) over the numeric columns the two share."""
+    common = [c for c in b.columns if c in a.columns and c not in ("feasible", "n_rows", "n_diverged")
+              and pd.api.types.is_numeric_dtype(b[c])]
+    return float(np.nanmax(((a[common] - b[common]).abs() / b[common].abs().clip(lower=1e-6)).to_numpy()))
 
 
 def compare(a: pd.DataFrame, b: pd.DataFrame, label: str) -> None:
