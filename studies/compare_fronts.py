@@ -2,14 +2,16 @@
 
     python studies/compare_fronts.py [CONFIG.toml] [--out DIR]
 
-The contestants of `fdc_jax.studies.compare_fronts` (our vmapped Sobol sweep with gradient
-refinement of its front, Optuna NSGA-II and MOTPE with constraints_func, pymoo NSGA-II) each run
-`budget` evaluations from the paper's gains, in the same box, on the same training paths, once per
-tuner seed. Every run's training front is judged after every `judge_every` trials on held-out
-paths drawn from `heldout_seed`. The dense reference front: the feasible front of `dense_n` Sobol
-trials judged on the held-out paths directly. Reference point: (the dense front's largest error +
-10 % of its error range, peak ratio 1), so a front's hypervolume counts only what stays inside the
-limits of eq. (3) on paths it never saw. Writes DIR/results.json, curves.csv,
+The contestants (ours: the vmapped Sobol sweep with batched refinement of its front,
+`fdc_jax.studies.front_refine`, settings in [ours]; Optuna NSGA-II and MOTPE with constraints_func,
+pymoo NSGA-II, `fdc_jax.studies.compare_fronts`) each run `budget` evaluations from the paper's
+gains, in the same box, on the same training paths, once per tuner seed. Every run's training front
+is judged after every `judge_every` trials on held-out paths drawn from `heldout_seed`. The pooled
+reference front: the feasible non-dominated points of `dense_n` Sobol trials judged on the held-out
+paths directly and of every point any contestant had judged. Reference point: (the pooled front's
+largest error + 10 % of its error range, peak ratio 1), so a front's hypervolume counts only what
+stays inside the limits of eq. (3) on paths it never saw. Every ratio is also given against the
+dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes DIR/results.json, curves.csv,
 summary_evals.csv, summary_seconds.csv, fronts.png and the config; `--from-curves` redoes
 the summaries, chart and figures from DIR/curves.csv.
 """
@@ -42,7 +44,7 @@ def main(argv=None) -> int:
     from fdc_jax.common.files import write_json
     from fdc_jax.sim.trajectories import random_singular
     from fdc_jax.studies import compare_fronts as cf
-    from fdc_jax.studies.hypervolume import REF_MARGIN, hypervolume
+    from fdc_jax.studies.front_refine import run_sweep_local
     from fdc_jax.studies.results import start_run
     out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
     t_start = time.perf_counter()
@@ -51,16 +53,16 @@ def main(argv=None) -> int:
     train, held = paths(cfg["train_seed"], cfg["n_train"]), paths(cfg["heldout_seed"], cfg["n_heldout"])
     t = time.perf_counter()  # compile both programs before any clock runs
     bench.objectives(cf.sobol_with_paper(bench, 2, 0), train)
-    w = jnp.asarray(cfg["weights"], float)
-    jax.block_until_ready(bench._grad(bench.theta(np.full((len(w), 4), 0.5)), w, jnp.zeros(2), jnp.ones(2), train))
+    if cfg["ours"].get("grad_every", 0):  # the batched gradient step, at its one shape
+        B = cfg["batch"]
+        jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), jnp.full(B, 0.5), jnp.zeros(2),
+                                          jnp.ones(2), jnp.asarray(1.0), train))
     compile_s = time.perf_counter() - t
-
     runs = {}
     for seed in cfg["seeds"]:
         for name in cfg["contestants"]:
-            if name == "sweep+gradient":
-                tr = cf.run_sweep_refine(bench, train, cfg["budget"], seed, cfg["n_sweep"], cfg["weights"],
-                                         cfg["steps"], cfg["learning_rate"])
+            if name.startswith("sweep+"):
+                tr = run_sweep_local(bench, train, cfg["budget"], seed, **cfg["ours"])
             elif name.startswith("optuna_"):
                 tr = cf.run_optuna(bench, train, cfg["budget"], seed, name.removeprefix("optuna_"))
             else:
@@ -74,28 +76,20 @@ def main(argv=None) -> int:
     from scipy.stats import qmc
     dense = judge(qmc.Sobol(4, scramble=True, seed=cfg["dense_seed"]).random(cfg["dense_n"]))
     dense_s = time.perf_counter() - t
-    Z = cf.feasible_front(dense)
-    judge.reference = Z
-    ideal = Z.min(axis=0)
-    ref = np.array([Z[:, 0].max() + REF_MARGIN * np.ptp(Z[:, 0]), 1.0])
-    hv_dense = hypervolume(Z, ref)
-    scale = ref - ideal
-    rows = []
-    for (name, seed), tr in runs.items():
-        for k, r in enumerate(cf.judged_curve(tr, judge, cfg["judge_every"], ref, scale)):
-            rows.append({"contestant": name, "seed": seed, "checkpoint": k, **r, "hv_ratio": r["hypervolume"] / hv_dense})
+    try:
+        rows, reference = cf.judge_runs(runs, judge, dense, cfg["judge_every"])
+    except ValueError as e:
+        sys.exit(f"compare_fronts: {e}")
     (curves := pd.DataFrame(rows)).to_csv(out / "curves.csv", index=False)
-
-    figs = summarize(cfg, curves, out)
-
+    figs = summarize(cfg, curves, out, reference["dense_front"]["hv_ratio"])
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     result = {"config": cfg, "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
               "sizes": {"train_paths": cfg["n_train"], "heldout_paths": cfg["n_heldout"], "path_s": cfg["duration"],
                         "samples_per_path": int(train.t.shape[1]), "evaluations_per_run": cfg["budget"]},
-              "reference_point": ref.tolist(), "reference_rule": "(dense front's largest error + 10 % of its error "
-              "range, peak ratio 1 = the limit of eq. (3)); objectives divided by ref - ideal for IGD+",
-              "dense": {"trials": cfg["dense_n"], "front_size": len(Z), "feasible_trials": int(np.sum(dense[:, 1] <= 1)),
-                        "hypervolume": hv_dense, "seconds": dense_s, "front": Z.tolist()},
+              "reference_rule": "pooled front: feasible non-dominated points of the dense Sobol trials and of every "
+              "judged point of every contestant, on the held-out paths; point (its largest error + 10 % of its error "
+              "range, peak ratio 1 = the limit of eq. (3)); objectives divided by point - ideal for IGD+",
+              **reference, "dense": {"trials": cfg["dense_n"], "seconds": dense_s},
               "compile_s": compile_s, "total_s": time.perf_counter() - t_start, **figs}
     write_json(out / "results.json", cf.finite_or_none(result))
     print(json.dumps(figs, indent=1, default=str))
@@ -108,16 +102,17 @@ def resummarize(cfg, out: Path) -> int:
     from fdc_jax.common.files import write_json
     from fdc_jax.studies import compare_fronts as cf
     result = json.loads((out / "results.json").read_text())
-    figs = summarize(cfg, pd.read_csv(out / "curves.csv"), out)
+    figs = summarize(cfg, pd.read_csv(out / "curves.csv"), out, result["dense_front"]["hv_ratio"])
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     write_json(out / "results.json", cf.finite_or_none({**result, **figs, "summarized_at_commit": commit}))
     print(json.dumps(figs, indent=1, default=str))
     return 0
 
 
-def summarize(cfg, curves, out) -> dict:
+def summarize(cfg, curves, out, dense_ratio: float) -> dict:
     """summary_evals.csv, summary_seconds.csv (every run read on one grid of each), fronts.png, and
-    the figures: each contestant's last checkpoint (mean, 95 %) and the target's time ratios."""
+    the figures: each contestant's last checkpoint (mean, 95 %) and the target's time ratios, against
+    the pooled front and against the dense sweep's own front (its hypervolume: dense_ratio of the pooled)."""
     import numpy as np
     from matplotlib.figure import Figure
     from fdc_jax.common.figures import save_figure
@@ -133,12 +128,15 @@ def summarize(cfg, curves, out) -> dict:
             line, = ax.plot(g[key], g["hv_ratio"], marker="o", ms=3, label=name)
             ax.fill_between(g[key], g["hv_ratio_lo"], g["hv_ratio_hi"], alpha=0.2, color=line.get_color())
         ax.axhline(0.99, color="k", ls=":", lw=1)
+        ax.axhline(dense_ratio, color="grey", ls="--", lw=1, label="dense Sobol front alone")
         ax.set_xlabel({"evals": "evaluations charged", "seconds": "wall seconds"}[key])
-    axes[0].set_ylabel("held-out hypervolume / dense front's (mean, 95 %)")
-    axes[0].legend(fontsize=8)
+    axes[0].set_ylabel("held-out hypervolume / pooled front's (mean, 95 %)")
+    axes[1].legend(fontsize=8)
     save_figure(fig, out / "fronts.png")
-    return {"final": cf.final_figures(curves), "target": cf.time_ratios(
-        curves, 0.99, "sweep+gradient", [c for c in cfg["contestants"] if "nsga2" in c])}
+    ours = next(c for c in cfg["contestants"] if c.startswith("sweep+"))
+    nsga = [c for c in cfg["contestants"] if "nsga2" in c]
+    return {"final": cf.final_figures(curves), "target": cf.time_ratios(curves, 0.99, ours, nsga),
+            "target_dense": cf.time_ratios(curves, 0.99, ours, nsga, col="hv_ratio_dense")}
 
 
 if __name__ == "__main__":

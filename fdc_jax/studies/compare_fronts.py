@@ -1,4 +1,4 @@
-"""Multi-objective tuners on one problem: the vmapped sweep with gradient refinement, and samplers.
+"""Multi-objective tuners on one problem: the problem, the samplers, and the judging of their fronts.
 
 The problem: choose the gains x = (k_scale, f_cut, b0, a) in a box with every axis logarithmic
 (`BOX`; the search works on the unit cube u = (log x - log lo) / (log hi - log lo)), to minimise
@@ -9,12 +9,10 @@ gains (eq. 23, f_cut = 300 N) as its first trial and evaluates its trials `batch
 batch one vmapped call (`FrontBench.objectives`). A `Trace` records every trial with the
 evaluations and wall seconds charged up to it.
 
-- `run_sweep_refine` (ours): a scrambled Sobol sweep, then one gradient descent per weight w of
-  the weighted sum of the normalised objectives, w z_err + (1 - w) z_peak, from the sweep front's
-  point that minimises it, all weights vmapped in one call per step (adam on log x, forward-mode
-  gradients through the rollout with the smooth saturation, `fdc_jax.studies.tune.TuneProblem`); every
-  iterate is then evaluated with the judged controller. A gradient step is charged as many
-  evaluations as its measured wall time buys (`Trace.evals`), not a fixed count.
+- Ours, `fdc_jax.studies.front_refine.run_sweep_local`: a scrambled Sobol sweep, then batched
+  refinement of its front (local resampling, optionally batched gradient steps of a penalised weighted
+  sum, `FrontBench._grad`). A gradient step is charged as many evaluations as its measured wall time
+  buys (`Trace.evals`), not a fixed count.
 - `run_optuna`: Optuna's NSGA-II or its multi-objective TPE (MOTPE), with `constraints_func`
   (peak - 1), ask-and-tell in batches. `run_pymoo`: pymoo's NSGA-II with the same constraint.
   Optuna and pymoo are optional extras (`pip install fdc_jax[optuna,pymoo]`).
@@ -29,7 +27,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from fdc_jax.control.config import ControllerConfig
 from fdc_jax.sim.metrics import peak_ratio
@@ -108,21 +105,21 @@ def make_bench(duration: float, dt: float, batch: int, box=BOX, mode: str = "JD+
         m = pb.metrics(theta, trajs, control=judged, limits=pb.control_limits, checkpoint=False)
         return m.pos_err_rms_mm, peak_ratio(m.qd_ratio_max, m.qdd_ratio_max), m.diverged
 
-    def scalar(theta, w, ideal, span, trajs):  # w z_err + (1 - w) z_peak through the smooth rollout
+    def scalar(theta, w, ideal, span, rho, trajs):  # the penalised weighted sum through the smooth rollout
         m = pb.metrics(theta, trajs, checkpoint=False)
         f = jnp.stack([jnp.mean(m.pos_err_rms_mm), jnp.max(peak_ratio(m.qd_ratio_max, m.qdd_ratio_max))])
         z = (f - ideal) / span
-        return w * z[0] + (1 - w) * z[1]
+        return w * z[0] + (1 - w) * z[1] + rho * jax.nn.relu(f[1] - 1.0) / span[1]
 
     ev = jax.jit(jax.vmap(member, in_axes=(0, None)))
     # forward mode: four parameters, one vectorised pass with four tangents and no stored trajectory
     value_and_jacfwd = lambda *a: (scalar(*a), jax.jacfwd(scalar)(*a))
-    grad = jax.jit(jax.vmap(value_and_jacfwd, in_axes=(0, 0, None, None, None)))
+    grad = jax.jit(jax.vmap(value_and_jacfwd, in_axes=(0, 0, None, None, None, None)))
     lo, hi = (np.log([box[k][i] for k in box]) for i in (0, 1))
     return FrontBench(pb, judged, tuple(box), lo, hi, batch, ev, grad)
 
 
-class _Clock:
+class Clock:
     """Wall seconds and evaluations charged so far; `record` stamps a batch of trials."""
 
     def __init__(self):
@@ -146,52 +143,6 @@ def sobol_with_paper(bench: FrontBench, n: int, seed: int) -> np.ndarray:
     return np.vstack([bench.unit(PAPER), qmc.Sobol(len(bench.names), scramble=True, seed=seed).random(n - 1)])
 
 
-def run_sweep_refine(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: int, weights, steps: int,
-                     learning_rate: float) -> Trace:
-    """Our contestant (module docstring): n_sweep Sobol trials, then len(weights) descents of up to
-    `steps` steps; every iterate judged; what is left of `budget` goes to further points of the
-    same Sobol sequence. A step is taken while it fits in `budget` at the last step's measured
-    price; the first step's price is learnt by taking it, so a run may end above `budget` by at
-    most one step (`Trace.evals` says by how much)."""
-    clock = _Clock()
-    u = sobol_with_paper(bench, n_sweep, seed)
-    F = np.concatenate([clock.record(c, bench.objectives(c, trajs)) for c in np.array_split(
-        u, -(-n_sweep // bench.batch))])  # a batch at a time, each stamped when it ends
-    per_eval = clock.rows[-1][3] / n_sweep  # measured seconds of one evaluation
-    ok = np.all(np.isfinite(F), axis=1)
-    front = np.flatnonzero(ok)[nondominated(F[ok])]
-    P = F[front]
-    ideal, span = P.min(0), np.maximum(P.max(0) - P.min(0), 1e-9)
-    w = np.asarray(weights, float)
-    start = front[np.argmin((w[:, None] * (P[None, :, 0] - ideal[0]) / span[0]
-                             + (1 - w[:, None]) * (P[None, :, 1] - ideal[1]) / span[1]), axis=1)]
-    theta = bench.theta(u[start])
-    opt = optax.adam(learning_rate)
-    state = jax.vmap(opt.init)(theta)
-    iterates, cost = [], 0.0
-    for _ in range(steps):  # a step is taken if it fits, priced as the last one (the first: as free)
-        if clock.evals + cost + len(w) * (len(iterates) + 1) > budget:
-            break
-        t = time.perf_counter()
-        _, g = bench._grad(theta, jnp.asarray(w), jnp.asarray(ideal), jnp.asarray(span), trajs)
-        g = jax.tree_util.tree_map(lambda x: jnp.where(jnp.isfinite(x), x, 0.0), g)
-        upd, state = jax.vmap(opt.update)(g, state)
-        theta = jax.block_until_ready(optax.apply_updates(theta, upd))
-        cost = (time.perf_counter() - t) / per_eval  # a step costs what its wall time buys
-        clock.evals += cost
-        iterates.append(np.stack([(np.asarray(theta[k]) - bench.lo[i]) / (bench.hi[i] - bench.lo[i])
-                                  for i, k in enumerate(bench.names)], axis=1))
-    if iterates:
-        u_it = np.clip(np.concatenate(iterates), 0, 1)
-        clock.record(u_it, bench.objectives(u_it, trajs))
-    extra = int(budget - clock.evals + 1e-9)  # what is left: further points of the same Sobol sequence
-    if extra > 0:
-        more = sobol_with_paper(bench, n_sweep + extra, seed)[n_sweep:]
-        for c in np.array_split(more, -(-extra // bench.batch)):
-            clock.record(c, bench.objectives(c, trajs))
-    return clock.trace()
-
-
 def _sampler_values(F: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(F), F, DIVERGED)
 
@@ -209,7 +160,7 @@ def run_optuna(bench: FrontBench, trajs, budget: int, seed: int, kind: str) -> T
         raise ValueError(f"kind must be nsga2 or motpe, got {kind!r}")
     study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
     study.enqueue_trial({k: float(v) for k, v in zip(bench.names, bench.unit(PAPER))})
-    clock = _Clock()
+    clock = Clock()
     while len(clock.rows) < budget:
         trials = [study.ask() for _ in range(min(bench.batch, budget - len(clock.rows)))]
         u = np.array([[t.suggest_float(k, 0.0, 1.0) for k in bench.names] for t in trials])
@@ -231,7 +182,7 @@ def run_pymoo(bench: FrontBench, trajs, budget: int, seed: int) -> Trace:
     x0 = np.vstack([bench.unit(PAPER), np.random.default_rng(seed).random((bench.batch - 1, len(bench.names)))])
     algo = NSGA2(pop_size=bench.batch, sampling=x0)
     algo.setup(problem, termination=("n_eval", budget), seed=seed)
-    clock = _Clock()
+    clock = Clock()
     while len(clock.rows) < budget:
         pop = algo.ask()
         u = pop.get("X")[: budget - len(clock.rows)]
@@ -262,6 +213,53 @@ class Judge:
     def points(self) -> np.ndarray:
         """Every held-out (error, peak) judged so far, (m, 2)."""
         return np.array(list(self.cache.values())).reshape(-1, 2)
+
+
+def pooled_reference(judge: Judge, dense_F: np.ndarray) -> np.ndarray:
+    """The reference front: the feasible non-dominated points of the union of a dense sweep's held-out
+    values dense_F (n, 2) and every point `judge` has judged (each contestant's judged fronts). No judged
+    feasible point lies beyond it, so every front's hypervolume ratio against it is <= 1."""
+    return feasible_front(np.vstack([np.reshape(dense_F, (-1, 2)), judge.points()]))
+
+
+def judge_all(traces, judge: Judge, every: int) -> None:
+    """Judge the training front of every trace at each of its `checkpoints` (fills judge's cache)."""
+    for tr in traces:
+        for i in checkpoints(tr, every):
+            judge(training_front(tr, i))
+
+
+def judge_runs(runs: dict, judge: Judge, dense_F: np.ndarray, every: int) -> tuple[list[dict], dict]:
+    """Every run's `judged_curve` against the pooled reference front of `dense_F` (n, 2), the dense
+    sweep's held-out values, and of all runs' judged points. Reference point: (the pooled front's
+    largest error + REF_MARGIN of its error range, peak 1). Each row's hv_ratio divides by the pooled
+    front's hypervolume, hv_ratio_dense by the dense sweep's own feasible front's, at the same point.
+
+    Args:
+      runs: {(contestant, seed): Trace}.
+      judge: the held-out evaluator (its `reference` is set here).
+      dense_F: the dense sweep's held-out (error, peak) rows.
+      every: trials between checkpoints.
+
+    Returns:
+      (rows, one per run and checkpoint; the reference's figures: point, fronts, hypervolumes).
+    """
+    from fdc_jax.studies.hypervolume import REF_MARGIN, hypervolume
+    judge_all(runs.values(), judge, every)
+    Z = pooled_reference(judge, dense_F)
+    if not len(Z):
+        raise ValueError("no judged point is inside the limits (peak <= 1) on the held-out paths")
+    judge.reference, D = Z, feasible_front(dense_F)
+    ref = np.array([Z[:, 0].max() + REF_MARGIN * np.ptp(Z[:, 0]), 1.0])
+    hv, hv_d = hypervolume(Z, ref), (hypervolume(D, ref) if len(D) else float("nan"))
+    rows = [{"contestant": name, "seed": seed, "checkpoint": k, **r, "hv_ratio": r["hypervolume"] / hv,
+             "hv_ratio_dense": r["hypervolume"] / hv_d}
+            for (name, seed), tr in runs.items() for k, r in enumerate(judged_curve(tr, judge, every, ref, ref - Z.min(0)))]
+    info = {"reference_point": ref.tolist(), "pooled": {"front_size": len(Z), "hypervolume": hv, "front": Z.tolist(),
+            "from_dense": int(sum((np.abs(np.reshape(dense_F, (-1, 2)) - z).max(1) == 0).any() for z in Z))},
+            "dense_front": {"front_size": len(D), "hypervolume": hv_d, "hv_ratio": hv_d / hv, "front": D.tolist(),
+                            "feasible_trials": int(np.sum(np.reshape(dense_F, (-1, 2))[:, 1] <= 1))}}
+    return rows, info
 
 
 def checkpoints(trace: Trace, every: int) -> np.ndarray:
@@ -327,12 +325,13 @@ def on_grid(curves, key: str, grid) -> "pd.DataFrame":
     read at `grid` (0 before its first checkpoint), then the mean and 95 % interval over seeds.
 
     Args:
-      curves: rows (contestant, seed, evals, seconds, hv_ratio, igd_plus), one per checkpoint.
+      curves: rows (contestant, seed, evals, seconds, hv_ratio, hv_ratio_dense, igd_plus), one per checkpoint.
       key: the budget axis.
       grid: (k,) budget values.
 
     Returns:
-      One row per contestant and grid value: hv_ratio, hv_ratio_lo, hv_ratio_hi, igd_plus (mean).
+      One row per contestant and grid value: hv_ratio, hv_ratio_lo, hv_ratio_hi, hv_ratio_dense and
+      igd_plus (means).
     """
     import pandas as pd
     out = []
@@ -342,39 +341,45 @@ def on_grid(curves, key: str, grid) -> "pd.DataFrame":
             at = [r[r[key] <= x + 1e-9].tail(1) for r in runs]
             hv = [float(a["hv_ratio"].iloc[0]) if len(a) else 0.0 for a in at]
             igd = [float(a["igd_plus"].iloc[0]) if len(a) else float("inf") for a in at]
+            dense = [float(a["hv_ratio_dense"].iloc[0]) if len(a) else 0.0 for a in at]
             m, lo, hi = interval(hv)
             out.append({"contestant": name, key: float(x), "hv_ratio": m, "hv_ratio_lo": lo, "hv_ratio_hi": hi,
-                        "igd_plus": float(np.mean(igd)), "runs": len(runs)})
+                        "hv_ratio_dense": float(np.mean(dense)), "igd_plus": float(np.mean(igd)), "runs": len(runs)})
     return pd.DataFrame(out)
 
 
-def time_ratios(curves, level: float, ours: str, others) -> list[dict]:
-    """Per seed: the seconds `ours` needs to reach the hypervolume ratio `level` (inf: never within
+def time_ratios(curves, level: float, ours: str, others, col: str = "hv_ratio") -> list[dict]:
+    """Per seed: the seconds `ours` needs to reach the hypervolume ratio `level` in column `col` (inf: never within
     its budget), and each of `others`' seconds to reach what ours reached (its best ratio when it
-    never reached `level`), with their ratio. The issue's target reads level = 0.99 and asks for
-    ours / NSGA-II's <= 1/10."""
+    never reached `level`), with their ratio. Where one of `others` never reaches it within its
+    budget, its time is unknown but above its run's last second, so the ratio is below
+    `ours_over_{name}_bound` = ours / that last second (and `ours_over_{name}` is 0). The issue's
+    target reads level = 0.99 and asks for ours / NSGA-II's <= 1/10."""
     out = []
     for seed, g in curves.groupby("seed"):
         rows = lambda name: g[g["contestant"] == name].sort_values("checkpoint").to_dict("records")
         mine = rows(ours)
-        reached = [r for r in mine if r["hv_ratio"] >= level]
-        goal = reached[0]["hv_ratio"] if reached else max(r["hv_ratio"] for r in mine)
-        hit = lambda rs: next((r["seconds"] for r in rs if r["hv_ratio"] >= goal - 1e-12), float("inf"))
+        reached = [r for r in mine if r[col] >= level]
+        goal = reached[0][col] if reached else max(r[col] for r in mine)
+        hit = lambda rs: next((r["seconds"] for r in rs if r[col] >= goal - 1e-12), float("inf"))
         e = {"seed": int(seed), "ours_reaches_level": bool(reached), "goal_ratio": float(goal), "ours_seconds": hit(mine),
              "ours_seconds_to_level": hit(reached) if reached else float("inf")}
         for name in others:
             theirs = rows(name)
             e[f"{name}_seconds"] = hit(theirs)
-            e[f"{name}_seconds_to_level"] = next((r["seconds"] for r in theirs if r["hv_ratio"] >= level), float("inf"))
+            e[f"{name}_seconds_to_level"] = next((r["seconds"] for r in theirs if r[col] >= level), float("inf"))
             e[f"ours_over_{name}"] = e["ours_seconds"] / e[f"{name}_seconds"]
+            e[f"{name}_reaches_goal"] = bool(np.isfinite(e[f"{name}_seconds"]))
+            e[f"ours_over_{name}_bound"] = e["ours_seconds"] / (e[f"{name}_seconds"] if e[f"{name}_reaches_goal"]
+                                                                else theirs[-1]["seconds"])
         out.append(e)
     return out
 
 
 def final_figures(curves) -> dict:
-    """Per contestant, its runs' last checkpoint: hv_ratio, igd_plus, evals, seconds as mean and 95 %."""
+    """Per contestant, its runs' last checkpoint: hv_ratio, hv_ratio_dense, igd_plus, evals, seconds as mean and 95 %."""
     last = lambda g, k: interval(g.sort_values("checkpoint").groupby("seed").tail(1)[k])
-    return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in ("hv_ratio", "igd_plus", "evals", "seconds")}
+    return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in ("hv_ratio", "hv_ratio_dense", "igd_plus", "evals", "seconds")}
             for name, g in curves.groupby("contestant", sort=False)}
 
 

@@ -1,6 +1,6 @@
-"""The front comparison's pieces on an analytic problem (fast): every tuner starts at the paper's
-gains and keeps to its budget, the descent goes down its weighted sum, the judge evaluates each
-point once, curves and intervals; on the Indy7 (slow): the forward-mode gradient against central
+"""The front comparison's pieces on an analytic problem (fast): every sampler starts at the paper's
+gains and keeps to its budget, the judge evaluates each point once, the pooled reference, curves,
+intervals and time ratios (our refiner: test_front_refine.py); on the Indy7 (slow): the forward-mode gradient against central
 differences and the batched objectives against one rollout."""
 
 from __future__ import annotations
@@ -29,19 +29,21 @@ def _fake_eval(theta, trajs):
     return tuple(np.asarray(v) for v in _fake_terms(theta, trajs))
 
 
-def _fake_scalar(theta, w, ideal, span, trajs):
+def _fake_scalar(theta, w, ideal, span, rho, trajs):
     e, p, _ = _fake_terms({k: v[None] for k, v in theta.items()}, trajs)
-    z = (jnp.array([e.mean(), p.max()]) - ideal) / span
-    return w * z[0] + (1 - w) * z[1]
+    f = jnp.array([e.mean(), p.max()])
+    z = (f - ideal) / span
+    return w * z[0] + (1 - w) * z[1] + rho * jax.nn.relu(f[1] - 1.0) / span[1]
 
 
 def _bench(batch=8):
     lo, hi = (np.log([cf.BOX[k][i] for k in cf.BOX]) for i in (0, 1))
 
-    def grad(theta, w, ideal, span, trajs):
-        one = lambda th, ww: (_fake_scalar(th, ww, ideal, span, trajs), jax.grad(_fake_scalar)(th, ww, ideal, span, trajs))
+    def grad(theta, w, ideal, span, rho, trajs):
+        one = lambda th, ww: (_fake_scalar(th, ww, ideal, span, rho, trajs),
+                              jax.grad(_fake_scalar)(th, ww, ideal, span, rho, trajs))
         return jax.vmap(one)(theta, w)
-    return cf.FrontBench(None, None, tuple(cf.BOX), lo, hi, batch, _fake_eval, grad)
+    return cf.FrontBench(None, None, tuple(cf.BOX), lo, hi, batch, _fake_eval, jax.jit(grad))
 
 
 PATHS = jnp.array([0.0, 0.5, 1.0])
@@ -70,34 +72,6 @@ def test_samplers_start_at_the_paper_and_keep_the_budget(run):
     assert len(tr.u) == 40 and np.array_equal(tr.evals, np.arange(1, 41))
     assert np.all(np.diff(tr.seconds) >= 0)
     np.testing.assert_allclose(tr.F, b.objectives(tr.u, PATHS))  # each trial's values are its own
-
-
-def test_sweep_refine_descends_and_keeps_the_budget():
-    b = _bench()
-    w = [0.25, 0.75]
-    # First a budget too small for a second step: the first step's price is learnt by taking it (and
-    # this compiles the gradient, whose compile time would otherwise be the first step's price below)
-    small = cf.run_sweep_refine(b, PATHS, budget=36, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
-    assert len(small.u) == 32 + len(w) and small.evals[-1] > 36  # then no step that does not fit
-    tr = cf.run_sweep_refine(b, PATHS, budget=10_000, seed=0, n_sweep=32, weights=w, steps=3, learning_rate=0.05)
-    np.testing.assert_allclose(tr.u[0], b.unit(cf.PAPER), atol=1e-12)
-    assert np.all(np.diff(tr.evals) > 0) and 10_000 - 1 < tr.evals[-1] <= 10_000  # the rest: more Sobol points
-    # Steps are priced by their wall time, so how many fit depends on the machine (3 on an idle one):
-    # the iterates end where the same Sobol sequence goes on
-    on = cf.sobol_with_paper(b, 37, 0)[32:]
-    taken = [k for k in (3, 2, 1) if np.allclose(tr.u[32 + k * len(w):37 + k * len(w)], on, rtol=1e-12)]
-    assert taken, "the Sobol sequence does not go on after the iterates"
-    k = taken[0]
-    n_it = 32 + k * len(w)
-    it = tr.F[32:n_it].reshape(k, len(w), 2)  # iterates, step by step
-    P = tr.F[:32][np.isfinite(tr.F[:32]).all(1)]
-    P = P[nondominated(P)]
-    ideal, span = P.min(0), P.max(0) - P.min(0)  # the descent's normalisation: the sweep front's
-    s = lambda F, ww: ww * (F[..., 0] - ideal[0]) / span[0] + (1 - ww) * (F[..., 1] - ideal[1]) / span[1]
-    for j, ww in enumerate(w):
-        assert s(it[-1, j], ww) <= s(it[0, j], ww) < s(P, ww).min()  # each step down its own weighted sum
-        if k > 1:
-            assert s(it[-1, j], ww) < s(it[0, j], ww)
 
 
 def test_judge_curve_interval():
@@ -138,9 +112,9 @@ def test_indy7_gradient_and_objectives():
         np.testing.assert_allclose(F[1], [np.mean(m.pos_err_rms_mm), np.max(peak_ratio(m.qd_ratio_max, m.qdd_ratio_max))],
                                    rtol=1e-12)
         th = b.theta(u[:1])
-        w, ideal, span = jnp.array([0.5]), jnp.array([5.0, 0.5]), jnp.array([10.0, 1.0])
-        _, g = b._grad(th, w, ideal, span, paths)
+        w, ideal, span, rho = jnp.array([0.5]), jnp.array([5.0, 0.5]), jnp.array([10.0, 1.0]), jnp.asarray(3.0)
+        _, g = b._grad(th, w, ideal, span, rho, paths)
         h = 1e-5
         for k in ("f_cut", "a"):
-            f = lambda d: float(b._grad({**th, k: th[k] + d}, w, ideal, span, paths)[0][0])
+            f = lambda d: float(b._grad({**th, k: th[k] + d}, w, ideal, span, rho, paths)[0][0])
             assert float(g[k][0]) == pytest.approx((f(h) - f(-h)) / (2 * h), rel=1e-3, abs=1e-6)
