@@ -11,9 +11,9 @@ reference front: the feasible non-dominated points of `dense_n` Sobol trials jud
 paths directly and of every point any contestant had judged. Reference point: (the pooled front's
 largest error + 10 % of its error range, peak ratio 1), so a front's hypervolume counts only what
 stays inside the limits of eq. (3) on paths it never saw. Every ratio is also given against the
-dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes DIR/results.json, curves.csv,
-summary_evals.csv, summary_seconds.csv, fronts.png and the config; `--from-curves` redoes
-the summaries, chart and figures from DIR/curves.csv.
+dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes
+DIR/results.json, curves.csv, summary_evals.csv, summary_seconds.csv, fronts.png and the config;
+`--from-curves` redoes the summaries, chart and figures from DIR/curves.csv.
 """
 
 from __future__ import annotations
@@ -55,8 +55,9 @@ def main(argv=None) -> int:
     bench.objectives(cf.sobol_with_paper(bench, 2, 0), train)
     if cfg["ours"].get("grad_every", 0):  # the batched gradient step, at its one shape
         B = cfg["batch"]
-        jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), jnp.full(B, 0.5), jnp.zeros(2),
-                                          jnp.ones(2), jnp.asarray(1.0), train))
+        w = jnp.asarray(np.full(B, 0.5))  # not weakly typed, as the step's weights
+        jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), w, jnp.zeros(2), jnp.ones(2),
+                                          jnp.asarray(1.0), train))
     compile_s = time.perf_counter() - t
     runs = {}
     for seed in cfg["seeds"]:

@@ -253,8 +253,8 @@ def judge_runs(runs: dict, judge: Judge, dense_F: np.ndarray, every: int) -> tup
     ref = np.array([Z[:, 0].max() + REF_MARGIN * np.ptp(Z[:, 0]), 1.0])
     hv, hv_d = hypervolume(Z, ref), (hypervolume(D, ref) if len(D) else float("nan"))
     rows = [{"contestant": name, "seed": seed, "checkpoint": k, **r, "hv_ratio": r["hypervolume"] / hv,
-             "hv_ratio_dense": r["hypervolume"] / hv_d}
-            for (name, seed), tr in runs.items() for k, r in enumerate(judged_curve(tr, judge, every, ref, ref - Z.min(0)))]
+             "hv_ratio_dense": r["hypervolume"] / hv_d} for (name, seed), tr in runs.items()
+            for k, r in enumerate(judged_curve(tr, judge, every, ref, ref - Z.min(0)))]
     info = {"reference_point": ref.tolist(), "pooled": {"front_size": len(Z), "hypervolume": hv, "front": Z.tolist(),
             "from_dense": int(sum((np.abs(np.reshape(dense_F, (-1, 2)) - z).max(1) == 0).any() for z in Z))},
             "dense_front": {"front_size": len(D), "hypervolume": hv_d, "hv_ratio": hv_d / hv, "front": D.tolist(),
@@ -377,9 +377,11 @@ def time_ratios(curves, level: float, ours: str, others, col: str = "hv_ratio") 
 
 
 def final_figures(curves) -> dict:
-    """Per contestant, its runs' last checkpoint: hv_ratio, hv_ratio_dense, igd_plus, evals, seconds as mean and 95 %."""
+    """Per contestant, its runs' last checkpoint: hv_ratio, hv_ratio_dense, igd_plus, evals, seconds as
+    mean and 95 %."""
     last = lambda g, k: interval(g.sort_values("checkpoint").groupby("seed").tail(1)[k])
-    return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in ("hv_ratio", "hv_ratio_dense", "igd_plus", "evals", "seconds")}
+    keys = ("hv_ratio", "hv_ratio_dense", "igd_plus", "evals", "seconds")
+    return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in keys}
             for name, g in curves.groupby("contestant", sort=False)}
 
 
