@@ -311,8 +311,9 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     todo = [b for b in range(n_batches) if not done[b]]
     timing = {"paths_s": t_paths, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0, "rows_run": 0}
     if todo:
+        first = rows_of(todo[0])  # lowered with, then run: built once
         t0 = time.perf_counter()
-        compiled = sweep_batch.lower(*static, rows_of(todo[0])[-1], **kw).compile()
+        compiled = sweep_batch.lower(*static, first[-1], **kw).compile()
         timing["compile_s"] = time.perf_counter() - t0
         mem = compiled.memory_analysis()
         if mem is not None:
@@ -325,7 +326,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
                desc=st.name, disable=not (progress and lead), dynamic_ncols=True)
     with bar:
         for b in todo:
-            ids, g, t, v, rows = rows_of(b)
+            ids, g, t, v, rows = first if b == todo[0] else rows_of(b)
             t0 = time.perf_counter()
             try:
                 metrics = _to_host(compiled(*static, rows))
@@ -334,8 +335,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
                     raise
                 raise _peer_lost(exc, out, b, n_batches) from exc
             timing["run_s"] += time.perf_counter() - t0
-            n = len(ranges[b])
-            timing["rows_run"] += n
+            timing["rows_run"] += (n := len(ranges[b]))
             if lead:
                 t0 = time.perf_counter()
                 m = type(metrics)(*(np.asarray(x)[:n] for x in metrics))  # drop padding rows
