@@ -59,3 +59,16 @@ def test_bad_distributed_flags_are_one_line_before_any_work(tmp_path, main, flag
     rc, err = main("sweep", cfg, "--out", tmp_path / "out", "--no-progress", *flags)
     _one_line(rc, err, *words)
     assert not (tmp_path / "out").exists()
+
+
+def test_gains_on_an_arm_whose_home_is_singular_says_how_to_give_it_one(tmp_path, main):
+    """A model without a 'home' keyframe whose qpos0 is singular (the iiwa14 upright and stretched):
+    one line naming the posture and the keyframe that fixes it."""
+    from fdc_jax.model.robot import MODELS_DIR
+    text = (MODELS_DIR / "iiwa14.xml").read_text()
+    start, end = text.index("<keyframe>"), text.index("</keyframe>") + len("</keyframe>")
+    (tmp_path / "arm.xml").write_text(text[:start] + text[end:])
+    (tmp_path / "arm_limits.json").write_text((MODELS_DIR / "iiwa14_limits.json").read_text())
+    rc, err = main("gains", "--model", tmp_path / "arm.xml", "--no-refine", "--out", tmp_path / "gains.json")
+    _one_line(rc, err, "home posture q = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] deg is singular", "keyframe named 'home'")
+    assert not (tmp_path / "gains.json").exists()
