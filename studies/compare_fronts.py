@@ -1,10 +1,11 @@
 """Multi-objective tuners at equal evaluations and equal wall time, judged on fresh held-out paths.
 
-    python studies/compare_fronts.py [CONFIG.toml] [--out DIR]
+    python studies/compare_fronts.py [CONFIG.toml] [--out DIR] [--set KEY=VALUE ...]
 
 The contestants (ours: the vmapped Sobol sweep with batched refinement of its front,
 `fdc_jax.studies.front_refine`, settings in [ours]; Optuna NSGA-II and MOTPE with constraints_func,
-pymoo NSGA-II, `fdc_jax.studies.compare_fronts`) each run `budget` evaluations from the paper's
+pymoo NSGA-II, `fdc_jax.studies.compare_fronts`; variants of ours named `sweep+local:KEY=VALUE,...`,
+`fdc_jax.studies.front_contestants`) each run `budget` evaluations from the paper's
 gains, in the same box, on the same training paths, once per tuner seed. Every run's training front
 is judged after every `judge_every` trials on held-out paths drawn from `heldout_seed`. The pooled
 reference front: the feasible non-dominated points of `dense_n` Sobol trials judged on the held-out
@@ -13,7 +14,8 @@ largest error + 10 % of its error range, peak ratio 1), so a front's hypervolume
 stays inside the limits of eq. (3) on paths it never saw. Every ratio is also given against the
 dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes
 DIR/results.json, curves.csv, summary_evals.csv, summary_seconds.csv, fronts.png and the config;
-`--from-curves` redoes the summaries, chart and figures from DIR/curves.csv.
+`--set KEY=VALUE` changes a top-level key of the config (a TOML value); `--from-curves` redoes the
+summaries, chart and figures from DIR/curves.csv.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ import os
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 
@@ -33,8 +34,14 @@ def main(argv=None) -> int:
     ap.add_argument("config", nargs="?", default=str(Path(__file__).parent / "configs" / "compare_fronts.toml"))
     ap.add_argument("--out", default="out/compare_fronts")
     ap.add_argument("--from-curves", action="store_true", help="re-read DIR/curves.csv: summaries, chart, figures")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a top-level config key")
     args = ap.parse_args(argv)
-    cfg = tomllib.loads(Path(args.config).read_text())
+    from fdc_jax.studies.front_contestants import load_config, run_contestant
+    try:
+        cfg, plans = load_config(args.config, args.set)
+    except ValueError as e:
+        print(f"compare_fronts: {e}", file=sys.stderr)
+        return 2
     if args.from_curves:
         return resummarize(cfg, Path(args.out))
     import jax
@@ -44,7 +51,6 @@ def main(argv=None) -> int:
     from fdc_jax.common.files import write_json
     from fdc_jax.sim.trajectories import random_singular
     from fdc_jax.studies import compare_fronts as cf
-    from fdc_jax.studies.front_refine import run_sweep_local
     from fdc_jax.studies.results import start_run
     out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
     t_start = time.perf_counter()
@@ -53,7 +59,7 @@ def main(argv=None) -> int:
     train, held = paths(cfg["train_seed"], cfg["n_train"]), paths(cfg["heldout_seed"], cfg["n_heldout"])
     t = time.perf_counter()  # compile both programs before any clock runs
     bench.objectives(cf.sobol_with_paper(bench, 2, 0), train)
-    if cfg["ours"].get("grad_every", 0):  # the batched gradient step, at its one shape
+    if any(kw.get("grad_every") for _, kw in plans.values()):  # the batched gradient step, at its one shape
         B = cfg["batch"]
         w = jnp.asarray(np.full(B, 0.5))  # not weakly typed, as the step's weights
         jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), w, jnp.zeros(2), jnp.ones(2),
@@ -62,13 +68,7 @@ def main(argv=None) -> int:
     runs = {}
     for seed in cfg["seeds"]:
         for name in cfg["contestants"]:
-            if name.startswith("sweep+"):
-                tr = run_sweep_local(bench, train, cfg["budget"], seed, **cfg["ours"])
-            elif name.startswith("optuna_"):
-                tr = cf.run_optuna(bench, train, cfg["budget"], seed, name.removeprefix("optuna_"))
-            else:
-                tr = cf.run_pymoo(bench, train, cfg["budget"], seed)
-            runs[name, seed] = tr
+            runs[name, seed] = tr = run_contestant(bench, train, cfg["budget"], seed, plans[name])
             print(f"{name} seed {seed}: {len(tr.u)} trials, {tr.evals[-1]:.0f} evals, {tr.seconds[-1]:.1f} s",
                   flush=True)
 
@@ -84,7 +84,8 @@ def main(argv=None) -> int:
     (curves := pd.DataFrame(rows)).to_csv(out / "curves.csv", index=False)
     figs = summarize(cfg, curves, out, reference["dense_front"]["hv_ratio"])
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    result = {"config": cfg, "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
+    result = {"config": cfg, "set": args.set, "ours_settings": {n: kw for n, (k, kw) in plans.items() if k == "ours"},
+              "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
               "sizes": {"train_paths": cfg["n_train"], "heldout_paths": cfg["n_heldout"], "path_s": cfg["duration"],
                         "samples_per_path": int(train.t.shape[1]), "evaluations_per_run": cfg["budget"]},
               "reference_rule": "pooled front: feasible non-dominated points of the dense Sobol trials and of every "
@@ -119,6 +120,7 @@ def summarize(cfg, curves, out, dense_ratio: float) -> dict:
     from fdc_jax.common.figures import save_figure
     from fdc_jax.studies import compare_fronts as cf
     from fdc_jax.studies.compare_fronts import on_grid
+    from fdc_jax.studies.front_contestants import lead
     grids = {"evals": np.arange(cfg["judge_every"], cfg["budget"] + 1, cfg["judge_every"]),
              "seconds": np.linspace(0, curves["seconds"].max(), 25)[1:]}
     fig = Figure(figsize=(10, 4))
@@ -134,7 +136,7 @@ def summarize(cfg, curves, out, dense_ratio: float) -> dict:
     axes[0].set_ylabel("held-out hypervolume / pooled front's (mean, 95 %)")
     axes[1].legend(fontsize=8)
     save_figure(fig, out / "fronts.png")
-    ours = next(c for c in cfg["contestants"] if c.startswith("sweep+"))
+    ours = lead(cfg["contestants"])
     nsga = [c for c in cfg["contestants"] if "nsga2" in c]
     return {"final": cf.final_figures(curves), "target": cf.time_ratios(curves, 0.99, ours, nsga),
             "target_dense": cf.time_ratios(curves, 0.99, ours, nsga, col="hv_ratio_dense")}

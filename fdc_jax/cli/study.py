@@ -35,21 +35,11 @@ def add_study_parser(sub) -> None:
 def _overrides(items, seed) -> dict:
     import dataclasses
     from typing import get_type_hints
+    from fdc_jax.studies.overrides import parse_overrides
     from fdc_jax.studies.study_settings import StudySettings
     hints = get_type_hints(StudySettings)
-    names = {f.name for f in dataclasses.fields(StudySettings)}
-    out = {} if seed is None else {"seed": seed}
-    for item in items:
-        name, eq, text = item.partition("=")
-        name = name.strip()
-        if not eq or name not in names:
-            raise ValueError(f"--set {item!r}: expected NAME=VALUE with NAME one of {', '.join(sorted(names))}")
-        typ = hints[name]
-        try:
-            out[name] = int(text) if typ is int else float(text) if typ is float else text.strip()
-        except ValueError:
-            raise ValueError(f"--set {name}: {text!r} is not {'a whole number' if typ is int else 'a number'}") from None
-    return out
+    kinds = {f.name: hints[f.name] for f in dataclasses.fields(StudySettings)}
+    return {**({} if seed is None else {"seed": seed}), **parse_overrides(items, kinds)}
 
 
 def run_study_command(args) -> int:

@@ -89,6 +89,15 @@ def gradient_step(bench: FrontBench, u: np.ndarray, F: np.ndarray, radius: float
     return np.clip(u - radius * np.where(norm > 0, g_u / np.maximum(norm, 1e-300), 0.0), 0.0, 1.0)
 
 
+def check_settings(budget: int, n_sweep: int, r0: float, r1: float, margin: float = 0.0, grad_every: int = 0,
+                   rho: float = 10.0) -> None:
+    """Raise one ValueError line unless the settings of `run_sweep_local` can run within `budget`."""
+    if not (0 < n_sweep <= budget and 0 < r1 <= r0 and 0 <= margin < 1 and grad_every >= 0 and rho >= 0):
+        raise ValueError(f"need 0 < n_sweep <= budget, 0 < r1 <= r0, 0 <= margin < 1, grad_every >= 0, rho >= 0; "
+                         f"got n_sweep={n_sweep}, budget={budget}, r0={r0}, r1={r1}, margin={margin}, "
+                         f"grad_every={grad_every}, rho={rho}")
+
+
 def run_sweep_local(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: int, r0: float, r1: float,
                     margin: float = 0.0, grad_every: int = 0, rho: float = 10.0) -> Trace:
     """Our contestant (module docstring): n_sweep Sobol trials, then rounds of `batch` trials until `budget`.
@@ -104,10 +113,7 @@ def run_sweep_local(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: i
       grad_every: every this many rounds one batched gradient step (0: none).
       rho: the penalty weight of the gradient's scalarisation.
     """
-    if not (0 < n_sweep <= budget and 0 < r1 <= r0 and 0 <= margin < 1 and grad_every >= 0 and rho >= 0):
-        raise ValueError(f"need 0 < n_sweep <= budget, 0 < r1 <= r0, 0 <= margin < 1, grad_every >= 0, rho >= 0; "
-                         f"got n_sweep={n_sweep}, budget={budget}, r0={r0}, r1={r1}, margin={margin}, "
-                         f"grad_every={grad_every}, rho={rho}")
+    check_settings(budget, n_sweep, r0, r1, margin, grad_every, rho)
     clock, rng, B = Clock(), np.random.default_rng(seed), bench.batch
     u = sobol_with_paper(bench, n_sweep, seed)
     for c in np.array_split(u, -(-n_sweep // B)):  # a batch at a time, each stamped when it ends

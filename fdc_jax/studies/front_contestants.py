@@ -1,0 +1,111 @@
+"""The front comparison's config and contestants (`studies/compare_fronts.py`), read and checked before any run.
+
+A contestant's name says what runs:
+
+- ``sweep+local``: ours, `fdc_jax.studies.front_refine.run_sweep_local`, with the config's [ours] settings;
+- ``sweep+local:KEY=VALUE,...``: ours with those [ours] keys changed for this contestant only, e.g.
+  ``sweep+local:n_sweep=96`` or ``sweep+local:n_sweep=32,r1=0.06``. Several settings of ours then meet the
+  samplers in one run, all judged against its one pooled reference front, so they compare within the run;
+- ``optuna_nsga2``, ``optuna_motpe``: Optuna's NSGA-II and MOTPE (`compare_fronts.run_optuna`);
+- ``pymoo_nsga2``: pymoo's NSGA-II (`compare_fronts.run_pymoo`).
+
+The config's top-level keys (not its tables) may be changed from the command line, ``--set KEY=VALUE``
+with VALUE a TOML value of the key's type (`fdc_jax.studies.overrides`). Every error is one ValueError line
+naming the key or the contestant.
+"""
+
+from __future__ import annotations
+
+import inspect
+import tomllib
+from pathlib import Path
+from typing import get_type_hints
+
+from fdc_jax.studies import compare_fronts as cf
+from fdc_jax.studies.front_refine import check_settings, run_sweep_local
+from fdc_jax.studies.overrides import parse_overrides, typed
+
+OURS = "sweep+local"
+SAMPLERS = {"optuna_nsga2": "optuna", "optuna_motpe": "optuna", "pymoo_nsga2": "pymoo"}
+
+
+def ours_kinds() -> dict[str, type]:
+    """{key: type} of the settings of `run_sweep_local` after its seed: the keys [ours] may hold."""
+    names = list(inspect.signature(run_sweep_local).parameters)
+    hints = get_type_hints(run_sweep_local)
+    return {k: hints[k] for k in names[names.index("seed") + 1:]}
+
+
+def ours_settings(name: str, ours: dict, budget: int) -> dict:
+    """The settings of our contestant `name`: the [ours] table `ours`, then the overrides after ':' in `name`.
+
+    Raises:
+      ValueError: one line naming [ours] or the contestant, for an unknown key, a value of the wrong
+        type, a missing key, or settings `check_settings` refuses.
+    """
+    kinds = ours_kinds()
+    bad = sorted(set(ours) - set(kinds))
+    if bad:
+        raise ValueError(f"[ours] key {bad[0]!r} is unknown; known: {', '.join(kinds)}")
+    try:
+        settings = {k: typed(v, kinds[k]) for k, v in ours.items()}
+    except ValueError as e:
+        raise ValueError(f"[ours]: {e}") from None
+    _, colon, spec = name.partition(":")
+    where = f"contestant {name!r}:"
+    if colon:
+        settings.update(parse_overrides(spec.split(","), kinds, where))
+    required = [k for k, p in inspect.signature(run_sweep_local).parameters.items()
+                if k in kinds and p.default is inspect.Parameter.empty]
+    if missing := [k for k in required if k not in settings]:
+        raise ValueError(f"{where} {missing[0]} is set neither in [ours] nor in the name")
+    try:
+        check_settings(budget, **settings)
+    except ValueError as e:
+        raise ValueError(f"{where if colon else '[ours]:'} {e}") from None
+    return settings
+
+
+def plan(name: str, ours: dict, budget: int) -> tuple[str, dict]:
+    """(runner, its keyword arguments) of the contestant `name` (module docstring)."""
+    if name == OURS or name.startswith(OURS + ":"):
+        return "ours", ours_settings(name, ours, budget)
+    if name in SAMPLERS:
+        return SAMPLERS[name], ({"kind": name.removeprefix("optuna_")} if name.startswith("optuna_") else {})
+    raise ValueError(f"contestant {name!r} is unknown; known: {OURS}[:KEY=VALUE,...], {', '.join(SAMPLERS)}")
+
+
+def run_contestant(bench: cf.FrontBench, trajs, budget: int, seed: int, runner: tuple[str, dict]) -> cf.Trace:
+    """One run of the contestant `runner` (a `plan`): `budget` evaluations on the paths `trajs`, tuner seed `seed`."""
+    kind, kw = runner
+    run = {"ours": run_sweep_local, "optuna": cf.run_optuna, "pymoo": cf.run_pymoo}[kind]
+    return run(bench, trajs, budget, seed, **kw)
+
+
+def lead(contestants) -> str:
+    """The contestant of ours the time ratios are taken for: plain ``sweep+local`` if listed, else the first of ours."""
+    ours = [c for c in contestants if c.split(":")[0] == OURS]
+    return OURS if OURS in ours else ours[0]
+
+
+def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, dict]]]:
+    """The config of the TOML file `path` with the ``KEY=VALUE`` items `sets` applied, and the `plan` of
+    each of its contestants.
+
+    Raises:
+      ValueError: one line: an unknown key or a bad value in `sets`, an unknown or repeated contestant,
+        a bad [ours] setting, no contestant of ours, seeds that are not whole numbers.
+    """
+    cfg = tomllib.loads(Path(path).read_text())
+    cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items() if not isinstance(v, dict)}))
+    names, seeds = cfg["contestants"], cfg["seeds"]
+    if not all(isinstance(n, str) for n in names):
+        raise ValueError(f"contestants must be a list of names, got {names!r}")
+    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise ValueError(f"seeds must be a non-empty list of whole numbers, got {seeds!r}")
+    if dup := sorted({n for n in names if names.count(n) > 1}):
+        raise ValueError(f"contestant {dup[0]!r} is listed twice")
+    plans = {n: plan(n, cfg["ours"], cfg["budget"]) for n in names}
+    if not any(kind == "ours" for kind, _ in plans.values()):
+        raise ValueError(f"contestants: none is ours ({OURS}[:KEY=VALUE,...]), got {names!r}")
+    return cfg, plans

@@ -1,0 +1,110 @@
+"""The front comparison's contestants and config overrides (fast): KEY=VALUE items read as TOML values of
+their settings' types, variants of ours named `sweep+local:KEY=VALUE,...` checked before any run, and two
+variants in one run each running with its own settings (on the analytic problem of test_compare_fronts)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdc_jax.studies import compare_fronts as cf
+from fdc_jax.studies import front_contestants as fc
+from fdc_jax.studies.overrides import parse_overrides
+
+from test_compare_fronts import PATHS, _bench
+
+ROOT = Path(__file__).resolve().parents[2]
+KINDS = {"n": int, "x": float, "seeds": list, "on": bool, "plant": str}
+
+
+def test_overrides_read_toml_values_of_their_type():
+    got = parse_overrides(["n=4242", "x=3", "seeds=[10, 11, 12]", "on=true", "plant= real ", "n=7"], KINDS)
+    assert got == {"n": 7, "x": 3.0, "seeds": [10, 11, 12], "on": True, "plant": "real"}  # later items win
+    assert isinstance(got["x"], float)
+
+
+@pytest.mark.parametrize("item, words", [
+    ("nope=1", "--set 'nope=1': expected NAME=VALUE with NAME one of n, on, plant, seeds, x"),
+    ("n", "--set 'n': expected NAME=VALUE"), ("n=1.5", "--set n: '1.5' is not a whole number"),
+    ("n=true", "--set n: 'true' is not a whole number"), ("x=abc", "--set x: 'abc' is not a number"),
+    ("seeds=[1,2", "--set seeds: '[1,2' is not a TOML list"), ("seeds=3", "--set seeds: '3' is not a TOML list"),
+    ("on=1", "--set on: '1' is not true or false")])
+def test_bad_override_is_one_line_naming_it(item, words):
+    with pytest.raises(ValueError) as exc:
+        parse_overrides([item], KINDS)
+    assert str(exc.value).startswith(words) and "\n" not in str(exc.value)
+
+
+OURS = {"n_sweep": 32, "r0": 0.15, "r1": 0.03, "margin": 0.0, "grad_every": 0, "rho": 10.0}
+
+
+def test_variants_of_ours_override_only_their_keys():
+    assert fc.plan("sweep+local", OURS, 192) == ("ours", OURS)
+    assert fc.plan("sweep+local:n_sweep=96", OURS, 192) == ("ours", {**OURS, "n_sweep": 96})
+    kind, kw = fc.plan("sweep+local:n_sweep=16,r1=0.06,margin=0.05", OURS, 192)
+    assert kw == {**OURS, "n_sweep": 16, "r1": 0.06, "margin": 0.05} and kind == "ours"
+    assert fc.plan("optuna_motpe", OURS, 192) == ("optuna", {"kind": "motpe"})
+    assert fc.plan("pymoo_nsga2", OURS, 192) == ("pymoo", {})
+    assert fc.lead(["optuna_nsga2", "sweep+local:n_sweep=96", "sweep+local"]) == "sweep+local"
+    assert fc.lead(["sweep+local:n_sweep=96", "sweep+local:n_sweep=16"]) == "sweep+local:n_sweep=96"
+
+
+@pytest.mark.parametrize("name, ours, words", [
+    ("sweep+local:spam=1", OURS, "contestant 'sweep+local:spam=1': 'spam=1': expected NAME=VALUE with NAME one of"),
+    ("sweep+local:n_sweep=1.5", OURS, "contestant 'sweep+local:n_sweep=1.5': n_sweep: '1.5' is not a whole number"),
+    ("sweep+local:r1=0.5", OURS, "contestant 'sweep+local:r1=0.5': need 0 < n_sweep <= budget, 0 < r1 <= r0"),
+    ("sweep+local:", OURS, "contestant 'sweep+local:': '': expected NAME=VALUE"),
+    ("sweep+local", {**OURS, "n_sweep": 500}, "[ours]: need 0 < n_sweep <= budget"),
+    ("sweep+local", {**OURS, "spam": 1}, "[ours] key 'spam' is unknown"),
+    ("sweep+local", {**OURS, "r0": "big"}, "[ours]: 'big' is not a number"),
+    ("sweep+local", {"r0": 0.1, "r1": 0.01}, "contestant 'sweep+local': n_sweep is set neither in [ours]"),
+    ("sweep+locale", OURS, "contestant 'sweep+locale' is unknown; known: sweep+local[:KEY=VALUE,...], optuna_nsga2")])
+def test_bad_contestant_is_one_line_naming_it(name, ours, words):
+    with pytest.raises(ValueError) as exc:
+        fc.plan(name, ours, 192)
+    assert str(exc.value).startswith(words) and "\n" not in str(exc.value)
+
+
+def _config(tmp_path, contestants='["sweep+local", "optuna_nsga2"]'):
+    path = tmp_path / "c.toml"
+    path.write_text(f"budget = 40\nseeds = [0]\nheldout_seed = 1\ncontestants = {contestants}\n"
+                    "[ours]\nn_sweep = 8\nr0 = 0.15\nr1 = 0.03\n")
+    return path
+
+
+def test_load_config_applies_set_and_plans_each_contestant(tmp_path):
+    cfg, plans = fc.load_config(_config(tmp_path), ["heldout_seed=4242", "seeds=[10, 11, 12]",
+                                                    'contestants=["sweep+local", "sweep+local:n_sweep=16"]'])
+    assert cfg["heldout_seed"] == 4242 and cfg["seeds"] == [10, 11, 12]
+    assert plans == {"sweep+local": ("ours", {"n_sweep": 8, "r0": 0.15, "r1": 0.03}),
+                     "sweep+local:n_sweep=16": ("ours", {"n_sweep": 16, "r0": 0.15, "r1": 0.03})}
+    for sets, words in ((["ours={}"], "NAME one of budget, contestants, heldout_seed, seeds"),  # tables stay
+                        (["seeds=[1.5]"], "seeds must be a non-empty list of whole numbers"),
+                        (['contestants=["pymoo_nsga2"]'], "none is ours"),
+                        (['contestants=["sweep+local", "sweep+local"]'], "'sweep+local' is listed twice")):
+        with pytest.raises(ValueError, match=words.replace("[", r"\[").replace("+", r"\+")):
+            fc.load_config(_config(tmp_path), sets)
+
+
+def test_two_variants_in_one_run_get_their_own_settings(tmp_path):
+    _, plans = fc.load_config(_config(tmp_path, '["sweep+local:n_sweep=8", "sweep+local:n_sweep=24,r0=0.3"]'))
+    b = _bench()
+    a, c = (fc.run_contestant(b, PATHS, 40, 5, plans[n]) for n in plans)
+    for tr, n in ((a, 8), (c, 24)):  # each starts with its own sweep: the paper's gains, then Sobol
+        np.testing.assert_allclose(tr.u[:n], cf.sobol_with_paper(b, n, 5))
+        assert len(tr.u) == 40
+    assert not np.allclose(a.u[8:24], cf.sobol_with_paper(b, 24, 5)[8:])  # a's rounds are local, not its sweep
+
+
+def test_driver_refuses_a_bad_set_with_one_line_and_exit_2(tmp_path):
+    out = tmp_path / "o"
+    for argv, words in ((["--set", "nope=1"], "expected NAME=VALUE"),
+                        (["--set", 'contestants=["sweep+local:n_sweep=x"]'], "n_sweep: 'x' is not a whole number")):
+        p = subprocess.run([sys.executable, str(ROOT / "studies" / "compare_fronts.py"), "--out", str(out), *argv],
+                           capture_output=True, text=True, cwd=ROOT)
+        assert p.returncode == 2 and words in p.stderr and p.stderr.count("\n") == 1, p.stderr
+        assert not out.exists()  # refused before any folder or model
