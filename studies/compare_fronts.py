@@ -53,6 +53,8 @@ def main(argv=None) -> int:
     from fdc_jax.studies import compare_fronts as cf
     from fdc_jax.studies.results import start_run
     out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
+    with open(out / "config.toml", "a") as f:  # the copy names the keys this run changed
+        f.write("".join(f"# this run: --set {s} (replaces the key above)\n" for s in args.set))
     t_start = time.perf_counter()
     bench = cf.make_bench(cfg["duration"], cfg["dt"], cfg["batch"])
     paths = lambda seed, n: jax.tree_util.tree_map(jnp.asarray, random_singular(seed, n, duration=cfg["duration"]))
