@@ -1,4 +1,4 @@
-"""Every tuner's pick of every compare_tuners study that shares one held-out set, on the issue's bar.
+"""Every tuner's pick of every compare_tuners study that shares one held-out set, on the bar of docs/studies.md.
 
     python studies/heldout_picks.py --scale 0.5 --out DIR ROOT [ROOT ...]
 

@@ -66,7 +66,7 @@ def load_arm(args, dtype=None) -> Arm:
         non-6-joint arm without --limits; a bad limits file).
     """
     from fdc_jax.control.gains import TASK_DIM
-    from fdc_jax.control.limits import load_limits, paper_limits, with_model_limits
+    from fdc_jax.control.limits import limits_beside, load_limits, paper_limits, with_model_limits
     from fdc_jax.model.published import notes_line
     from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     model = getattr(args, "model", None)
@@ -80,7 +80,7 @@ def load_arm(args, dtype=None) -> Arm:
         return Arm(robot, None, "")
     path = args.limits
     if path is None and model is not None:
-        beside = Path(robot.path).with_name(Path(robot.path).stem + "_limits.json")
+        beside = limits_beside(robot.path)
         path = beside if beside.is_file() else None
     if path is not None:
         return Arm(robot, with_model_limits(load_limits(path, robot.nv), robot), str(path))

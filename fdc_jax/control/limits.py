@@ -145,6 +145,12 @@ def with_model_limits(limits: Limits, robot) -> Limits:
     return out
 
 
+def limits_beside(model_path) -> Path:
+    """Where an arm's limits file lies by convention: <model>_limits.json beside its MJCF or URDF file."""
+    model_path = Path(model_path)
+    return model_path.with_name(model_path.stem + "_limits.json")
+
+
 def load_limits(path, nv: int | None = None) -> Limits:
     """`Limits` of a limits file (`read_limits_deg`).
 

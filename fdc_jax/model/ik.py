@@ -189,8 +189,8 @@ _FLOAT64_KEPT = 16
 def as_float64(robot: Robot) -> Robot:
     """The robot with its model cast to float64 (call under `jax.enable_x64(True)`).
 
-    The cast of a model is made once and reused (the path builders call this per path and per IK
-    solve; casting every field of an MJX model costs about as much as the solve).
+    The cast of a model is made once and reused: the path builders call this per path and per IK
+    solve, and each cast would convert every field of the MJX model again.
 
     Args:
       robot: the arm.

@@ -353,7 +353,7 @@ def time_ratios(curves, level: float, ours: str, others, col: str = "hv_ratio") 
     its budget), and each of `others`' seconds to reach what ours reached (its best ratio when it
     never reached `level`), with their ratio. Where one of `others` never reaches it within its
     budget, its time is unknown but above its run's last second, so the ratio is below
-    `ours_over_{name}_bound` = ours / that last second (and `ours_over_{name}` is 0). The issue's
+    `ours_over_{name}_bound` = ours / that last second (and `ours_over_{name}` is 0). The front
     target reads level = 0.99 and asks for ours / NSGA-II's <= 1/10."""
     out = []
     for seed, g in curves.groupby("seed"):

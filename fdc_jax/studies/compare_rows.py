@@ -8,7 +8,7 @@ PAPER_ROWS = ("paper (JD+CFS)", "paper (study controller)")  # the rows of the p
 
 
 def beats(a, b) -> bool:
-    """The issue's bar: lower held-out crossing error at an equal or higher fraction of them inside."""
+    """The bar of docs/studies.md: lower held-out crossing error at an equal or higher fraction of them inside."""
     return bool(a.err_mm_all < b.err_mm_all and a.inside_all >= b.inside_all)
 
 

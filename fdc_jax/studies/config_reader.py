@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, TypeAdapter, ValidationError
 
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
-from fdc_jax.control.limits import read_limits_deg
+from fdc_jax.control.limits import limits_beside, read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
 from fdc_jax.studies.config import (NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
                                     Points, Real, Say, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig,
@@ -139,7 +139,7 @@ class _Reader:
                   "file" in t and len(t) > 1)
         path = self.read(_LimitsFile, t, "limits").file if "file" in t else None
         if not t and study.nominal_model is not None:
-            beside = Path(study.nominal_model).with_name(Path(study.nominal_model).stem + "_limits.json")
+            beside = limits_beside(study.nominal_model)
             path = str(beside) if beside.is_file() else None
             self.fail("limits", f"is required for a {study.nv}-joint arm (qd_max_deg, qdd_max_deg or file)",
                       path is None and study.nv != len(LimitSpec.qd_max_deg))

@@ -191,8 +191,8 @@ def arm_kinds(robot: Robot):
 def _arm_limits(robot: Robot, limits):
     if limits is not None:
         return limits
-    from fdc_jax.control.limits import load_limits
-    beside = Path(robot.path).with_name(Path(robot.path).stem + "_limits.json")
+    from fdc_jax.control.limits import limits_beside, load_limits
+    beside = limits_beside(robot.path)
     if not beside.is_file():
         raise ValueError(f"trajectories: the builtin and random paths of {Path(robot.path).name} are timed by "
                          f"its limits: give them, or put {beside.name} beside the model")
@@ -200,8 +200,9 @@ def _arm_limits(robot: Robot, limits):
 
 
 def _host_device():
-    """Where paths are built: the host CPU when the default device is an accelerator (inverse
-    kinematics along a path is a long chain of small sequential steps, which a CPU runs faster)."""
+    """Where paths are built: the host CPU when the default device is an accelerator, so that a sweep's
+    paths (and its trajectory digest, checked on resume) do not depend on the accelerator's
+    arithmetic. On an H200 they take the same time on either (benchmarks/RESULTS.md, Sweeps)."""
     if jax.default_backend() == "cpu":
         return contextlib.nullcontext()
     try:

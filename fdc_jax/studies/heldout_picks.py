@@ -1,4 +1,4 @@
-"""`studies/heldout_picks.py`: every tuner's pick of every compare_tuners study that shares one held-out set, on the issue's bar.
+"""`studies/heldout_picks.py`: every tuner's pick of every compare_tuners study that shares one held-out set, on the bar of docs/studies.md.
 Each ROOT is a compare_tuners.py result folder or a folder above several (every results.csv below
 it with its picks.json is read). The studies must share the held-out paths and payloads and the
 judged controller: their configs must agree in `HELDOUT_KEYS`, and the paper's gains under the

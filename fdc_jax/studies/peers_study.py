@@ -20,7 +20,7 @@ import numpy as np
 
 from fdc_jax.control import baselines as B
 from fdc_jax.control.baselines.qp_ik import joint_ranges
-from fdc_jax.control.limits import load_limits, paper_limits
+from fdc_jax.control.limits import limits_beside, load_limits, paper_limits
 from fdc_jax.model.real_plant import real_plant_for
 from fdc_jax.model.robot import MODELS_DIR, load_robot
 from fdc_jax.model.terms import robot_terms
@@ -103,8 +103,7 @@ def run_arm(arm, n, rng, names, kinds, plant="nominal"):
     own = arm.endswith((".xml", ".urdf"))
     robot = load_robot(arm if own else MODELS_DIR / f"{arm}.xml")
     real = real_plant_for(robot)[0] if plant == "real" else None
-    base = paper_limits() if arm == "indy7" else load_limits(
-        Path(robot.path).with_name(Path(robot.path).stem + "_limits.json"), nv=robot.nv)
+    base = paper_limits() if arm == "indy7" else load_limits(limits_beside(robot.path), nv=robot.nv)
     if own:
         paths, arm = own_arm_crossings(robot, base, n, int(rng.integers(1 << 30))), Path(arm).stem
     else:

@@ -251,13 +251,13 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
             "provenance": {"fdc_jax_version": library_version(), "config_hash": chash, "seed": cfg.design.seed,
                            "device": device_label(), "dtype": st.dtype, "mode": st.mode,
                            "saturation": control.saturation, "nric": st.nric}}
-    share = -(-B // jax.device_count())  # rows a device runs per batch
+    samples, share = int(stacked.t.shape[1]), -(-B // jax.device_count())  # share: rows a device runs per batch
     manifest = {"format": FORMAT, "config_hash": chash, "trajectory_digest": tdigest,
                 "fdc_jax_version": library_version(), "config": cfg.to_dict(), "trajectories": names,
                 "n_gain_sets": n_g, "n_trajectories": n_t, "n_variants": n_v, "n_rows": n_rows,
-                "batch_rows": B, "n_batches": n_batches,
+                "batch_rows": B, "n_batches": n_batches, "samples_per_trajectory": samples,
                 "batch_memory_estimate_bytes": batch_memory_bytes(share, min(cfg.vector_width or share, share), n_t,
-                                                                  int(stacked.t.shape[1]), dtype.itemsize), "samples_per_trajectory": int(stacked.t.shape[1]),
+                                                                  samples, dtype.itemsize),
                 "row_order": "row_id = (gain_set * n_trajectories + trajectory_id) * n_variants + variant",
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(), "complete": False}
     if lead:
@@ -350,10 +350,9 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         t0 = time.perf_counter()
         _assemble(out, ranges, chash, result)
         timing["write_s"] += time.perf_counter() - t0
-        steps = manifest["samples_per_trajectory"]
         if timing["run_s"] > 0:
             timing["rows_per_s"] = timing["rows_run"] / timing["run_s"]
-            timing["row_steps_per_s"] = timing["rows_per_s"] * steps
+            timing["row_steps_per_s"] = timing["rows_per_s"] * samples
         write_json(out / "manifest.json", {**manifest, "complete": True, "device": device_label(),
                                             "padded_batch_rows": Bp, "vector_width": width, "last_run": timing})
     return result

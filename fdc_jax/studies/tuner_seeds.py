@@ -11,7 +11,7 @@ Writes DIR/seeds.csv (one row per method and seed) and DIR/summary.md: per metho
 and max over seeds of the fraction of held-out crossings inside, of all held-out paths inside
 (crossings and figure-eights), the mean position error on the crossings [mm], and holdout_J_mix;
 and for every two tuners A and B the share of seed pairs (A's seed i, B's seed j) in which A meets
-the issue's bar against B: lower held-out error on the crossings at an equal or higher fraction
+the bar of docs/studies.md against B: lower held-out error on the crossings at an equal or higher fraction
 of them inside (and A against the paper's gains under the study's controller); and whether the
 tuners' objective ranks what the bar judges: over every distinct pick (each tuner and seed, and the paper's
 gains under the study's controller once), Spearman's rank correlation of the training J with each
