@@ -85,7 +85,7 @@ def test_vmap_sharded_splits_the_batch_and_pads():
         set_cpu_devices(3)
         import jax, numpy as np
         jax.config.update("jax_enable_x64", True)
-        from fdc_jax.studies.sweep import vmap_sharded
+        from fdc_jax.common.devices import vmap_sharded
         fn = lambda x, w: {"y": np.float64(2.0) * jax.numpy.sin(x) @ w, "n": x.sum()}
         x, w = np.random.default_rng(0).random((5, 4)), np.random.default_rng(1).random((4, 2))
         f = vmap_sharded(fn, (True, False))

@@ -1,4 +1,4 @@
-"""How many XLA devices the host CPU is split into.
+"""How many XLA devices the host CPU is split into, and a vmap sharded over the devices.
 
 One XLA CPU device runs a vmapped batch on a thread pool that does not keep every core busy on a
 step this small; one host device per core does (how much faster, from
@@ -14,6 +14,9 @@ backend aborts the whole process when one device waits there more than its colle
 (about a minute by default), which a device starved by other jobs on a shared machine can
 exceed. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
 it makes several devices (tests/test_devices.py stalls one device for 70 s to check it).
+
+`batch_mesh` is the 1-D mesh a sweep shards its rows over; `vmap_sharded` vmaps a function of one
+member over a batch split across that mesh (the studies' judging of gain sets on paths).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import os
 import re
 
 import jax
+import numpy as np
 
 AUTO = "auto"
 ENV = "FDC_JAX_CPU_DEVICES"
@@ -113,3 +117,45 @@ def _xla_knows(flag: str) -> bool:
         except (OSError, ValueError):
             continue
     return False
+
+
+def batch_mesh(devices=None) -> jax.sharding.Mesh:
+    """A 1-D mesh named "batch" over all devices (every process's, under jax.distributed)."""
+    return jax.sharding.Mesh(np.array(devices if devices is not None else jax.devices()), ("batch",))
+
+
+def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None = None):
+    """`jit(vmap(fn))` over the arguments marked in `batched`, the batch split over the devices.
+
+    The other arguments are broadcast to every device. Each device vmaps its share. A batch that is
+    not a multiple of the device count is padded with its last member. The result comes back to the
+    host (NumPy arrays) and the padding is dropped there: cut on the devices, a sharded array's
+    slice compiles to a program of all-reduces across them, and two long studies stalled in such a
+    program, one device waiting at the rendezvous for the other, which never came, every thread
+    idle. Gathered whole, the devices never meet. Used by the study scripts for their held-out
+    judging (`set_cpu_devices` gives a CPU one device per core); the sharded
+    program itself is `call.inner`.
+
+    Args:
+      fn: a function of one member (batched arguments without their leading axis).
+      batched: per positional argument, whether it carries the batch on its leading axis.
+      mesh: a 1-D mesh named "batch" (default: this process's devices).
+    """
+    mesh = mesh if mesh is not None else batch_mesh(jax.local_devices())
+    n = mesh.devices.size
+    P = jax.sharding.PartitionSpec
+    specs = tuple(P("batch") if b else P() for b in batched)
+    axes = tuple(0 if b else None for b in batched)
+    inner = jax.jit(jax.shard_map(jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=specs, out_specs=P("batch"),
+                                  check_vma=False))
+
+    def call(*args):
+        size = jax.tree_util.tree_leaves(args[batched.index(True)])[0].shape[0]
+        pad = -size % n
+        if pad:
+            grow = lambda x: jax.numpy.concatenate([x, jax.numpy.repeat(x[-1:], pad, axis=0)])
+            args = tuple(jax.tree_util.tree_map(grow, a) if b else a for a, b in zip(args, batched))
+        out = jax.device_get(inner(*args))
+        return jax.tree_util.tree_map(lambda x: x[:size], out) if pad else out
+    call.inner = inner
+    return call

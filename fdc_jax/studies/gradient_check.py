@@ -59,7 +59,7 @@ def slopes(cfg: dict, n_paths: int, variant_names) -> tuple:
     from fdc_jax.model.robot import load_robot
     from fdc_jax.sim.rollout import simulate
     from fdc_jax.sim.trajectories import random_nonsingular, random_singular
-    from fdc_jax.studies.sweep import vmap_sharded
+    from fdc_jax.common.devices import vmap_sharded
 
     seed, dur, scale, mu = cfg["seed"], cfg["duration"], cfg["scales"][0], cfg["mu"]
     nominal = load_robot()

@@ -88,7 +88,7 @@ class Judge:
         from fdc_jax.control.gains import paper
         from fdc_jax.model.robot import with_payload
         from fdc_jax.sim.rollout import simulate
-        from fdc_jax.studies.sweep import vmap_sharded
+        from fdc_jax.common.devices import vmap_sharded
         base = paper(nv=nominal.nv) if base is None else base
 
         def one(theta, traj, kg):
@@ -193,7 +193,7 @@ def gains_judge(nominal, config, limits, real=None, gains=None):
     traced form agrees with them to about 1e-14 only, not bit for bit."""
     from fdc_jax.model.robot import with_payload
     from fdc_jax.sim.rollout import simulate
-    from fdc_jax.studies.sweep import vmap_sharded
+    from fdc_jax.common.devices import vmap_sharded
 
     def one(traj, kg, g):
         plant = with_payload(real, kg) if real is not None else None
