@@ -41,6 +41,19 @@ def machine() -> str:
             f"x64={x64}")
 
 
+def process_age() -> float:
+    """Seconds since this process started, from /proc (Linux; elsewhere NaN): what "process start to
+    result written" figures count, the interpreter's start and imports included."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])  # field 22, starttime
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+    return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
+
+
 def median_time(fn, repeats: int = 5) -> tuple[float, list[float]]:
     """Median wall time of `fn()` (which must block until its result is ready) over `repeats`."""
     times = []

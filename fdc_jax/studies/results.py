@@ -74,19 +74,27 @@ def part_path(out: Path, batch: int) -> Path:
     return out / "parts" / f"part-{batch:06d}.parquet"
 
 
-def write_part(out: Path, batch: int, df: pd.DataFrame, chash: str) -> None:
-    """One batch's rows as parts/part-<batch>.parquet, atomically.
+def write_table(path: Path, table: pa.Table) -> None:
+    """`table` as Parquet at `path`, atomically; dictionary encoding for its text columns only (for the
+    float columns it is tried and given up per column chunk, which doubles the time of a write)."""
+    text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+    atomic_write_bytes(path, lambda f: pq.write_table(table, f, use_dictionary=text))
+
+
+def write_part(out: Path, batch: int, df: pa.Table | pd.DataFrame, chash: str) -> pa.Table:
+    """One batch's rows as parts/part-<batch>.parquet, atomically; returns the table written.
 
     Args:
       out: the study's output folder.
       batch: batch index.
-      df: the batch's rows.
+      df: the batch's rows (an Arrow table, or a DataFrame).
       chash: config hash, stored in the file's metadata.
     """
-    table = pa.Table.from_pandas(df, preserve_index=False)
+    table = df if isinstance(df, pa.Table) else pa.Table.from_pandas(df, preserve_index=False)
     meta = {**(table.schema.metadata or {}), b"fdc_jax": json.dumps({"config_hash": chash, "batch": batch}).encode()}
     table = table.replace_schema_metadata(meta)
-    atomic_write_bytes(part_path(out, batch), lambda f: pq.write_table(table, f))
+    write_table(part_path(out, batch), table)
+    return table
 
 
 def read_part(out: Path, batch: int, rows: range, chash: str) -> pa.Table | None:

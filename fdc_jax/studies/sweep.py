@@ -30,7 +30,6 @@ import jax
 import numpy as np
 import pandas as pd
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from fdc_jax.control.gains import GAIN_FIELDS, Gains
 from fdc_jax.model.real_plant import real_plant_for
@@ -41,9 +40,14 @@ from fdc_jax.studies.config import config_hash, SweepConfig, VARIABLES
 from fdc_jax.studies.config_reader import as_config
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.batch_memory import available_memory_bytes, batch_memory_bytes, plan_batch_rows, samples_per_path
-from fdc_jax.studies.designs import design_gains, design_points, load_trajectories, model_variant, payload_body, stack_trajectories, study_robot, trajectory_digest
-from fdc_jax.common.files import atomic_write_bytes, write_json
-from fdc_jax.studies.results import device_label, library_version, _prepare_out_dir, part_path, read_part, write_part
+from fdc_jax.studies.path_cache import cached_trajectories
+from fdc_jax.studies.designs import (design_gains, design_points, load_trajectories, model_variant, payload_body,
+                                     stack_trajectories, study_robot, trajectory_digest)
+from fdc_jax.common.benchmarking import process_age
+from fdc_jax.common.devices import batch_mesh
+from fdc_jax.common.files import write_json
+from fdc_jax.studies.results import (device_label, library_version, _prepare_out_dir, part_path, read_part, write_part,
+                                     write_table)
 
 FORMAT = "fdc_jax.sweep/1"
 
@@ -92,48 +96,6 @@ def sweep_batch(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, r
                          out_specs=P("batch"), check_vma=False)(nominal, real, trajs, limits, rows)
 
 
-def batch_mesh(devices=None) -> jax.sharding.Mesh:
-    """A 1-D mesh named "batch" over all devices (every process's, under jax.distributed)."""
-    return jax.sharding.Mesh(np.array(devices if devices is not None else jax.devices()), ("batch",))
-
-
-def vmap_sharded(fn, batched: tuple[bool, ...], mesh: jax.sharding.Mesh | None = None):
-    """`jit(vmap(fn))` over the arguments marked in `batched`, the batch split over the devices.
-
-    The other arguments are broadcast to every device. Each device vmaps its share. A batch that is
-    not a multiple of the device count is padded with its last member. The result comes back to the
-    host (NumPy arrays) and the padding is dropped there: cut on the devices, a sharded array's
-    slice compiles to a program of all-reduces across them, and two long studies stalled in such a
-    program, one device waiting at the rendezvous for the other, which never came, every thread
-    idle. Gathered whole, the devices never meet. Used by the study scripts for their held-out
-    judging (`fdc_jax.common.devices.set_cpu_devices` gives a CPU one device per core); the sharded
-    program itself is `call.inner`.
-
-    Args:
-      fn: a function of one member (batched arguments without their leading axis).
-      batched: per positional argument, whether it carries the batch on its leading axis.
-      mesh: a 1-D mesh named "batch" (default: this process's devices).
-    """
-    mesh = mesh if mesh is not None else batch_mesh(jax.local_devices())
-    n = mesh.devices.size
-    P = jax.sharding.PartitionSpec
-    specs = tuple(P("batch") if b else P() for b in batched)
-    axes = tuple(0 if b else None for b in batched)
-    inner = jax.jit(jax.shard_map(jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=specs, out_specs=P("batch"),
-                                  check_vma=False))
-
-    def call(*args):
-        size = jax.tree_util.tree_leaves(args[batched.index(True)])[0].shape[0]
-        pad = -size % n
-        if pad:
-            grow = lambda x: jax.numpy.concatenate([x, jax.numpy.repeat(x[-1:], pad, axis=0)])
-            args = tuple(jax.tree_util.tree_map(grow, a) if b else a for a, b in zip(args, batched))
-        out = jax.device_get(inner(*args))
-        return jax.tree_util.tree_map(lambda x: x[:size], out) if pad else out
-    call.inner = inner
-    return call
-
-
 def _to_global(x: np.ndarray, sharding) -> jax.Array:
     """A global array from a host array every process holds in full."""
     return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
@@ -146,8 +108,9 @@ def _to_host(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
-def _rows_frame(ids: np.ndarray, metrics, g, t, v, plan) -> pd.DataFrame:
-    """One row per id: indices, parameters, resolved gains, every Metrics field, provenance."""
+def _rows_frame(ids: np.ndarray, metrics, g, t, v, plan) -> pa.Table:
+    """One row per id: indices, parameters, resolved gains, every Metrics field, provenance (an Arrow table:
+    built from the arrays without pandas' block copies, which took longer than writing the file)."""
     cols = {"row_id": ids, "gain_set": g, "trajectory": np.asarray(plan["traj_names"], dtype=object)[t],
             "trajectory_id": t, "variant": v, "payload_kg": plan["variants"][v, 0],
             "inertia_scale": plan["variants"][v, 1]}
@@ -166,7 +129,9 @@ def _rows_frame(ids: np.ndarray, metrics, g, t, v, plan) -> pd.DataFrame:
         else:
             cols[k] = x.astype(bool) if k == "diverged" else x.astype(np.float64)
     cols.update(plan["provenance"])
-    return pd.DataFrame({k: (np.repeat(val, len(ids)) if np.ndim(val) == 0 else val) for k, val in cols.items()})
+    cols = {k: np.repeat(val, len(ids)) if np.ndim(val) == 0 else val for k, val in cols.items()}
+    # text as large_string, as pandas >= 3 writes it: parts of earlier runs concatenate without a cast
+    return pa.table({k: pa.array(x, pa.large_string() if x.dtype.kind in "OU" else None) for k, x in cols.items()})
 
 
 def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, overwrite: bool = False,
@@ -178,7 +143,10 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     the cluster, a dict gives its arguments. The rows equal a one-process run's bit for bit when
     sweep.vector_width is set (the rows vmapped together then do not depend on the device count).
     The batch size is planned from memory before any compute (`batch_memory.plan_batch_rows`).
+    The manifest's `last_run` times the stages, from the process's start (`started_s`) to results.parquet
+    written (`total_s`).
     """
+    started, t_enter = process_age(), time.perf_counter()
     if distributed:
         init_distributed(distributed)
     cfg: SweepConfig = as_config(config, "sweep")
@@ -188,9 +156,12 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     variants = np.array(cfg.models.table(), dtype=np.float64)  # (n_var, 2)
     n_rows = cfg.design.size * n_traj * len(variants)
     old = _prepare_out_dir(out, n_rows, resume, overwrite) if lead else None
+    t0 = time.perf_counter()
+    jax.devices()  # the backends start here (CUDA on a GPU)
+    clock = {"started_s": started, "backend_s": time.perf_counter() - t0, "t_enter": t_enter}
     B = _batch_rows(cfg, old, trajectories, n_rows, n_traj)
     with jax.enable_x64(cfg.study.dtype == "float64"):
-        return _run(cfg, out, old, progress, trajectories, variants, lead, B)
+        return _run(cfg, out, old, progress, trajectories, variants, lead, B, clock)
 
 
 class PeerLost(ConnectionError):
@@ -230,13 +201,17 @@ def _batch_rows(cfg: SweepConfig, old, trajectories, n_rows: int, n_traj: int) -
     return B
 
 
-def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lead, B: int) -> Path:
+def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lead, B: int, clock: dict) -> Path:
     st = cfg.study
     dtype = np.dtype(st.dtype)
     control = st.controller()
-    t_paths = time.perf_counter()
-    trajs = trajectories if trajectories is not None else load_trajectories(cfg.trajectories, st.dt, st.duration,
-                                                                            study_robot(st))
+    t_paths, cached = time.perf_counter(), False
+    if trajectories is None:
+        robot = study_robot(st)
+        build = functools.partial(load_trajectories, cfg.trajectories, st.dt, st.duration, robot)
+        trajs, cached = cached_trajectories(cfg.trajectories, st.dt, st.duration, robot, None, build)
+    else:
+        trajs = trajectories
     names = list(trajs)
     stacked = stack_trajectories(trajs, st.dt, dtype)
     t_paths = time.perf_counter() - t_paths
@@ -309,7 +284,9 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
               scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
     todo = [b for b in range(n_batches) if not done[b]]
-    timing = {"paths_s": t_paths, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0, "rows_run": 0}
+    t_enter = clock.pop("t_enter")
+    timing = {**clock, "paths_s": t_paths, "paths_cached": cached, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0,
+              "rows_run": 0}
     if todo:
         first = rows_of(todo[0])  # lowered with, then run: built once
         t0 = time.perf_counter()
@@ -324,12 +301,18 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         from tqdm import tqdm  # disabled: no widget warning in kernels without ipywidgets
     bar = tqdm(total=n_rows, initial=sum(len(ranges[b]) for b in range(n_batches) if done[b]), unit="row",
                desc=st.name, disable=not (progress and lead), dynamic_ncols=True)
+    def launch(i):  # dispatched, not awaited: batch i + 1 runs on the devices while batch i is written
+        ids, g, t, v, rows = first if i == 0 else rows_of(todo[i])
+        return (ids, g, t, v), compiled(*static, rows)
+
+    written = {}  # batch -> the table written by this run, assembled without reading it back
     with bar:
-        for b in todo:
-            ids, g, t, v, rows = first if b == todo[0] else rows_of(b)
+        pending = launch(0) if todo else None
+        for i, b in enumerate(todo):
             t0 = time.perf_counter()
             try:
-                metrics = _to_host(compiled(*static, rows))
+                (ids, g, t, v), metrics = pending[0], _to_host(pending[1])
+                pending = launch(i + 1) if i + 1 < len(todo) else None
             except jax.errors.JaxRuntimeError as exc:  # a collective with a process that is gone
                 if jax.process_count() == 1:
                     raise
@@ -339,7 +322,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
             if lead:
                 t0 = time.perf_counter()
                 m = type(metrics)(*(np.asarray(x)[:n] for x in metrics))  # drop padding rows
-                write_part(out, b, _rows_frame(ids[:n], m, g[:n], t[:n], v[:n], plan), chash)
+                written[b] = write_part(out, b, _rows_frame(ids[:n], m, g[:n], t[:n], v[:n], plan), chash)
                 timing["write_s"] += time.perf_counter() - t0
             bar.update(n)
     if jax.process_count() > 1:
@@ -348,8 +331,11 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     result = out / "results.parquet"
     if lead:
         t0 = time.perf_counter()
-        _assemble(out, ranges, chash, result)
+        _assemble(out, ranges, chash, result, written)
         timing["write_s"] += time.perf_counter() - t0
+        timing["total_s"] = timing["started_s"] + time.perf_counter() - t_enter  # process start to Parquet written
+        timing["setup_s"] = timing["total_s"] - sum(timing[k] for k in ("started_s", "backend_s", "paths_s",
+                                                                        "compile_s", "run_s", "write_s"))
         if timing["run_s"] > 0:
             timing["rows_per_s"] = timing["rows_run"] / timing["run_s"]
             timing["row_steps_per_s"] = timing["rows_per_s"] * samples
@@ -358,19 +344,21 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     return result
 
 
-def _assemble(out: Path, ranges, chash: str, result: Path) -> None:
-    """results.parquet from every part, in row order; raises if any part is missing or invalid."""
+def _assemble(out: Path, ranges, chash: str, result: Path, written: Mapping[int, pa.Table]) -> None:
+    """results.parquet from every part, in row order (those `written` by this run as they were written, the
+    others read back); raises if any part is missing or invalid."""
     tables = []
     for b, rows in enumerate(ranges):
-        table = read_part(out, b, rows, chash)
+        table = written.get(b)
+        table = table if table is not None else read_part(out, b, rows, chash)
         if table is None:
             raise RuntimeError(f"part {part_path(out, b)} is missing or invalid after the sweep")
         tables.append(table.replace_schema_metadata(None))
-    table = pa.concat_tables(tables)
+    table = pa.concat_tables(tables, promote_options="permissive")  # string and large_string parts (pandas 2, 3)
     ids = table.column("row_id").to_numpy()
     if not np.array_equal(ids, np.arange(ranges[-1].stop)):
         raise RuntimeError("assembled rows are not exactly row_id 0..n-1")
-    atomic_write_bytes(result, lambda f: pq.write_table(table, f))
+    write_table(result, table)
 
 
 def summarize(df: pd.DataFrame, by=("gain_set",)) -> pd.DataFrame:
