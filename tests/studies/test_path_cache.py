@@ -1,0 +1,93 @@
+"""The sweep's path cache: a hit returns the built paths bit for bit; anything they depend on changes the key."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from fdc_jax.control.limits import make_limits
+from fdc_jax.studies import path_cache
+from fdc_jax.studies.config import Study, TrajectorySpec
+from fdc_jax.studies.designs import load_trajectories, model_variant, stack_trajectories, study_robot, trajectory_digest
+
+DT, DURATION = 0.0005, 0.05
+SPEC = TrajectorySpec(builtin=("wrist",), random_n=1, random_seed=3)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return study_robot(Study())
+
+
+def _counting(spec, robot, calls):
+    def build():
+        calls.append(1)
+        return load_trajectories(spec, DT, DURATION, robot)
+    return build
+
+
+def test_hit_returns_the_built_paths_bit_for_bit(robot, tmp_path):
+    calls = []
+    built, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls), tmp_path)
+    read, hit2 = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls), tmp_path)
+    assert (hit, hit2, len(calls)) == (False, True, 1)
+    assert list(read) == list(built) == ["wrist", "random-3-0"]
+    for name in built:
+        for a, b in zip(built[name], read[name]):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+    digest = lambda t: trajectory_digest(stack_trajectories(t, DT, np.float64))
+    assert digest(read) == digest(built)
+
+
+def test_a_corrupt_entry_is_built_again(robot, tmp_path):
+    calls = []
+    path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls), tmp_path)
+    (entry,) = tmp_path.glob("*.npz")
+    entry.write_bytes(entry.read_bytes()[:1000])
+    _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls), tmp_path)
+    assert not hit and len(calls) == 2
+    _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls), tmp_path)
+    assert hit and len(calls) == 2  # rewritten whole
+
+
+def test_no_cache_folder_builds_every_time(robot, monkeypatch):
+    base = jax.config.jax_compilation_cache_dir  # the folder follows JAX's compilation cache
+    assert path_cache.cache_folder() == (Path(base) / "fdc_paths" if base else None)
+    monkeypatch.setattr(path_cache, "cache_folder", lambda: None)  # as where no compilation cache is configured
+    calls = []
+    for _ in range(2):
+        _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, calls))
+        assert not hit
+    assert len(calls) == 2
+
+
+def test_key_changes_with_everything_the_paths_depend_on(robot, tmp_path):
+    key = lambda spec=SPEC, dt=DT, duration=DURATION, r=robot, limits=None: path_cache.path_key(
+        spec, dt, duration, r, limits)
+    f = tmp_path / "path.npz"
+    f.write_bytes(b"one")
+    with_file = dataclasses.replace(SPEC, files=(str(f),))
+    before = key(with_file)
+    f.write_bytes(b"two")
+    variants = [key(), key(dataclasses.replace(SPEC, random_seed=4)), key(dataclasses.replace(SPEC, random_n=2)),
+                key(dataclasses.replace(SPEC, builtin=("elbow",))), key(dt=0.001), key(duration=0.1),
+                key(r=model_variant(robot, 0.0, 1.1, False, True)), key(r=dataclasses.replace(robot, site="flange")),
+                key(limits=make_limits([100.0] * 6, [1000.0] * 6)), before, key(with_file)]
+    assert len(set(variants)) == len(variants)
+    assert key() == key()
+
+
+def test_key_is_the_same_in_another_process(robot):
+    code = (f"import jax; jax.config.update('jax_enable_x64', {jax.config.jax_enable_x64}); "
+            "from fdc_jax.studies import path_cache; from fdc_jax.studies.designs import study_robot; "
+            "from fdc_jax.studies.config import Study, TrajectorySpec; "
+            "print(path_cache.path_key(TrajectorySpec(builtin=('wrist',), random_n=1, random_seed=3), "
+            f"{DT}, {DURATION}, study_robot(Study()), None))")
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert other.stdout.split()[-1] == path_cache.path_key(SPEC, DT, DURATION, robot, None)
