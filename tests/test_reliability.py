@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import fdc_jax.studies.sweep as sweep
@@ -443,10 +443,13 @@ def _regulation(offset: float) -> Trajectory:
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(log_k=st.lists(st.floats(2.0, 7.0), min_size=6, max_size=6), r=st.floats(1.5, 50.0, exclude_min=True))
+@example(log_k=[2.0, 2.0, 4.0, 2.0, 2.0, 2.0], r=2.0)  # |e_pos| rises above its start: energy moves between axes
 def test_spd_regulation_is_stable(regulate, log_k, r):
     """Any diagonal K in [1e2, 1e7] with D = r dt K, r in (1.5, 50] (eq. 12): a 1.7 mm step from rest
-    converges without divergence, the spring energy 1/2 e^T K e never exceeds its initial value and
-    the position error ends below where it started, the second half below the first.
+    runs without divergence, the spring energy 1/2 e^T K e never exceeds its initial value E0 and ends
+    below it (the damping dissipates), so the position error stays within sqrt(2 E0 / min K_pos). The
+    error itself need not fall monotonically: with anisotropic K, energy passing from a stiff axis to
+    a soft one lengthens e.
 
     The step is small enough for the linear regime in which the implicit scheme is unconditionally
     stable: a 1 cm step with r < 3 and the stiffest anisotropic K spins the wrist past the blow-up
@@ -456,8 +459,8 @@ def test_spd_regulation_is_stable(regulate, log_k, r):
     m = _finite_metrics(metrics)
     assert not m["diverged"]
     err, energy = np.asarray(err), np.asarray(energy)
-    assert energy.max() <= energy[0] * (1 + _TOL_ENERGY)
-    assert err[-1] <= err[0] and err[_T_REGULATION // 2:].max() <= err[:_T_REGULATION // 2].max()
+    assert energy.max() <= energy[0] * (1 + _TOL_ENERGY) and energy[-1] < energy[0]
+    assert err.max() <= np.sqrt(2 * energy[0] / K[:3].min()) * (1 + _TOL_ENERGY)
 
 
 @pytest.mark.parametrize("log_k, r, diverges", [((7, 7, 7, 7, 2, 2), 1.5, True), ((7, 2, 7, 2, 7, 2), 1.5, True),
