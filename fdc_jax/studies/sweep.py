@@ -301,9 +301,12 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         from tqdm import tqdm  # disabled: no widget warning in kernels without ipywidgets
     bar = tqdm(total=n_rows, initial=sum(len(ranges[b]) for b in range(n_batches) if done[b]), unit="row",
                desc=st.name, disable=not (progress and lead), dynamic_ncols=True)
-    def launch(i):  # dispatched, not awaited: batch i + 1 runs on the devices while batch i is written
+    def launch(i):  # batch i + 1 is dispatched before batch i is written (a GPU's loops may run in the call)
         ids, g, t, v, rows = first if i == 0 else rows_of(todo[i])
-        return (ids, g, t, v), compiled(*static, rows)
+        t0 = time.perf_counter()
+        out = compiled(*static, rows)
+        timing["run_s"] += time.perf_counter() - t0
+        return (ids, g, t, v), out
 
     written = {}  # batch -> the table written by this run, assembled without reading it back
     with bar:
