@@ -32,6 +32,7 @@ _WORDS = {"greater_than": "be > {gt:g}", "greater_than_equal": "be >= {ge:g}", "
           "less_than_equal": "be <= {le:g}", "finite_number": "be finite", "bool_type": "be true or false",
           "string_type": "be a string", "float_type": "be a number", "int_type": "be an integer",
           "int_from_float": "be an integer", "enum": "be a string", "literal_error": "be a string"}
+_TOML_NAMES = {"random_n": "random.n", "random_seed": "random.seed"}  # fields the file names otherwise
 _adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built once
 
 
@@ -58,10 +59,6 @@ def _message(err: dict, raw, t) -> str:
     if kind in ("tuple_type", "list_type") or (len(err["loc"]) > 1 and kind != "finite_number"):
         return f"must be a list of numbers, got {raw!r}"
     return f"must {_WORDS[kind]}, got {raw!r}" if kind in _WORDS else f"is invalid ({err['msg']}), got {raw!r}"
-
-
-def _names(cls) -> tuple[str, ...]:
-    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,24 +97,24 @@ class _Reader:
 
     def table(self, value, key: str, allowed) -> dict:
         """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
-        value, allowed = {} if value is None else value, _names(allowed) if isinstance(allowed, type) else allowed
+        value, allowed = {} if value is None else value, getattr(allowed, "__dataclass_fields__", allowed)
         self.fail(key, f"must be a table, got {type(value).__name__}", not isinstance(value, dict))
         for k in value:
             self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
         return value
 
-    def read(self, cls, value, key: str, allowed=None, rename=None, **given):
+    def read(self, cls, value, key: str, allowed=None, **given):
         """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
-        `cls`: TOML names mapped to fields by `rename`; `given`, fields not in the table or their defaults."""
-        t, rename, fields = self.table(value, key, allowed or cls), rename or {}, _names(cls)
-        data = {**given, **{rename.get(k, k): v for k, v in t.items()}}
+        `cls`; `given`, fields not in the table or their defaults."""
+        t, fields = self.table(value, key, allowed or cls), list(cls.__dataclass_fields__)
+        data = {**given, **t}
         try:
             return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": self.nv})
         except ValidationError as exc:  # the first field's first error
             err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
         name = err["loc"][0]
         hint = typing.get_type_hints(cls, include_extras=True)[name]
-        self.fail(f"{key}.{ {v: k for k, v in rename.items()}.get(name, name)}", _message(err, data.get(name), hint))
+        self.fail(f"{key}.{_TOML_NAMES.get(name, name)}", _message(err, data.get(name), hint))
 
     def study(self) -> Study:
         s = self.read(Study, self.data.get("study"), "study")
@@ -139,8 +136,7 @@ class _Reader:
                   "file" in t and len(t) > 1)
         path = self.read(_LimitsFile, t, "limits").file if "file" in t else None
         if not t and study.nominal_model is not None:
-            beside = limits_beside(study.nominal_model)
-            path = str(beside) if beside.is_file() else None
+            path = str(beside) if (beside := limits_beside(study.nominal_model)).is_file() else None
             self.fail("limits", f"is required for a {study.nv}-joint arm (qd_max_deg, qdd_max_deg or file)",
                       path is None and study.nv != len(LimitSpec.qd_max_deg))
         if path is None:
@@ -158,9 +154,8 @@ class _Reader:
     def trajectories(self, key: str, seed: int, study: Study, payload=False) -> TrajectorySpec:
         t = dict(self.table(self.data.get(key), key, ("builtin", "files", "random") + ("payload_kg",) * payload))
         rt = self.table(t.pop("random"), f"{key}.random", ("n", "seed")) if "random" in t else None
-        t.update({f"random.{k}": v for k, v in (rt or {}).items()})
-        spec = self.read(TrajectorySpec, t, key, allowed=t, rename={"random.n": "random_n",
-                                                                    "random.seed": "random_seed"}, random_seed=seed)
+        t.update({f"random_{k}": v for k, v in (rt or {}).items()})
+        spec = self.read(TrajectorySpec, t, key, allowed=t, random_seed=seed)
         self.fail(f"{key}.random.n", "is required (number of random singular paths)", rt is not None and "n" not in rt)
         self.fail(key, "builtin and random paths are built on the Indy7's 6-joint singular postures; give files for "
                   f"the {study.nv}-joint arm", study.nv != TASK_DIM and bool(spec.builtin or spec.random_n))
