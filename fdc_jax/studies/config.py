@@ -84,7 +84,6 @@ Positive, NonNegative = Annotated[Real, Field(gt=0)], Annotated[Real, Field(ge=0
 Int = Annotated[int, Strict()]
 PositiveInt, Seed, Points = Annotated[Int, Field(gt=0)], Annotated[Int, Field(ge=0)], Annotated[Int, Field(ge=2)]
 Flag, Text = Annotated[bool, Strict()], Annotated[str, Strict()]
-# A relative path is relative to the config's folder.
 File = Annotated[Text, BeforeValidator(_path), Say("must be a file path (a non-empty string)")]
 ExistingFile = Annotated[Text, BeforeValidator(lambda p, info: _path(p, info, exists=True))]
 Auto = BeforeValidator(lambda v: None if v == "auto" else v)  # "auto": None, the library's choice
