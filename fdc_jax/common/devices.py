@@ -21,6 +21,7 @@ member over a batch split across that mesh (the studies' judging of gain sets on
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 
@@ -117,6 +118,21 @@ def _xla_knows(flag: str) -> bool:
         except (OSError, ValueError):
             continue
     return False
+
+
+def host_device():
+    """A context placing JAX's work on the host CPU when the default device is an accelerator (else a no-op).
+
+    For small host-side work before a study's compiled program runs: building paths (so that they, and
+    the trajectory digest a resume checks, do not depend on the accelerator's arithmetic), validating a
+    config's gains. Op by op on a GPU each such operation is compiled and launched on the card.
+    """
+    if jax.default_backend() == "cpu":
+        return contextlib.nullcontext()
+    try:
+        return jax.default_device(jax.devices("cpu")[0])
+    except RuntimeError:  # no CPU platform (JAX_PLATFORMS names the accelerator alone)
+        return contextlib.nullcontext()
 
 
 def batch_mesh(devices=None) -> jax.sharding.Mesh:

@@ -19,6 +19,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, TypeAdapter, ValidationError
 
+from fdc_jax.common.devices import host_device
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import limits_beside, read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
@@ -148,7 +149,8 @@ class _Reader:
         self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
         (ka, kp, ki), given = nric_defaults(study.nv), {"damping_ratio": None} if "D" in t else {}  # eq. (25) at nv 6
         b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
-        self.call("base", "gives invalid gains: ", b.gains, study.dt, self.controller.impedance)
+        with host_device():  # a few operations: compiled for a GPU one by one, they took a second there
+            self.call("base", "gives invalid gains: ", b.gains, study.dt, self.controller.impedance)
         return b
 
     def trajectories(self, key: str, seed: int, study: Study, payload=False) -> TrajectorySpec:

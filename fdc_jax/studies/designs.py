@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 
 import math
 import warnings
@@ -14,6 +13,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from fdc_jax.common.devices import host_device
 from fdc_jax.control.gains import Gains
 from fdc_jax.model.robot import NOMINAL_MODEL, Robot, load_robot, with_payload
 from fdc_jax.control.gains import GAIN_FIELDS
@@ -199,18 +199,6 @@ def _arm_limits(robot: Robot, limits):
     return load_limits(beside, robot.nv)
 
 
-def _host_device():
-    """Where paths are built: the host CPU when the default device is an accelerator, so that a sweep's
-    paths (and its trajectory digest, checked on resume) do not depend on the accelerator's
-    arithmetic. On an H200 they take the same time on either (benchmarks/RESULTS.md, Sweeps)."""
-    if jax.default_backend() == "cpu":
-        return contextlib.nullcontext()
-    try:
-        return jax.default_device(jax.devices("cpu")[0])
-    except RuntimeError:  # no CPU platform (JAX_PLATFORMS names the accelerator alone)
-        return contextlib.nullcontext()
-
-
 def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
                       robot: Robot | None = None, limits=None) -> dict[str, Trajectory]:
     """The trajectories a spec names, in order builtin, files, random (NumPy leaves), built on the
@@ -238,7 +226,7 @@ def load_trajectories(spec: TrajectorySpec, dt: float, duration: float,
       ValueError: as `load_npz` for a bad file; for another arm without limits, or with more builtin
         entries than singular kinds.
     """
-    with _host_device():
+    with host_device():
         return _load_trajectories(spec, dt, duration, robot, limits)
 
 

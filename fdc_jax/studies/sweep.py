@@ -44,7 +44,7 @@ from fdc_jax.studies.path_cache import cached_trajectories
 from fdc_jax.studies.designs import (design_gains, design_points, load_trajectories, model_variant, payload_body,
                                      stack_trajectories, study_robot, trajectory_digest)
 from fdc_jax.common.benchmarking import process_age
-from fdc_jax.common.devices import batch_mesh
+from fdc_jax.common.devices import batch_mesh, host_device
 from fdc_jax.common.files import write_json
 from fdc_jax.studies.results import (device_label, library_version, _prepare_out_dir, part_path, read_part, write_part,
                                      write_table)
@@ -218,7 +218,8 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     chash, tdigest = config_hash(cfg), trajectory_digest(stacked)
     axes = [ax.name for ax in cfg.design.axes]
     params = design_points(cfg.design)
-    gains = design_gains(cfg.base.gains(st.dt, control.impedance), axes, params, st.dt)
+    with host_device():  # NumPy rows in the end: no operation compiled and launched on an accelerator
+        gains, limits = design_gains(cfg.base.gains(st.dt, control.impedance), axes, params, st.dt), cfg.limits.limits()
     n_g, n_t, n_v = params.shape[0], len(names), len(variants)
     n_rows = n_g * n_t * n_v
     n_batches = -(-n_rows // B)
@@ -270,7 +271,7 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     put = lambda tree: jax.tree_util.tree_map(lambda x: _to_global(np.asarray(x), rep), tree)  # no cross-host put
     static = (put(nominal), put(real) if real is not None else None,
               jax.tree_util.tree_map(lambda x: _to_global(x, rep), stacked),
-              jax.tree_util.tree_map(lambda x: _to_global(np.asarray(x, dtype), rep), cfg.limits.limits()))
+              jax.tree_util.tree_map(lambda x: _to_global(np.asarray(x, dtype), rep), limits))
 
     def rows_of(b):
         ids = np.arange(ranges[b].start, ranges[b].start + Bp).clip(max=ranges[b].stop - 1)  # pad: repeat last
