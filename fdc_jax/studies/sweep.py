@@ -302,21 +302,13 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         from tqdm import tqdm  # disabled: no widget warning in kernels without ipywidgets
     bar = tqdm(total=n_rows, initial=sum(len(ranges[b]) for b in range(n_batches) if done[b]), unit="row",
                desc=st.name, disable=not (progress and lead), dynamic_ncols=True)
-    def launch(i):  # batch i + 1 is dispatched before batch i is written (a GPU's loops may run in the call)
-        ids, g, t, v, rows = first if i == 0 else rows_of(todo[i])
-        t0 = time.perf_counter()
-        out = compiled(*static, rows)
-        timing["run_s"] += time.perf_counter() - t0
-        return (ids, g, t, v), out
-
     written = {}  # batch -> the table written by this run, assembled without reading it back
     with bar:
-        pending = launch(0) if todo else None
-        for i, b in enumerate(todo):
-            t0 = time.perf_counter()
+        for b in todo:
+            ids, g, t, v, rows = first if b == todo[0] else rows_of(b)
+            t0 = time.perf_counter()  # the call and the copy back: a GPU's loops run inside the call
             try:
-                (ids, g, t, v), metrics = pending[0], _to_host(pending[1])
-                pending = launch(i + 1) if i + 1 < len(todo) else None
+                metrics = _to_host(compiled(*static, rows))
             except jax.errors.JaxRuntimeError as exc:  # a collective with a process that is gone
                 if jax.process_count() == 1:
                     raise
