@@ -12,16 +12,19 @@ keyed by sha256 over everything they depend on:
   the host's CPU (XLA compiles its CPU code for it).
 
 A key that differs in anything builds the paths again, as does an entry that does not read back.
+The folder is kept to `MAX_BYTES` (`$FDC_JAX_PATH_CACHE_BYTES`), the entries unused longest removed first.
 An entry holds the trajectories as built (float64, NumPy), so a hit returns them bit for bit: the
 sweep's trajectory digest, which a resume checks, is the same either way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
 import io
+import os
 import platform
 from pathlib import Path
 from typing import Callable, Mapping
@@ -36,6 +39,7 @@ from fdc_jax.control.targets import Trajectory
 
 PACKAGE = Path(__file__).resolve().parents[1]
 FOLDER = "fdc_paths"
+MAX_BYTES = 2 << 30  # the folder's size kept by `prune`, about 28 sets of 32 paths of 6 s
 
 
 @functools.cache
@@ -139,10 +143,31 @@ def cached_trajectories(spec, dt: float, duration: float, robot, limits,
     path = folder / f"{path_key(spec, dt, duration, robot, limits)[:32]}.npz"
     hit = _read(path)
     if hit is not None:
+        with contextlib.suppress(OSError):
+            os.utime(path)  # last used now: `prune` removes the entries unused longest
         return hit, True
     trajs = build()
     try:
         _write(path, trajs)
+        prune(folder)
     except OSError:  # a full or read-only cache folder: the paths are still good
         pass
     return trajs, False
+
+
+def prune(folder: Path, max_bytes: int | None = None) -> list[Path]:
+    """Remove the entries unused longest until the folder holds at most `max_bytes` (default
+    `$FDC_JAX_PATH_CACHE_BYTES`, else `MAX_BYTES`); the newest entry always stays. Every change of the
+    package's source starts new keys, so without this the folder would only grow. Returns the removed."""
+    limit = int(os.environ.get("FDC_JAX_PATH_CACHE_BYTES", MAX_BYTES)) if max_bytes is None else max_bytes
+    entries = sorted(folder.glob("*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)  # newest first
+    total, removed = 0, []
+    for i, p in enumerate(entries):
+        size = p.stat().st_size
+        if i > 0 and total + size > limit:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+            removed.append(p)
+        else:
+            total += size
+    return removed

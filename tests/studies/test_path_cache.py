@@ -91,3 +91,29 @@ def test_key_is_the_same_in_another_process(robot):
             f"{DT}, {DURATION}, study_robot(Study()), None))")
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert other.stdout.split()[-1] == path_cache.path_key(SPEC, DT, DURATION, robot, None)
+
+
+def test_prune_keeps_the_entries_used_last_within_the_size(tmp_path):
+    import os
+    for i, name in enumerate("abcd"):  # a oldest ... d newest, 1,000 bytes each
+        (tmp_path / f"{name}.npz").write_bytes(b"x" * 1000)
+        os.utime(tmp_path / f"{name}.npz", (1_000_000 + i, 1_000_000 + i))
+    os.utime(tmp_path / "a.npz", (2_000_000, 2_000_000))  # a read last: the newest use
+    (tmp_path / "b.npz").write_bytes(b"x" * 400)
+    os.utime(tmp_path / "b.npz", (1_000_001, 1_000_001))  # small: fits once c is gone
+    removed = path_cache.prune(tmp_path, max_bytes=2500)
+    assert [p.name for p in removed] == ["c.npz"]
+    assert sorted(p.name for p in tmp_path.glob("*.npz")) == ["a.npz", "b.npz", "d.npz"]
+    path_cache.prune(tmp_path, max_bytes=2000)
+    assert sorted(p.name for p in tmp_path.glob("*.npz")) == ["a.npz", "d.npz"]
+    assert [p.name for p in path_cache.prune(tmp_path, max_bytes=10)] == ["d.npz"]  # the newest always stays
+    assert [p.name for p in tmp_path.glob("*.npz")] == ["a.npz"]
+
+
+def test_a_hit_marks_the_entry_used(robot, tmp_path):
+    import os
+    path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, []), tmp_path)
+    (entry,) = tmp_path.glob("*.npz")
+    os.utime(entry, (1_000_000, 1_000_000))
+    _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, []), tmp_path)
+    assert hit and entry.stat().st_mtime > 1_000_000
