@@ -146,7 +146,7 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     The manifest's `last_run` times the stages, from the process's start (`started_s`) to results.parquet
     written (`total_s`).
     """
-    started, t_enter = process_age(), time.perf_counter()
+    started, t_enter = process_age(), time.perf_counter()  # NaN where /proc is missing: no start recorded
     if distributed:
         init_distributed(distributed)
     cfg: SweepConfig = as_config(config, "sweep")
@@ -158,7 +158,8 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     old = _prepare_out_dir(out, n_rows, resume, overwrite) if lead else None
     t0 = time.perf_counter()
     jax.devices()  # the backends start here (CUDA on a GPU)
-    clock = {"started_s": started, "backend_s": time.perf_counter() - t0, "t_enter": t_enter}
+    clock = {"started_s": started if np.isfinite(started) else None, "backend_s": time.perf_counter() - t0,
+             "t_enter": t_enter}
     B = _batch_rows(cfg, old, trajectories, n_rows, n_traj)
     with jax.enable_x64(cfg.study.dtype == "float64"):
         return _run(cfg, out, old, progress, trajectories, variants, lead, B, clock)
@@ -329,9 +330,10 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         t0 = time.perf_counter()
         _assemble(out, ranges, chash, result, written)
         timing["write_s"] += time.perf_counter() - t0
-        timing["total_s"] = timing["started_s"] + time.perf_counter() - t_enter  # process start to Parquet written
-        timing["setup_s"] = timing["total_s"] - sum(timing[k] for k in ("started_s", "backend_s", "paths_s",
-                                                                        "compile_s", "run_s", "write_s"))
+        if timing["started_s"] is not None:
+            timing["total_s"] = timing["started_s"] + time.perf_counter() - t_enter  # process start to Parquet written
+            timing["setup_s"] = timing["total_s"] - sum(timing[k] for k in ("started_s", "backend_s", "paths_s",
+                                                                            "compile_s", "run_s", "write_s"))
         if timing["run_s"] > 0:
             timing["rows_per_s"] = timing["rows_run"] / timing["run_s"]
             timing["row_steps_per_s"] = timing["rows_per_s"] * samples

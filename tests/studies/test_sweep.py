@@ -268,8 +268,24 @@ def test_corrupt_part_is_recomputed(reference, tmp_path):
     _assert_same_rows(reference, out)
     last = json.loads((out / "manifest.json").read_text())["last_run"]
     assert last["rows_run"] == 6
-    # the stages of the run, timed apart (paths built, compile, rollouts, Parquet written)
+    # the stages of the run, timed apart (paths built, compile, rollouts, Parquet written), from the process's start
     assert all(last[k] > 0 for k in ("paths_s", "compile_s", "run_s", "write_s")), last
+    stages = sum(last[k] for k in ("started_s", "backend_s", "paths_s", "compile_s", "run_s", "write_s"))
+    assert last["started_s"] > 0 and last["setup_s"] >= 0 and last["total_s"] == pytest.approx(
+        stages + last["setup_s"]), last
+
+
+def test_no_process_start_is_recorded_where_it_is_unknown(reference, tmp_path, monkeypatch):
+    import fdc_jax.studies.sweep as sw
+    monkeypatch.setattr(sw, "process_age", lambda: float("nan"))  # no /proc (macOS)
+    out = tmp_path / "no_proc"
+    shutil.copytree(reference, out)
+    (out / "parts" / "part-000001.parquet").unlink()
+    (out / "results.parquet").unlink()
+    run_sweep(SWEEP, out, resume=True, progress=False, trajectories=trajectories())
+    _assert_same_rows(reference, out)
+    last = json.loads((out / "manifest.json").read_text())["last_run"]  # strict JSON: no NaN written
+    assert last["started_s"] is None and "total_s" not in last and last["run_s"] > 0, last
 
 
 def test_four_devices_equal_one(reference, tmp_path):
