@@ -140,7 +140,10 @@ def cached_trajectories(spec, dt: float, duration: float, robot, limits,
     folder = folder if folder is not None else cache_folder()
     if folder is None:
         return build(), False
-    path = folder / f"{path_key(spec, dt, duration, robot, limits)[:32]}.npz"
+    try:
+        path = folder / f"{path_key(spec, dt, duration, robot, limits)[:32]}.npz"
+    except TypeError:  # a field of the arm the key cannot hash: no cache for it, the paths are built
+        return build(), False
     hit = _read(path)
     if hit is not None:
         with contextlib.suppress(OSError):

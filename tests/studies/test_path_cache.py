@@ -117,3 +117,12 @@ def test_a_hit_marks_the_entry_used(robot, tmp_path):
     os.utime(entry, (1_000_000, 1_000_000))
     _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, robot, None, _counting(SPEC, robot, []), tmp_path)
     assert hit and entry.stat().st_mtime > 1_000_000
+
+
+def test_an_arm_the_key_cannot_hash_is_built_not_failed(robot, tmp_path):
+    odd = dataclasses.replace(robot, notes=(object(),))  # its repr holds an address
+    with pytest.raises(TypeError, match="cannot hash"):
+        path_cache.path_key(SPEC, DT, DURATION, odd, None)
+    calls = []
+    _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, odd, None, _counting(SPEC, robot, calls), tmp_path)
+    assert not hit and calls == [1] and not list(tmp_path.glob("*.npz"))
