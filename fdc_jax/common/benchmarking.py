@@ -29,16 +29,19 @@ def machine() -> str:
     import mujoco
     dev = jax.devices()[0]
     kind = getattr(dev, "device_kind", dev.platform)
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
     x64 = jax.config.read("jax_enable_x64")
-    return (f"host={platform.node()} cpu='{cpu}' cores={os.cpu_count()} device={dev.platform}:{kind} "
+    return (f"host={platform.node()} cpu='{cpu_model()}' cores={os.cpu_count()} device={dev.platform}:{kind} "
             f"n_devices={jax.device_count()} jax={jax.__version__} mujoco={mujoco.__version__} "
             f"x64={x64}")
+
+
+def cpu_model() -> str:
+    """The host CPU's model name (/proc/cpuinfo; elsewhere what `platform` knows)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
 
 
 def process_age() -> float:

@@ -23,9 +23,7 @@ import contextlib
 import dataclasses
 import functools
 import hashlib
-import io
 import os
-import platform
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -33,6 +31,7 @@ import jax
 import mujoco
 import numpy as np
 
+from fdc_jax.common.benchmarking import cpu_model
 from fdc_jax.common.files import atomic_write_bytes
 from fdc_jax.control.limits import limits_beside
 from fdc_jax.control.targets import Trajectory
@@ -49,14 +48,6 @@ def _source_digest() -> str:
     for f in sorted(PACKAGE.rglob("*.py")):
         h.update(str(f.relative_to(PACKAGE)).encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
 
 
 def _feed(h, x) -> None:
@@ -93,7 +84,7 @@ def path_key(spec, dt: float, duration: float, robot, limits) -> str:
     fields = dataclasses.asdict(spec)
     files = [hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in spec.files]
     _feed(h, (fields, files, float(dt), float(duration), str(Path(robot.path).resolve()) if robot is not None
-              else None, jax.__version__, np.__version__, mujoco.__version__, _cpu(), _source_digest()))
+              else None, jax.__version__, np.__version__, mujoco.__version__, cpu_model(), _source_digest()))
     _feed(h, robot)  # its MJX model and static fields
     _feed(h, limits)
     beside = limits_beside(robot.path) if robot is not None and limits is None else None
@@ -120,10 +111,8 @@ def _write(path: Path, trajs: Mapping[str, Trajectory]) -> None:
     arrays = {"names": np.array(list(trajs))}
     for i, traj in enumerate(trajs.values()):
         arrays.update({f"{i}/{k}": np.asarray(x) for k, x in zip(Trajectory._fields, traj)})
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, lambda f: f.write(buf.getvalue()))
+    atomic_write_bytes(path, lambda f: np.savez(f, **arrays))
 
 
 def cached_trajectories(spec, dt: float, duration: float, robot, limits,

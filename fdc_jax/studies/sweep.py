@@ -158,11 +158,10 @@ def run_sweep(config, out_dir, resume: bool = False, progress: bool = True, *, o
     old = _prepare_out_dir(out, n_rows, resume, overwrite) if lead else None
     t0 = time.perf_counter()
     jax.devices()  # the backends start here (CUDA on a GPU)
-    clock = {"started_s": started if np.isfinite(started) else None, "backend_s": time.perf_counter() - t0,
-             "t_enter": t_enter}
+    clock = {"started_s": started if np.isfinite(started) else None, "backend_s": time.perf_counter() - t0}
     B = _batch_rows(cfg, old, trajectories, n_rows, n_traj)
     with jax.enable_x64(cfg.study.dtype == "float64"):
-        return _run(cfg, out, old, progress, trajectories, variants, lead, B, clock)
+        return _run(cfg, out, old, progress, trajectories, variants, lead, B, clock, t_enter)
 
 
 class PeerLost(ConnectionError):
@@ -202,7 +201,10 @@ def _batch_rows(cfg: SweepConfig, old, trajectories, n_rows: int, n_traj: int) -
     return B
 
 
-def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lead, B: int, clock: dict) -> Path:
+def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lead, B: int, clock: dict,
+         t_enter: float) -> Path:
+    """The sweep after its plan; `clock` holds the stages timed before (started_s, backend_s), `t_enter` the
+    perf_counter at `run_sweep`'s entry."""
     st = cfg.study
     dtype = np.dtype(st.dtype)
     control = st.controller()
@@ -286,7 +288,6 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
               scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
     todo = [b for b in range(n_batches) if not done[b]]
-    t_enter = clock.pop("t_enter")
     timing = {**clock, "paths_s": t_paths, "paths_cached": cached, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0,
               "rows_run": 0}
     if todo:
