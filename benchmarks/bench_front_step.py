@@ -1,9 +1,9 @@
 """What a batched gradient step of the front search costs in evaluations, on this machine.
 
-    python benchmarks/bench_front_step.py [--batch 16] [--wide 256] [--repeats 3]
+    python benchmarks/bench_front_step.py [--batch 16] [--wide 256] [--paths 4] [--repeats 3]
 
 The problem of studies/compare_fronts.py (`fdc_jax.studies.compare_fronts.make_bench`: JD+CFS on the
-Indy7, float64, 4 random crossings of 1 s): one evaluation call of `--batch` gain sets, one call of
+Indy7, float64, `--paths` random crossings of 1 s, seed 35): one evaluation call of `--batch` gain sets, one call of
 `--wide` gain sets (is the batch free here?), and one `front_refine.gradient_step` over `--batch`
 front points (a vmapped forward-mode gradient through the smooth rollout). Medians of `--repeats`
 after a warm call; the step's cost in evaluations is its time over one evaluation call's, times
@@ -39,11 +39,12 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--wide", type=int, default=256)
+    ap.add_argument("--paths", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     print(machine(), flush=True)
-    trajs = jax.tree_util.tree_map(jnp.asarray, random_singular(35, 4, duration=1.0))
+    trajs = jax.tree_util.tree_map(jnp.asarray, random_singular(35, a.paths, duration=1.0))
     u = np.random.default_rng(0).uniform(size=(a.wide, 4))
     narrow, wide = cf.make_bench(1.0, 0.0005, a.batch), cf.make_bench(1.0, 0.0005, a.wide)
     F = narrow.objectives(u[:a.batch], trajs)

@@ -56,11 +56,12 @@ def main(argv=None) -> int:
     with open(out / "config.toml", "a") as f:  # the copy names the keys this run changed
         f.write("".join(f"# this run: --set {s} (replaces the key above)\n" for s in args.set))
     t_start = time.perf_counter()
-    bench = cf.make_bench(cfg["duration"], cfg["dt"], cfg["batch"])
+    bench = cf.make_bench(cfg["duration"], cfg["dt"], cfg["batch"], population=cfg["population"])
     paths = lambda seed, n: jax.tree_util.tree_map(jnp.asarray, random_singular(seed, n, duration=cfg["duration"]))
     train, held = paths(cfg["train_seed"], cfg["n_train"]), paths(cfg["heldout_seed"], cfg["n_heldout"])
     t = time.perf_counter()  # compile both programs before any clock runs
-    bench.objectives(cf.sobol_with_paper(bench, 2, 0), train)
+    for size in {bench.batch, bench.pop}:  # ours' call and the samplers' call
+        bench.objectives(cf.sobol_with_paper(bench, 2, 0), train, size)
     if any(kw.get("grad_every") for _, kw in plans.values()):  # the batched gradient step, at its one shape
         B = cfg["batch"]
         w = jnp.asarray(np.full(B, 0.5))  # not weakly typed, as the step's weights
@@ -89,7 +90,8 @@ def main(argv=None) -> int:
     result = {"config": cfg, "set": args.set, "ours_settings": {n: kw for n, (k, kw) in plans.items() if k == "ours"},
               "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
               "sizes": {"train_paths": cfg["n_train"], "heldout_paths": cfg["n_heldout"], "path_s": cfg["duration"],
-                        "samples_per_path": int(train.t.shape[1]), "evaluations_per_run": cfg["budget"]},
+                        "samples_per_path": int(train.t.shape[1]), "evaluations_per_run": cfg["budget"],
+                        "ours_call": bench.batch, "sampler_call_and_population": bench.pop},
               "reference_rule": "pooled front: feasible non-dominated points of the dense Sobol trials and of every "
               "judged point of every contestant, on the held-out paths; point (its largest error + 10 % of its error "
               "range, peak ratio 1 = the limit of eq. (3)); objectives divided by point - ideal for IGD+",

@@ -5,8 +5,10 @@ The problem: choose the gains x = (k_scale, f_cut, b0, a) in a box with every ax
 on a set of paths the two objectives of `fdc_jax.studies.front_report` ("error": the mean RMS
 position error [mm]; "peak": the worst peak joint-rate ratio, eq. (3) holds at <= 1), with the
 constraint peak <= 1 for the samplers that take one. Every contestant starts with the paper's
-gains (eq. 23, f_cut = 300 N) as its first trial and evaluates its trials `batch` at a time, each
-batch one vmapped call (`FrontBench.objectives`). A `Trace` records every trial with the
+gains (eq. 23, f_cut = 300 N) as its first trial and evaluates its trials in vmapped calls
+(`FrontBench.objectives`): ours `batch` at a time, the samplers `population` at a time (their
+population; by default `batch`), so that on a GPU, where a call of 1,024 costs about what a call of 16
+does, each evaluates in calls of the size it is built for. A `Trace` records every trial with the
 evaluations and wall seconds charged up to it.
 
 - Ours, `fdc_jax.studies.front_refine.run_sweep_local`: a scrambled Sobol sweep, then batched
@@ -57,9 +59,15 @@ class FrontBench:
     names: tuple[str, ...]
     lo: np.ndarray  # (4,) log of the box's lower corner
     hi: np.ndarray  # (4,)
-    batch: int  # trials per vmapped call
+    batch: int  # trials per vmapped call of ours
     _eval: object = dataclasses.field(repr=False, default=None)
     _grad: object = dataclasses.field(repr=False, default=None)
+    population: int | None = None  # trials per vmapped call of a sampler, its population; None: batch
+
+    @property
+    def pop(self) -> int:
+        """The samplers' population and call size."""
+        return self.population or self.batch
 
     def theta(self, u) -> dict[str, jax.Array]:
         """Log-gains (the TuneProblem's theta) of unit-cube points u, (n, 4) -> {name: (n,)}."""
@@ -75,14 +83,14 @@ class FrontBench:
         th = self.theta(np.atleast_2d(u))
         return [{k: float(np.exp(th[k][i])) for k in self.names} for i in range(len(th[self.names[0]]))]
 
-    def objectives(self, u, trajs) -> np.ndarray:
+    def objectives(self, u, trajs, size: int | None = None) -> np.ndarray:
         """(error, peak) of each row of u on the stacked paths `trajs`, (n, 2), NaN where one diverged;
-        `batch` rows per call (the last call padded with its last row)."""
-        u = np.atleast_2d(np.asarray(u, float))
+        `size` rows per call (default `batch`; the last call padded with its last row)."""
+        u, size = np.atleast_2d(np.asarray(u, float)), size or self.batch
         out = []
-        for s in range(0, len(u), self.batch):
-            chunk = u[s:s + self.batch]
-            pad = np.vstack([chunk, np.repeat(chunk[-1:], self.batch - len(chunk), 0)])
+        for s in range(0, len(u), size):
+            chunk = u[s:s + size]
+            pad = np.vstack([chunk, np.repeat(chunk[-1:], size - len(chunk), 0)])
             err, peak, div = jax.device_get(self._eval(self.theta(pad), trajs))
             F = np.stack([err.mean(axis=1), peak.max(axis=1)], axis=1)
             F[div.any(axis=1)] = np.nan
@@ -90,8 +98,10 @@ class FrontBench:
         return np.concatenate(out)
 
 
-def make_bench(duration: float, dt: float, batch: int, box=BOX, mode: str = "JD+CFS") -> FrontBench:
-    """The FrontBench of the Indy7 with `mode`'s controller, float64 (call under jax.enable_x64)."""
+def make_bench(duration: float, dt: float, batch: int, box=BOX, mode: str = "JD+CFS",
+               population: int | None = None) -> FrontBench:
+    """The FrontBench of the Indy7 with `mode`'s controller, float64 (call under jax.enable_x64); ours
+    evaluates `batch` trials a call, the samplers `population` (None: batch)."""
     cfg = as_config({"study": {"name": "compare_fronts", "mode": mode, "duration": duration, "dt": dt,
                                "dtype": "float64"},
                      "base": {"b0": PAPER["b0"], "a": PAPER["a"], "f_cut": PAPER["f_cut"]},
@@ -116,7 +126,7 @@ def make_bench(duration: float, dt: float, batch: int, box=BOX, mode: str = "JD+
     value_and_jacfwd = lambda *a: (scalar(*a), jax.jacfwd(scalar)(*a))
     grad = jax.jit(jax.vmap(value_and_jacfwd, in_axes=(0, 0, None, None, None, None)))
     lo, hi = (np.log([box[k][i] for k in box]) for i in (0, 1))
-    return FrontBench(pb, judged, tuple(box), lo, hi, batch, ev, grad)
+    return FrontBench(pb, judged, tuple(box), lo, hi, batch, ev, grad, population)
 
 
 class Clock:
@@ -148,23 +158,24 @@ def _sampler_values(F: np.ndarray) -> np.ndarray:
 
 
 def run_optuna(bench: FrontBench, trajs, budget: int, seed: int, kind: str) -> Trace:
-    """Optuna's "nsga2" (population = batch) or "motpe" with constraints_func, `budget` trials."""
+    """Optuna's "nsga2" (population `bench.pop`) or "motpe" with constraints_func, `budget` trials, asked and
+    told `bench.pop` at a time."""
     import optuna
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     constraint = lambda t: (t.user_attrs["peak_minus_1"],)
     if kind == "nsga2":
-        sampler = optuna.samplers.NSGAIISampler(population_size=bench.batch, seed=seed, constraints_func=constraint)
+        sampler = optuna.samplers.NSGAIISampler(population_size=bench.pop, seed=seed, constraints_func=constraint)
     elif kind == "motpe":
-        sampler = optuna.samplers.TPESampler(seed=seed, constraints_func=constraint, n_startup_trials=bench.batch)
+        sampler = optuna.samplers.TPESampler(seed=seed, constraints_func=constraint, n_startup_trials=bench.pop)
     else:
         raise ValueError(f"kind must be nsga2 or motpe, got {kind!r}")
     study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
     study.enqueue_trial({k: float(v) for k, v in zip(bench.names, bench.unit(PAPER))})
     clock = Clock()
     while len(clock.rows) < budget:
-        trials = [study.ask() for _ in range(min(bench.batch, budget - len(clock.rows)))]
+        trials = [study.ask() for _ in range(min(bench.pop, budget - len(clock.rows)))]
         u = np.array([[t.suggest_float(k, 0.0, 1.0) for k in bench.names] for t in trials])
-        F = bench.objectives(u, trajs)
+        F = bench.objectives(u, trajs, bench.pop)
         for t, f in zip(trials, _sampler_values(F)):
             t.set_user_attr("peak_minus_1", float(f[1] - 1.0))
             study.tell(t, [float(f[0]), float(f[1])])
@@ -173,21 +184,21 @@ def run_optuna(bench: FrontBench, trajs, budget: int, seed: int, kind: str) -> T
 
 
 def run_pymoo(bench: FrontBench, trajs, budget: int, seed: int) -> Trace:
-    """pymoo's NSGA-II (population = batch, first member the paper's gains) with g = peak - 1 <= 0."""
+    """pymoo's NSGA-II (population `bench.pop`, first member the paper's gains) with g = peak - 1 <= 0."""
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.evaluator import Evaluator
     from pymoo.core.problem import Problem
     from pymoo.problems.static import StaticProblem
     problem = Problem(n_var=len(bench.names), n_obj=2, n_ieq_constr=1, xl=0.0, xu=1.0)
-    x0 = np.vstack([bench.unit(PAPER), np.random.default_rng(seed).random((bench.batch - 1, len(bench.names)))])
-    algo = NSGA2(pop_size=bench.batch, sampling=x0)
+    x0 = np.vstack([bench.unit(PAPER), np.random.default_rng(seed).random((bench.pop - 1, len(bench.names)))])
+    algo = NSGA2(pop_size=bench.pop, sampling=x0)
     algo.setup(problem, termination=("n_eval", budget), seed=seed)
     clock = Clock()
     while len(clock.rows) < budget:
         pop = algo.ask()
         u = pop.get("X")[: budget - len(clock.rows)]
         pop = pop[: len(u)]
-        F = bench.objectives(u, trajs)
+        F = bench.objectives(u, trajs, bench.pop)
         V = _sampler_values(F)
         Evaluator().eval(StaticProblem(problem, F=V, G=V[:, 1:] - 1.0), pop)
         algo.tell(infills=pop)

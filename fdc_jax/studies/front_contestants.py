@@ -93,16 +93,22 @@ def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, d
     each of its contestants.
 
     Raises:
-      ValueError: one line: an unknown key or a bad value in `sets`, an unknown or repeated contestant,
+      ValueError: one line: an unknown key or a bad value in `sets`, a batch or population that is not a
+        whole number >= 1, an unknown or repeated contestant,
         a bad [ours] setting, no contestant of ours, seeds that are not whole numbers.
     """
     cfg = tomllib.loads(Path(path).read_text())
+    if "batch" in cfg:  # the samplers' population and call: ours' call size unless given
+        cfg.setdefault("population", cfg["batch"])
     cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items() if not isinstance(v, dict)}))
     names, seeds = cfg["contestants"], cfg["seeds"]
     if not all(isinstance(n, str) for n in names):
         raise ValueError(f"contestants must be a list of names, got {names!r}")
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of whole numbers, got {seeds!r}")
+    for key in {"batch", "population"} & set(cfg):
+        if not (isinstance(v := cfg[key], int) and not isinstance(v, bool) and v >= 1):
+            raise ValueError(f"{key} must be a whole number >= 1, got {v!r}")
     if dup := sorted({n for n in names if names.count(n) > 1}):
         raise ValueError(f"contestant {dup[0]!r} is listed twice")
     plans = {n: plan(n, cfg["ours"], cfg["budget"]) for n in names}

@@ -108,3 +108,22 @@ def test_driver_refuses_a_bad_set_with_one_line_and_exit_2(tmp_path):
                            capture_output=True, text=True, cwd=ROOT)
         assert p.returncode == 2 and words in p.stderr and p.stderr.count("\n") == 1, p.stderr
         assert not out.exists()  # refused before any folder or model
+
+
+def test_population_defaults_to_the_batch_and_sets_the_samplers_calls(tmp_path):
+    path = _config(tmp_path)
+    path.write_text("batch = 8\n" + path.read_text())
+    assert fc.load_config(path)[0]["population"] == 8
+    assert fc.load_config(path, ["population=4"])[0]["population"] == 4
+    with pytest.raises(ValueError, match="population must be a whole number >= 1, got 0"):
+        fc.load_config(path, ["population=0"])
+    b = cf.FrontBench(*[getattr(_bench(8), f) for f in ("problem", "judged", "names", "lo", "hi", "batch",
+                                                         "_eval", "_grad")], population=4)
+    sizes = []
+    orig = b._eval
+    object.__setattr__(b, "_eval", lambda th, t: sizes.append(len(th["a"])) or orig(th, t))
+    tr = cf.run_optuna(b, PATHS, 10, 0, "nsga2")  # asked and evaluated 4 at a time, the last call padded to 4
+    assert len(tr.u) == 10 and sizes == [4, 4, 4]
+    sizes.clear()
+    fc.run_contestant(b, PATHS, 20, 0, ("ours", {"n_sweep": 8, "r0": 0.15, "r1": 0.03}))
+    assert sizes == [8, 8, 8]  # ours: the batch
