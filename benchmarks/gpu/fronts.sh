@@ -15,7 +15,6 @@ if ! python3 -c "import mujoco.mjx, optuna, pymoo" 2>/dev/null; then
 fi
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 FDC_JAX_CACHE_DIR=${FDC_JAX_CACHE_DIR:-/tmp/fdc_cache}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/machine.txt"
-git rev-parse HEAD 2>/dev/null | tee -a "$OUT/machine.txt"
 S=$(date +%s)
 timeout $LIMIT_S python3 -P studies/compare_fronts.py studies/configs/compare_fronts_gpu.toml \
   --out "$OUT/compare_fronts_gpu" "$@" 2>&1 | grep --line-buffered -v "Warning\|optuna_warn\|Failed to import" \

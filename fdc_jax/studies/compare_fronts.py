@@ -234,10 +234,11 @@ def pooled_reference(judge: Judge, dense_F: np.ndarray) -> np.ndarray:
 
 
 def judge_all(traces, judge: Judge, every: int) -> None:
-    """Judge the training front of every trace at each of its `checkpoints` (fills judge's cache)."""
-    for tr in traces:
-        for i in checkpoints(tr, every):
-            judge(training_front(tr, i))
+    """Judge the training front of every trace at each of its `checkpoints` (fills judge's cache), all
+    their distinct points together, in full calls."""
+    fronts = [training_front(tr, i) for tr in traces for i in checkpoints(tr, every)]
+    if fronts:
+        judge(np.vstack(fronts))
 
 
 def judge_runs(runs: dict, judge: Judge, dense_F: np.ndarray, every: int) -> tuple[list[dict], dict]:
