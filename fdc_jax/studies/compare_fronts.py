@@ -34,6 +34,7 @@ from fdc_jax.control.config import ControllerConfig
 from fdc_jax.sim.metrics import peak_ratio
 from fdc_jax.studies.config_reader import as_config
 from fdc_jax.studies.pareto import nondominated
+from fdc_jax.studies.stages import finite_or_none  # noqa: F401 (the driver's strict JSON, from its one home)
 from fdc_jax.studies.tune import TuneProblem, make_problem
 
 BOX = {"k_scale": (0.25, 4.0), "f_cut": (30.0, 3000.0), "b0": (1.0, 300.0), "a": (0.005, 0.3)}  # log axes
@@ -395,12 +396,3 @@ def final_figures(curves) -> dict:
     keys = ("hv_ratio", "hv_ratio_dense", "igd_plus", "evals", "seconds")
     return {name: {k: dict(zip(("mean", "lo95", "hi95"), last(g, k))) for k in keys}
             for name, g in curves.groupby("contestant", sort=False)}
-
-
-def finite_or_none(o):
-    """o with every non-finite float replaced by None (for strict JSON)."""
-    if isinstance(o, dict):
-        return {k: finite_or_none(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [finite_or_none(v) for v in o]
-    return None if isinstance(o, float) and not np.isfinite(o) else o
