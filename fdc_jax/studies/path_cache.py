@@ -11,7 +11,8 @@ keyed by sha256 over everything they depend on:
 - the library's source (every .py file of the package), the versions of jax, numpy and mujoco, and
   the host's CPU (XLA compiles its CPU code for it).
 
-A key that differs in anything builds the paths again, as does an entry that does not read back.
+`fdc-jax study` keeps its training and held-out sets the same way (`fdc_jax.studies.study.study_paths`),
+keyed by the settings they are drawn from. A key that differs in anything builds the paths again, as does an entry that does not read back.
 The folder is kept to `MAX_BYTES` (`$FDC_JAX_PATH_CACHE_BYTES`), the entries unused longest removed first.
 An entry holds the trajectories as built (float64, NumPy), so a hit returns them bit for bit: the
 sweep's trajectory digest, which a resume checks, is the same either way.
@@ -79,11 +80,13 @@ def _feed(h, x) -> None:
 
 
 def path_key(spec, dt: float, duration: float, robot, limits) -> str:
-    """The cache key of the paths `designs.load_trajectories(spec, dt, duration, robot, limits)` builds."""
+    """The cache key of the paths built from the dataclass `spec` (its type, fields and the bytes of its
+    `files`, if it has any), dt and duration on `robot` timed by `limits`: a sweep's
+    `designs.load_trajectories(spec, dt, duration, robot, limits)`, or a study's sets (`study.study_paths`)."""
     h = hashlib.sha256()
     fields = dataclasses.asdict(spec)
-    files = [hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in spec.files]
-    _feed(h, (fields, files, float(dt), float(duration), str(Path(robot.path).resolve()) if robot is not None
+    files = [hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in getattr(spec, "files", ())]
+    _feed(h, (type(spec).__name__, fields, files, float(dt), float(duration), str(Path(robot.path).resolve()) if robot is not None
               else None, jax.__version__, np.__version__, mujoco.__version__, cpu_model(), _source_digest()))
     _feed(h, robot)  # its MJX model and static fields
     _feed(h, limits)

@@ -89,14 +89,48 @@ def _metrics_of(d: dict) -> _M:
                 else np.asarray(d[k], bool) for k in METRIC_KEYS))
 
 
+@dataclasses.dataclass(frozen=True)
+class _PathSpec:
+    """What a study's paths are drawn from, besides the arm, its limits and the duration (the key of
+    `path_cache`)."""
+
+    n_train: int
+    n_holdout: int
+    seed: int
+
+
 def study_paths(robot, limits, s: StudySettings) -> StudyPaths:
     """The training and held-out sets (`arm_paths.study_path_set`), each with a figure-eight about
     home (`nonsingular`, the same duration; amplitude and tilt x min(1, duration / 6 s), so that
-    its speeds stay those of Fig. 7) so that accuracy away from singularities counts too."""
+    its speeds stay those of Fig. 7) so that accuracy away from singularities counts too. Read from
+    the path cache where the same sets were built before (`fdc_jax.studies.path_cache`), bit for bit."""
+    import jax
+    import jax.numpy as jnp
+    from fdc_jax.control.config import DT
+    from fdc_jax.control.targets import Trajectory
+    from fdc_jax.studies.arm_paths import payloads
+    from fdc_jax.studies.path_cache import cached_trajectories
+
+    def build() -> dict:  # every path by "train/I/NAME" or "holdout/I/NAME", as NumPy arrays
+        p = _build_paths(robot, limits, s)
+        return {f"{part}/{i}/{name}": jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), trajs)
+                for part, trajs, names in (("train", p[0], p[1]), ("holdout", p[2], p[3]))
+                for i, name in enumerate(names)}
+    flat, _ = cached_trajectories(_PathSpec(s.n_train, s.n_holdout, s.seed), DT, s.duration, robot, limits, build)
+    sets = []
+    for part in ("train", "holdout"):
+        names = [k for k in flat if k.startswith(part + "/")]
+        sets += [Trajectory(*(jnp.asarray(np.stack(x)) for x in zip(*(flat[k] for k in names)))),
+                 [k.split("/", 2)[2] for k in names]]
+    return StudyPaths(*sets, payloads((s.payload_lo_kg, s.payload_hi_kg), s.n_holdout + 1, s.seed))
+
+
+def _build_paths(robot, limits, s: StudySettings):
+    """(train, train names, holdout, holdout names) of `study_paths`, built."""
     import jax
     import jax.numpy as jnp
     from fdc_jax.sim.trajectories import nonsingular
-    from fdc_jax.studies.arm_paths import HOLDOUT_STREAM, TRAIN_STREAM, payloads, singular_kinds, study_path_set
+    from fdc_jax.studies.arm_paths import HOLDOUT_STREAM, TRAIN_STREAM, singular_kinds, study_path_set
     k = min(1.0, s.duration / FIG7_DURATION)  # the figure-eight of Fig. 7 at its own speed, shrunk to fit
     fig = nonsingular(robot, duration=s.duration, amplitude=tuple(k * np.asarray(FIG7_AMPLITUDE)),
                       tilt=tuple(k * np.asarray(FIG7_TILT)))
@@ -105,8 +139,7 @@ def study_paths(robot, limits, s: StudySettings) -> StudyPaths:
     kinds = singular_kinds(robot, s.seed)  # one search for both sets
     tr, tr_names = study_path_set(robot, limits, s.n_train, s.seed, TRAIN_STREAM, s.duration, kinds=kinds)
     ho, ho_names = study_path_set(robot, limits, s.n_holdout, s.seed, HOLDOUT_STREAM, s.duration, kinds=kinds)
-    kg = payloads((s.payload_lo_kg, s.payload_hi_kg), s.n_holdout + 1, s.seed)
-    return StudyPaths(cat(tr, eight), tr_names + ["figure-eight"], cat(ho, eight), ho_names + ["figure-eight"], kg)
+    return cat(tr, eight), tr_names + ["figure-eight"], cat(ho, eight), ho_names + ["figure-eight"]
 
 
 def save_paths(paths: StudyPaths, out: Path) -> None:

@@ -126,3 +126,24 @@ def test_an_arm_the_key_cannot_hash_is_built_not_failed(robot, tmp_path):
     calls = []
     _, hit = path_cache.cached_trajectories(SPEC, DT, DURATION, odd, None, _counting(SPEC, robot, calls), tmp_path)
     assert not hit and calls == [1] and not list(tmp_path.glob("*.npz"))
+
+
+def test_a_study_reads_its_sets_back_bit_for_bit(robot, tmp_path, monkeypatch):
+    """`fdc-jax study`'s training and held-out sets: built once, then read, with the same digests
+    (which its resume checks), names and payloads; other settings build their own."""
+    from fdc_jax.control.limits import paper_limits
+    from fdc_jax.studies import study
+    from fdc_jax.studies.study_settings import make_settings
+    monkeypatch.setattr(path_cache, "cache_folder", lambda: tmp_path)
+    calls = []
+    monkeypatch.setattr(study, "_build_paths", lambda *a, f=study._build_paths: calls.append(1) or f(*a))
+    s = make_settings(quick=True)
+    built, read = (study.study_paths(robot, paper_limits(), s) for _ in range(2))
+    assert len(calls) == 1 and len(list(tmp_path.glob("*.npz"))) == 1
+    for part in ("train", "holdout"):
+        assert trajectory_digest(getattr(read, part)) == trajectory_digest(getattr(built, part))
+    assert (read.train_names, read.holdout_names) == (built.train_names, built.holdout_names)
+    assert built.train_names[-1] == "figure-eight" and len(built.holdout_names) == s.n_holdout + 1
+    np.testing.assert_array_equal(read.payloads, built.payloads)
+    study.study_paths(robot, paper_limits(), dataclasses.replace(s, seed=1))
+    assert len(calls) == 2
