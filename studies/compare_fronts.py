@@ -1,6 +1,6 @@
 """Multi-objective tuners at equal evaluations and equal wall time, judged on fresh held-out paths.
 
-    python studies/compare_fronts.py [CONFIG.toml] [--out DIR] [--set KEY=VALUE ...]
+    python studies/compare_fronts.py [CONFIG.toml] [--out DIR] [--set KEY=VALUE ...] [--resume]
 
 The contestants (ours: the vmapped Sobol sweep with batched refinement of its front,
 `fdc_jax.studies.front_refine`, settings in [ours]; Optuna NSGA-II and MOTPE with constraints_func,
@@ -15,7 +15,8 @@ stays inside the limits of eq. (3) on paths it never saw. Every ratio is also gi
 dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes
 DIR/results.json, curves.csv, summary_evals.csv, summary_seconds.csv, fronts.png and the config;
 `--set KEY=VALUE` changes a top-level key of the config (a TOML value); `--from-curves` redoes the
-summaries, chart and figures from DIR/curves.csv.
+summaries, chart and figures from DIR/curves.csv. Every run is recorded in DIR/stages/ as it ends:
+`--resume` after a kill keeps the recorded runs of the same config and machine.
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/compare_fronts")
     ap.add_argument("--from-curves", action="store_true", help="re-read DIR/curves.csv: summaries, chart, figures")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a top-level config key")
+    ap.add_argument("--resume", action="store_true", help="after a kill: keep the runs recorded in DIR/stages/")
     args = ap.parse_args(argv)
-    from fdc_jax.studies.front_contestants import load_config, run_contestant
+    from fdc_jax.studies.front_contestants import dense_sweep, load_config, run_all
     try:
         cfg, plans = load_config(args.config, args.set)
     except ValueError as e:
@@ -52,6 +54,7 @@ def main(argv=None) -> int:
     from fdc_jax.sim.trajectories import random_singular
     from fdc_jax.studies import compare_fronts as cf
     from fdc_jax.studies.results import start_run
+    from fdc_jax.studies.stages import Stages
     out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
     with open(out / "config.toml", "a") as f:  # the copy names the keys this run changed
         f.write("".join(f"# this run: --set {s} (replaces the key above)\n" for s in args.set))
@@ -68,18 +71,10 @@ def main(argv=None) -> int:
         jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), w, jnp.zeros(2), jnp.ones(2),
                                           jnp.asarray(1.0), train))
     compile_s = time.perf_counter() - t
-    runs = {}
-    for seed in cfg["seeds"]:
-        for name in cfg["contestants"]:
-            runs[name, seed] = tr = run_contestant(bench, train, cfg["budget"], seed, plans[name])
-            print(f"{name} seed {seed}: {len(tr.u)} trials, {tr.evals[-1]:.0f} evals, {tr.seconds[-1]:.1f} s",
-                  flush=True)
-
+    stages = Stages(out, {"config": cfg, "device": jax.devices()[0].device_kind, "cpus": os.cpu_count()}, args.resume)
+    runs = run_all(bench, train, cfg, plans, stages)
     judge = cf.Judge(bench, held)
-    t = time.perf_counter()
-    from scipy.stats import qmc
-    dense = judge(qmc.Sobol(4, scramble=True, seed=cfg["dense_seed"]).random(cfg["dense_n"]))
-    dense_s = time.perf_counter() - t
+    dense, dense_s = dense_sweep(judge, cfg["dense_n"], cfg["dense_seed"], stages)
     try:
         rows, reference = cf.judge_runs(runs, judge, dense, cfg["judge_every"])
     except ValueError as e:

@@ -17,9 +17,12 @@ naming the key or the contestant.
 from __future__ import annotations
 
 import inspect
+import time
 import tomllib
 from pathlib import Path
 from typing import get_type_hints
+
+import numpy as np
 
 from fdc_jax.studies import compare_fronts as cf
 from fdc_jax.studies.front_refine import check_settings, run_sweep_local
@@ -80,6 +83,41 @@ def run_contestant(bench: cf.FrontBench, trajs, budget: int, seed: int, runner: 
     kind, kw = runner
     run = {"ours": run_sweep_local, "optuna": cf.run_optuna, "pymoo": cf.run_pymoo}[kind]
     return run(bench, trajs, budget, seed, **kw)
+
+
+def run_all(bench: cf.FrontBench, trajs, cfg: dict, plans: dict, stages) -> dict:
+    """Every contestant of `plans` for every tuner seed of `cfg`, `cfg["budget"]` evaluations each on the paths
+    `trajs`: {(name, seed): Trace}. Each run is recorded in `stages` (`fdc_jax.studies.stages.Stages`, keyed by
+    the config and the machine) the moment it ends, so that a resumed comparison takes the finished runs as
+    they were measured, their seconds included, and a kill loses at most the run in progress."""
+    runs, todo = {}, [(name, seed) for seed in cfg["seeds"] for name in cfg["contestants"]]
+    for i, (name, seed) in enumerate(todo):
+        saved = stages.get(f"run_{name}_{seed}")
+        if saved is None:
+            tr = run_contestant(bench, trajs, cfg["budget"], seed, plans[name])
+            stages.put(f"run_{name}_{seed}", {k: np.asarray(v).tolist() for k, v in tr._asdict().items()})
+        else:
+            tr = cf.Trace(*(np.asarray(saved[k], float) for k in cf.Trace._fields))  # None: NaN again
+        runs[name, seed] = tr
+        print(f"[{i + 1}/{len(todo)}] {name} seed {seed}: {len(tr.u)} trials, {tr.evals[-1]:.0f} evals, "
+              f"{tr.seconds[-1]:.1f} s{' (recorded before, resumed)' if saved is not None else ''}", flush=True)
+    return runs
+
+
+def dense_sweep(judge: cf.Judge, n: int, seed: int, stages) -> tuple[np.ndarray, float]:
+    """(held-out (error, peak) of n scrambled Sobol points (`seed`), (n, 2); the seconds they took), recorded
+    in `stages` as `run_all`'s runs are; on a resume also put into `judge`'s cache."""
+    from scipy.stats import qmc
+    u = qmc.Sobol(len(judge.bench.names), scramble=True, seed=seed).random(n)
+    saved = stages.get("dense")
+    if saved is None:
+        t = time.perf_counter()
+        F = judge(u)
+        saved = {"F": F.tolist(), "seconds": time.perf_counter() - t}
+        stages.put("dense", saved)
+    F = np.asarray(saved["F"], float).reshape(-1, 2)
+    judge.cache.update({tuple(np.round(r, 12)): f for r, f in zip(u, F)})
+    return F, saved["seconds"]
 
 
 def lead(contestants) -> str:

@@ -127,3 +127,30 @@ def test_population_defaults_to_the_batch_and_sets_the_samplers_calls(tmp_path):
     sizes.clear()
     fc.run_contestant(b, PATHS, 20, 0, ("ours", {"n_sweep": 8, "r0": 0.15, "r1": 0.03}))
     assert sizes == [8, 8, 8]  # ours: the batch
+
+
+def test_a_resumed_comparison_keeps_the_recorded_runs(tmp_path, monkeypatch):
+    """Each run is recorded as it ends; after a kill (a run's record missing) a resume runs only that one
+    and takes the others as recorded, measured seconds and NaNs included; another config is refused."""
+    from fdc_jax.studies.stages import Stages
+    cfg, plans = fc.load_config(_config(tmp_path, '["sweep+local", "optuna_nsga2"]'), ["seeds=[0, 1]"])
+    b = _bench()
+    first = fc.run_all(b, PATHS, cfg, plans, Stages(tmp_path, cfg, resume=False))
+    (tmp_path / "stages" / "run_optuna_nsga2_1.json").unlink()
+    calls = []
+    monkeypatch.setattr(fc, "run_contestant", lambda *a, f=fc.run_contestant: calls.append(a[-1]) or f(*a))
+    again = fc.run_all(b, PATHS, cfg, plans, Stages(tmp_path, cfg, resume=True))
+    assert calls == [plans["optuna_nsga2"]] and list(again) == list(first)
+    for key in first:  # the recorded runs bit for bit, NaN where a path diverged; the re-run one but its clock
+        fields = ("u", "F", "evals") if key == ("optuna_nsga2", 1) else cf.Trace._fields
+        for f in fields:
+            np.testing.assert_array_equal(getattr(first[key], f), getattr(again[key], f))
+    assert np.isnan(first["sweep+local", 0].F).any()
+    judge = cf.Judge(b, PATHS)
+    F, _ = fc.dense_sweep(judge, 16, 3, Stages(tmp_path, cfg, resume=True))
+    judge2 = cf.Judge(b, PATHS)
+    F2, _ = fc.dense_sweep(judge2, 16, 3, Stages(tmp_path, cfg, resume=True))  # read back into the cache
+    np.testing.assert_array_equal(F, F2)
+    np.testing.assert_array_equal(judge.points(), judge2.points())
+    with pytest.raises(ValueError, match="another config"):
+        fc.run_all(b, PATHS, {**cfg, "budget": 48}, plans, Stages(tmp_path, {**cfg, "budget": 48}, resume=True))
