@@ -1,14 +1,15 @@
 """Does the gradient the tuner follows predict how its judged objective changes? AD against finite differences.
 
     python studies/gradient_check.py [--config studies/configs/compare_tuners_nric.toml] [--paths 8]
-                                     [--out studies/results/gradient_check]
+                                     [--out studies/results/gradient_check] [--resume]
 
 On the first `--paths` training paths of a `compare_tuners.py` config, at each gain set of `POINTS`,
 the judged slope of each path's objective (central differences) against the forward-mode slope
 through each of `VARIANTS` (`--variants`, default all): `fdc_jax.studies.gradient_check` says what
 each is. Writes DIR/slopes.csv (one row per point, path and parameter), DIR/summary.md (per
 variant: sign agreement with the h = 0.1 difference, its correlation, the median relative error)
-and DIR/meta.json, with the device and wall time.
+and DIR/meta.json, with the device and wall time. The judged values and each variant's slopes are
+recorded in DIR/stages/ as they end; `--resume` after a kill keeps them.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def main(argv=None):
     ap.add_argument("--out", default="studies/results/gradient_check")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), metavar="NAME",
                     help=f"which AD slopes to compute, of: {'; '.join(VARIANTS)}")
+    ap.add_argument("--resume", action="store_true", help="after a kill: keep what --out/stages/ recorded")
     args = ap.parse_args(argv)
     cfg = load_config(Path(args.config))
     from fdc_jax.common.devices import set_cpu_devices
@@ -38,10 +40,13 @@ def main(argv=None):
     from fdc_jax.common.files import markdown_table
     from fdc_jax.studies.results import device_label
 
+    from fdc_jax.studies.stages import Stages
+
     t_start = time.perf_counter()
-    df, pick, refs, scale = slopes(cfg, args.paths, args.variants)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    stages = Stages(out, {"config": cfg, "paths": args.paths}, args.resume)  # the judged values, each variant
+    df, pick, refs, scale = slopes(cfg, args.paths, args.variants, stages)
     df.to_csv(out / "slopes.csv", index=False)
     s = summarize(df, args.variants)
     meta = {"config": shown(args.config), "paths": pick.tolist(), "scale": scale, "device": device_label(),

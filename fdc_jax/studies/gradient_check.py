@@ -46,9 +46,13 @@ def shown(path) -> str:
     return str(p.relative_to(Path.cwd())) if p.is_relative_to(Path.cwd()) else str(p)
 
 
-def slopes(cfg: dict, n_paths: int, variant_names) -> tuple:
+def slopes(cfg: dict, n_paths: int, variant_names, stages=None) -> tuple:
     """The judged (finite-difference) and AD slopes of the module docstring on the first `n_paths` training
-    paths of compare_tuners config `cfg`: (slopes table, the paths' indices, refs, scale)."""
+    paths of compare_tuners config `cfg`: (slopes table, the paths' indices, refs, scale). With `stages`
+    (`fdc_jax.studies.stages.Stages`), the judged values and each variant's slopes are recorded as they end,
+    and those recorded before are taken instead of computed (a resume after a kill)."""
+    from fdc_jax.studies.stages import Stages
+    stages = stages or Stages(Path("."), {}, resume=False, enabled=False)
     import jax
     import jax.numpy as jnp
     import pandas as pd
@@ -92,14 +96,18 @@ def slopes(cfg: dict, n_paths: int, variant_names) -> tuple:
         return jnp.stack([e + mu * g, g])
 
     pts = np.log(np.array(list(POINTS.values())))
-    # refs as compare_tuners: the paper's gains on these paths under the judged controller
-    m0 = vmap_sharded(lambda tr: metrics(judged, jnp.asarray(pts[0]), tr), (True,))(trajs)
-    refs = jnp.asarray([float(np.mean(m0.pos_err_rms_mm)), float(np.mean(m0.rot_err_rms_deg))])
-    # judged values at every point and every +-h step along every parameter
     shifts = [np.zeros(3)] + [s * h * np.eye(3)[i] for h in STEPS for i in range(3) for s in (1, -1)]
-    thetas = jnp.asarray(np.concatenate([pts + d for d in shifts]))
-    val = vmap_sharded(lambda tr, th: jax.vmap(lambda t: path_J(judged, t, tr, refs))(th), (True, False))
-    V = np.asarray(val(trajs, thetas)).reshape(len(pick), len(shifts), len(pts), 2)
+    if (saved := stages.get("judged")) is None:
+        # refs as compare_tuners: the paper's gains on these paths under the judged controller
+        m0 = vmap_sharded(lambda tr: metrics(judged, jnp.asarray(pts[0]), tr), (True,))(trajs)
+        refs = [float(np.mean(m0.pos_err_rms_mm)), float(np.mean(m0.rot_err_rms_deg))]
+        # judged values at every point and every +-h step along every parameter
+        thetas = jnp.asarray(np.concatenate([pts + d for d in shifts]))
+        val = vmap_sharded(lambda tr, th: jax.vmap(lambda t: path_J(judged, t, tr, jnp.asarray(refs)))(th),
+                           (True, False))
+        stages.put("judged", saved := {"refs": refs, "V": np.asarray(val(trajs, thetas)).tolist()})
+    refs = jnp.asarray(saved["refs"])
+    V = np.asarray(saved["V"], float).reshape(len(pick), len(shifts), len(pts), 2)
     rows = []
     fd = {}
     for j, h in enumerate(STEPS):
@@ -117,8 +125,10 @@ def slopes(cfg: dict, n_paths: int, variant_names) -> tuple:
         def jvp_one(tr, th, tg, ctl=ctl, plant=plant):
             return jax.vmap(lambda t, d: jax.jvp(lambda x: path_J(ctl, x, tr, refs, plant), (t,), (d,))[1])(th, tg)
         t0 = time.perf_counter()
-        ad[name] = np.asarray(vmap_sharded(jvp_one, (True, False, False))(trajs, th_rep, tangents)).reshape(
-            len(pick), len(pts), 3, 2)
+        if (done := stages.get(f"ad {name}")) is None:
+            stages.put(f"ad {name}", done := np.asarray(vmap_sharded(jvp_one, (True, False, False))(
+                trajs, th_rep, tangents)).tolist())
+        ad[name] = np.asarray(done, float).reshape(len(pick), len(pts), 3, 2)
         print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)
     for p, path in enumerate(pick):
         for q, point in enumerate(POINTS):
