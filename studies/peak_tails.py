@@ -2,7 +2,7 @@
 
     python studies/peak_tails.py --config studies/configs/compare_tuners_nric_payload.toml \
         --picks studies/results/compare_tuners_nric_payload/picks.json [--picks LABEL=PATH ...] \
-        [--kinds wrist|none] [--out studies/results/peak_tails]
+        [--kinds wrist|none] [--out studies/results/peak_tails] [--resume]
 
 For every gain set in the given `compare_tuners.py` picks files (each method's pick, at each scale
 of the config, named "LABEL METHOD"; a set met twice is judged once), on the config's training
@@ -16,55 +16,22 @@ r > 1 - train_margin (0.97 unless the config sets one). A tuner's objective sees
 tail; where the held-out tail runs further, a pick that the training paths keep inside leaves the
 limits on paths it never saw, and a margin in the objective must cover the gap.
 
-Writes DIR/peak_tails.csv and DIR/peak_tails.md, with the device and wall time.
+Writes DIR/peak_tails.csv and DIR/peak_tails.md, with the device and wall time. The helpers and the judging
+are `fdc_jax.studies.peak_tails`'s; each path set's ratios are recorded in DIR/stages/ as it ends, and
+`--resume` after a kill keeps them.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from fdc_jax.studies.compare_config import load_config
-from fdc_jax.studies.judge import PARAMS, Judge as Evaluator
+from fdc_jax.studies.judge import Judge as Evaluator
 from fdc_jax.studies.path_sets import HOLDOUT_KINDS, study_paths
-
-from fdc_jax.sim.metrics import cvar, peak_ratio
-
-QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
-CVARS = (0.1, 0.5)  # alpha of the tail means reported (fdc_jax.sim.metrics.cvar: the objective's tail term)
-
-
-def peak_rows(ratios: np.ndarray, threshold: float) -> dict:
-    """Quantiles of the per-path peak ratios (n,) (each one a path's ratio: the inverted CDF, so a
-    diverged path's inf stays inf), their tail means CVaR_alpha for alpha in CVARS, and the
-    fractions above 1 and above `threshold`."""
-    r = np.asarray(ratios, float)
-    row = {f"q{int(round(100 * q))}": float(np.quantile(r, q, method="inverted_cdf")) for q in QUANTILES}
-    row.update({f"cvar{int(round(100 * a))}": float(cvar(r, a)) for a in CVARS})
-    row.update(above_1=float(np.mean(r > 1.0)), above_threshold=float(np.mean(r > threshold)))
-    return row
-
-
-def gain_sets(picks_files: list[tuple[str, Path]]) -> dict[str, dict[str, dict]]:
-    """scale -> name -> {f_cut, b0, a} from (label, compare_tuners picks.json) pairs: each method's
-    pick named "LABEL METHOD" (or METHOD for an empty label). A name or a gain set met before keeps
-    its first name, so one set is judged once."""
-    sets: dict[str, dict[str, dict]] = {}
-    for label, path in picks_files:
-        for scale, methods in json.loads(Path(path).read_text())["picks"].items():
-            named = sets.setdefault(scale, {})
-            for name, g in methods.items():
-                g = {k: float(g[k]) for k in PARAMS}
-                name = f"{label} {name}" if label else name
-                if name not in named and g not in named.values():
-                    named[name] = g
-    return sets
-
+from fdc_jax.studies.peak_tails import gain_sets, judged_tails
 
 def picks_arg(text: str) -> tuple[str, Path]:
     """--picks [LABEL=]PATH -> (LABEL or "", PATH)."""
@@ -80,6 +47,7 @@ def main(argv=None) -> int:
     ap.add_argument("--kinds", default="wrist",
                     help=f"comma-separated held-out kinds, of {list(HOLDOUT_KINDS)}, or 'none': the training paths only")
     ap.add_argument("--out", default="out/peak_tails")
+    ap.add_argument("--resume", action="store_true", help="after a kill: keep the path sets --out/stages/ recorded")
     args = ap.parse_args(argv)
     training_only = args.kinds.strip() == "none"
     kinds = () if training_only else tuple(k.strip() for k in args.kinds.split(",") if k.strip())
@@ -101,6 +69,10 @@ def main(argv=None) -> int:
     from fdc_jax.model.real_plant import real_plant_for
     from fdc_jax.model.robot import load_robot
     from fdc_jax.studies.results import device_label
+    from fdc_jax.studies.stages import Stages
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stages = Stages(out, {"config": cfg, "sets": sets, "kinds": kinds}, args.resume)  # one per scale and path set
     t0 = time.perf_counter()
     nominal = load_robot()
     real = real_plant_for(nominal)[0] if cfg.get("nric") else None
@@ -115,18 +87,9 @@ def main(argv=None) -> int:
         config = mode("JD+CFS", saturation=cfg.get("saturation", "constraint_smooth"), nric=real is not None,
                       governor=cfg.get("governor", "none"), margin=cfg["margin"])
         ev = Evaluator(nominal, config, lim.scaled(scale), real)
-        theta = np.log([[g[k] for k in PARAMS] for g in named.values()])
-        for set_name, p in sets_of.items():
-            m = ev(theta, p)
-            r = peak_ratio(np.asarray(m.qd_ratio_max), np.asarray(m.qdd_ratio_max))
-            r = np.where(np.asarray(m.diverged), np.inf, r)  # a diverged path is beyond every limit
-            for i, (name, g) in enumerate(named.items()):
-                rows.append({"scale": scale, "gains": name, **g, "paths": set_name, "n": int(r.shape[1]),
-                             **peak_rows(r[i], threshold)})
+        rows += judged_tails(ev, named, sets_of, scale, threshold, stages)
     if not rows:
         ap.error("no pick of the --picks files is at a scale of the config")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
     df.to_csv(out / "peak_tails.csv", index=False)
     wall = time.perf_counter() - t0

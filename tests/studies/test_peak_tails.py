@@ -1,5 +1,6 @@
-"""studies/peak_tails.py: the quantiles and fractions of per-path peak ratios, the gain sets read
-from picks files, and compare_tuners.study_paths drawing a subset of held-out kinds as the whole."""
+"""fdc_jax.studies.peak_tails (studies/peak_tails.py): the quantiles and fractions of per-path peak ratios,
+the gain sets read from picks files, the judging recorded per path set and resumed, and
+compare_tuners.study_paths drawing a subset of held-out kinds as the whole."""
 
 from __future__ import annotations
 
@@ -13,6 +14,12 @@ from testlib import load_study
 
 @pytest.fixture(scope="module")
 def pt():
+    from fdc_jax.studies import peak_tails
+    return peak_tails
+
+
+@pytest.fixture(scope="module")
+def driver():
     return load_study("peak_tails")
 
 
@@ -28,7 +35,7 @@ def test_peak_rows_are_quantiles_and_fractions(pt):
     assert bad["above_1"] == 0.5 and bad["q50"] == 0.5 and bad["q100"] == np.inf
 
 
-def test_gain_sets_name_each_pick_once(pt, tmp_path):
+def test_gain_sets_name_each_pick_once(pt, driver, tmp_path):
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     a.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 400.0, "b0": 50.0, "a": 0.08}}}}))
     b.write_text(json.dumps({"picks": {"0.5": {"sobol": {"f_cut": 1.0, "b0": 1.0, "a": 0.01},
@@ -37,8 +44,26 @@ def test_gain_sets_name_each_pick_once(pt, tmp_path):
     assert sets["0.5"]["sobol"]["f_cut"] == 400.0 and sets["0.5"]["gradient"]["b0"] == 33.0
     sets = pt.gain_sets([("first", a), ("second", b), ("again", a)])  # labelled; a set met before is judged once
     assert list(sets["0.5"]) == ["first sobol", "second sobol", "second gradient"]
-    assert pt.picks_arg("full=x/picks.json") == ("full", pt.Path("x/picks.json"))
-    assert pt.picks_arg("x/picks.json") == ("", pt.Path("x/picks.json"))
+    assert driver.picks_arg("full=x/picks.json") == ("full", driver.Path("x/picks.json"))
+    assert driver.picks_arg("x/picks.json") == ("", driver.Path("x/picks.json"))
+
+
+def test_judged_tails_record_each_path_set_and_resume(pt, tmp_path):
+    """Each path set's ratios recorded as judged; a resume reads them (a diverged path still inf)."""
+    from types import SimpleNamespace
+    from fdc_jax.studies.stages import Stages
+    calls = []
+
+    def ev(theta, paths):  # (sets, paths) metrics: ratio = path value x set index; set 1 diverges on path 0
+        calls.append(paths)
+        r = np.outer(np.arange(1, len(theta) + 1), paths)
+        return SimpleNamespace(qd_ratio_max=r, qdd_ratio_max=0.5 * r, diverged=(r == 2 * paths[0]) & (r > 0))
+    named = {"a": {"f_cut": 300.0, "b0": 50.0, "a": 0.04}, "b": {"f_cut": 400.0, "b0": 40.0, "a": 0.05}}
+    sets_of = {"training": np.array([1.0, 0.5]), "held-out wrist": np.array([0.8, 1.2, 0.3])}
+    first = pt.judged_tails(ev, named, sets_of, 0.5, 0.97, Stages(tmp_path, {"k": 1}, resume=False))
+    again = pt.judged_tails(ev, named, sets_of, 0.5, 0.97, Stages(tmp_path, {"k": 1}, resume=True))
+    assert len(calls) == 2 and first == again and len(first) == 4
+    assert first[1]["gains"] == "b" and first[1]["q100"] == np.inf  # set b, training: path 0 diverged
 
 
 def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
@@ -61,12 +86,12 @@ def test_study_paths_draw_a_subset_of_kinds_as_the_whole():
     assert not np.array_equal(np.asarray(more["gradient_b"].q0[3]), np.asarray(whole["train_b"].q0[0]))
 
 
-def test_bad_kinds_exit_2_before_compute(pt, tmp_path, capsys):
+def test_bad_kinds_exit_2_before_compute(driver, tmp_path, capsys):
     from testlib import REPO
     cfg = str(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml")
     picks = str(REPO / "studies" / "results" / "compare_tuners_nric_payload" / "picks.json")
     for argv, msg in ([["--kinds", "knee"], "--kinds must name"], [["--picks", str(tmp_path / "no.json")], "no such file"]):
         with pytest.raises(SystemExit) as e:
-            pt.main(["--config", cfg, "--picks", picks, "--out", str(tmp_path / "o")] + argv)
+            driver.main(["--config", cfg, "--picks", picks, "--out", str(tmp_path / "o")] + argv)
         assert e.value.code == 2 and msg in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
