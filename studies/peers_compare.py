@@ -1,7 +1,7 @@
 """FDC (governor) beside its peers on random singular crossings of the Indy7, UR5e and Panda.
 
     python studies/peers_compare.py [--paths 1] [--arms indy7,ur5e,panda] [--kinds wrist,elbow,shoulder]
-                                    [--plant nominal|real] [--out DIR]
+                                    [--plant nominal|real] [--out DIR] [--resume]
 
 Per arm, kind and speed (one pass of 1.0, 0.6 or 0.3 s in 1.2 s), `--paths` `singular_line`s through
 singular postures of the models' comments (Indy7: its random family's), at 0.5x and 1x the arm's
@@ -13,7 +13,8 @@ the other peers their documented gains for the plant. Wall per path: a vmapped b
 compile apart; Pink and Drake path by path (Python loop plus replay).
 
 Your own arm: give its MJCF or URDF in `--arms` (with `<model>_limits.json` beside it): `--paths`
-crossings of each singular kind found in its model, at 0.3, 0.6 and 0.9 of its limits."""
+crossings of each singular kind found in its model, at 0.3, 0.6 and 0.9 of its limits. Each arm's rows are
+recorded in DIR/stages/ as it ends; `--resume` after a kill keeps them and runs the other arms."""
 
 import argparse
 import json
@@ -25,6 +26,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 from fdc_jax.control import baselines as B  # noqa: E402
 from fdc_jax.studies.peers_study import run_arm  # noqa: E402
+from fdc_jax.studies.stages import Stages  # noqa: E402
 
 
 def main(argv=None):
@@ -34,14 +36,18 @@ def main(argv=None):
                           ("--plant", "nominal"),  # "real": the arm's real plant through NRIC
                           ("--controllers", "fdc+governor,qp,pink,dls,dls_adaptive,jt,hinf")):
         ap.add_argument(flag, type=type(default), default=default)
+    ap.add_argument("--resume", action="store_true", help="after a kill: keep the arms DIR/stages/ recorded")
     a = ap.parse_args(argv)
     if a.plant not in B.PLANTS:
         ap.error(f"--plant must be one of {', '.join(B.PLANTS)}, got {a.plant!r}")
     (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
-    rows = []
+    stages, rows = Stages(out, {k: v for k, v in vars(a).items() if k not in ("out", "resume")}, a.resume), []
     for arm in a.arms.split(","):  # one stream per arm: --arms X alone draws the same paths for X
-        rng = np.random.default_rng([a.seed, sum(map(ord, arm))])
-        rows += run_arm(arm, a.paths, rng, a.controllers.split(","), a.kinds.split(","), a.plant)
+        if (done := stages.get(f"arm {arm}")) is None:  # each arm recorded as it ends: --resume skips it
+            rng = np.random.default_rng([a.seed, sum(map(ord, arm))])
+            stages.put(f"arm {arm}", done := run_arm(arm, a.paths, rng, a.controllers.split(","),
+                                                     a.kinds.split(","), a.plant))
+        rows += done
         (out / "rows.json").write_text(json.dumps(rows, indent=1) + "\n")  # after each arm: partial results survive
     print(f"wrote {out / 'rows.json'}: {len(rows)} rows")
 
