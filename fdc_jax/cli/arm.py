@@ -87,8 +87,15 @@ def load_arm(args, dtype=None) -> Arm:
     if robot.nv != len(paper_limits().qd_max):
         raise ValueError(f"model {robot.path} has {robot.nv} joints: give its limits with --limits LIMITS.json")
     if model is not None:
+        import numpy as np
+        from fdc_jax.model.arm_limits import urdf_velocity_limits
+        m = robot.mj_model()
+        v = urdf_velocity_limits(robot.path, [m.joint(j).name for j in range(m.njnt)])
+        stated = "" if v is None else (f"; its URDF states joint velocity limits but no accelerations: put both in "
+                                       f"--limits, e.g. {{\"qd_max_deg\": {np.round(np.rad2deg(v), 1).tolist()}, "
+                                       f"\"qdd_max_deg\": [...]}}")
         print(f"fdc-jax: warning: no --limits for {Path(robot.path).name}: judging it by the Indy7's "
-              f"eq. (24)", file=sys.stderr)
+              f"eq. (24){stated}", file=sys.stderr)
     return Arm(robot, with_model_limits(paper_limits(), robot), "eq. (24)")
 
 

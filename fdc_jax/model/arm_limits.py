@@ -73,3 +73,19 @@ def arm_limits(m: mujoco.MjModel) -> ArmLimits:
     q_min = np.where(limited, rng[:, 0], -np.inf)
     q_max = np.where(limited, rng[:, 1], np.inf)
     return ArmLimits(q_min=q_min, q_max=q_max, tau_max=actuator_torque_limits(m))
+
+
+def urdf_velocity_limits(path, names) -> np.ndarray | None:
+    """(len(names),) [rad/s] the ``<limit velocity>`` a URDF states for each of the joints `names`, or None
+    unless the file is a URDF stating a positive one for every joint. MuJoCo's import keeps the ranges and
+    the efforts but drops the velocities; a URDF states no accelerations, so these alone are not eq. (3)."""
+    import xml.etree.ElementTree as ET
+    if not str(path).lower().endswith(".urdf"):
+        return None
+    try:
+        limits = {j.get("name"): j.find("limit") for j in ET.parse(path).getroot().findall("joint")}  # not
+        # the joints that ros2_control and transmission blocks name
+        v = [float(limits[n].get("velocity")) for n in names]
+    except (ET.ParseError, OSError, KeyError, AttributeError, TypeError, ValueError):  # absent or not a number
+        return None
+    return np.array(v) if all(np.isfinite(v)) and min(v) > 0 else None

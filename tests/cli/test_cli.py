@@ -463,3 +463,15 @@ def test_gains_into_a_missing_folder(files, main):
 @pytest.mark.parametrize("value", ["float16", "double", ""])
 def test_unknown_dtype(main, value):
     _one_line(*main("--dtype", value, "gains"), "--dtype", "invalid choice")
+
+
+def test_a_urdf_without_limits_is_told_the_velocities_it_states(shared_dir, capsys):
+    """No --limits for a 6-joint URDF: judged by eq. (24), with one warning line quoting the URDF's own
+    joint velocity limits in the limits file's form (a URDF states no accelerations)."""
+    import argparse
+    from fdc_jax.cli.arm import load_arm
+    urdf = shared_dir / "reference" / "indy7" / "indy7_nomesh.urdf"
+    arm = load_arm(argparse.Namespace(model=str(urdf), site="tcp", limits=None))
+    err = capsys.readouterr().err
+    assert arm.limits_source == "eq. (24)" and err.count("\n") == 1
+    assert "judging it by the Indy7's eq. (24)" in err and '{"qd_max_deg": [150.0, 150.0, 150.0, 180.0' in err

@@ -202,6 +202,26 @@ def test_urdf_end_effector_is_a_link(shared_dir, nominal):
         load_robot(ref / "indy7_nomesh.urdf", site="flange")
 
 
+def test_urdf_velocity_limits_are_read_for_the_chain(shared_dir, tmp_path):
+    """The `<limit velocity>` of each chain joint, not the same names in ros2_control or transmission
+    blocks; None where any is missing or the file is not a URDF."""
+    from fdc_jax.model.arm_limits import urdf_velocity_limits
+    ref = shared_dir / "reference" / "indy7" / "indy7_nomesh.urdf"
+    names = [f"joint{i}" for i in range(6)]
+    v = urdf_velocity_limits(ref, names)
+    text = ref.read_text()
+    assert v is not None and v.shape == (6,) and np.all(v > 0)
+    assert np.isclose(v[0], 2.6179938779914944) and "2.6179938779914944" in text
+    extra = tmp_path / "extra.urdf"  # a ros2_control block naming joint0 after the chain's joint0
+    extra.write_text(text.replace("</robot>", '<ros2_control name="x" type="system"><joint name="joint0">'
+                                              '<command_interface name="position"/></joint></ros2_control></robot>'))
+    np.testing.assert_array_equal(urdf_velocity_limits(extra, names), v)
+    missing = tmp_path / "missing.urdf"
+    missing.write_text(text.replace(' velocity="2.6179938779914944"', "", 1))
+    assert urdf_velocity_limits(missing, names) is None
+    assert urdf_velocity_limits(MODELS_DIR / "ur5e.xml", names) is None
+
+
 @pytest.mark.parametrize("name", sorted(LINES))
 def test_singular_line_within_the_arms_limits_with_default_gains(name):
     path, kind, qs, d, duration = LINES[name]
