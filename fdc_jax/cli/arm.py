@@ -84,19 +84,26 @@ def load_arm(args, dtype=None) -> Arm:
         path = beside if beside.is_file() else None
     if path is not None:
         return Arm(robot, with_model_limits(load_limits(path, robot.nv), robot), str(path))
+    stated = _stated_velocities(robot) if model is not None else ""
     if robot.nv != len(paper_limits().qd_max):
-        raise ValueError(f"model {robot.path} has {robot.nv} joints: give its limits with --limits LIMITS.json")
+        raise ValueError(f"model {robot.path} has {robot.nv} joints: give its limits with --limits LIMITS.json"
+                         f"{stated}")
     if model is not None:
-        import numpy as np
-        from fdc_jax.model.arm_limits import urdf_velocity_limits
-        m = robot.mj_model()
-        v = urdf_velocity_limits(robot.path, [m.joint(j).name for j in range(m.njnt)])
-        stated = "" if v is None else (f"; its URDF states joint velocity limits but no accelerations: put both in "
-                                       f"--limits, e.g. {{\"qd_max_deg\": {np.round(np.rad2deg(v), 1).tolist()}, "
-                                       f"\"qdd_max_deg\": [...]}}")
         print(f"fdc-jax: warning: no --limits for {Path(robot.path).name}: judging it by the Indy7's "
               f"eq. (24){stated}", file=sys.stderr)
     return Arm(robot, with_model_limits(paper_limits(), robot), "eq. (24)")
+
+
+def _stated_velocities(robot) -> str:
+    """A clause (from "; ") quoting the joint velocity limits a URDF model states, in the limits file's form;
+    "" for another model or a URDF without them."""
+    import numpy as np
+    from fdc_jax.model.arm_limits import urdf_velocity_limits
+    m = robot.mj_model()
+    v = urdf_velocity_limits(robot.path, [m.joint(j).name for j in range(m.njnt)])
+    return "" if v is None else (f"; its URDF states joint velocity limits but no accelerations: put both in "
+                                 f"--limits, e.g. {{\"qd_max_deg\": {np.round(np.rad2deg(v), 1).tolist()}, "
+                                 f"\"qdd_max_deg\": [...]}}")
 
 
 def real_plant(args, nominal, dtype=None) -> tuple[Any, dict]:
