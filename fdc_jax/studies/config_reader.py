@@ -159,8 +159,6 @@ class _Reader:
         t.update({f"random_{k}": v for k, v in (rt or {}).items()})
         spec = self.read(TrajectorySpec, t, key, allowed=t, random_seed=seed)
         self.fail(f"{key}.random.n", "is required (number of random singular paths)", rt is not None and "n" not in rt)
-        self.fail(key, "builtin and random paths are built on the Indy7's 6-joint singular postures; give files for "
-                  f"the {study.nv}-joint arm", study.nv != TASK_DIM and bool(spec.builtin or spec.random_n))
         self.fail(f"{key}.payload_kg", "needs study.nric = true (the payload is the real plant's)",
                   spec.payload_kg is not None and not study.nric)
         self.fail(key, "selects no trajectory: give builtin, files or random", spec.count == 0)

@@ -211,8 +211,10 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
     t_paths, cached = time.perf_counter(), False
     if trajectories is None:
         robot = study_robot(st)
-        build = functools.partial(load_trajectories, cfg.trajectories, st.dt, st.duration, robot)
-        trajs, cached = cached_trajectories(cfg.trajectories, st.dt, st.duration, robot, None, build)
+        with host_device():  # another arm's paths are timed by the study's limits (the Indy7's are the paper's)
+            path_limits = cfg.limits.limits()
+        build = functools.partial(load_trajectories, cfg.trajectories, st.dt, st.duration, robot, path_limits)
+        trajs, cached = cached_trajectories(cfg.trajectories, st.dt, st.duration, robot, path_limits, build)
     else:
         trajs = trajectories
     names = list(trajs)

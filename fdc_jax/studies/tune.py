@@ -322,10 +322,11 @@ def make_problem(cfg: TuneConfig, checkpoint: bool = True) -> TuneProblem:
                        tail_weight=ts.penalty if ts.tail_fraction > 0 else 0.0, descent=ts.descent)
 
 
-def _trajectories(spec, given, st, dtype):
+def _trajectories(spec, given, st, dtype, limits=None):
     """Names, stacked trajectories and the real plant's payload per path ((n,) [kg] or None) of a spec
-    (`given` {name: Trajectory} replaces its paths; the payloads are drawn for them all the same)."""
-    trajs = given if given is not None else load_trajectories(spec, st.dt, st.duration, study_robot(st))
+    (`given` {name: Trajectory} replaces its paths; the payloads are drawn for them all the same); another
+    arm's builtin and random paths are timed by `limits` (the study's `Limits`)."""
+    trajs = given if given is not None else load_trajectories(spec, st.dt, st.duration, study_robot(st), limits)
     kg = path_payloads(spec.payload_kg, len(trajs), spec.random_seed)
     return (list(trajs), jax.tree_util.tree_map(jnp.asarray, stack_trajectories(trajs, st.dt, dtype)),
             None if kg is None else jnp.asarray(kg, dtype))

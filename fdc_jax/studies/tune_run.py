@@ -75,8 +75,8 @@ def _run_tune(cfg: TuneConfig, out: Path, progress, train, holdout, resume: bool
     st, ts = cfg.study, cfg.tune
     dtype = np.dtype(st.dtype)
     problem = make_problem(cfg)
-    train_names, train_trajs, train_kg = _trajectories(cfg.train, train, st, dtype)
-    hold_names, hold_trajs, hold_kg = _trajectories(cfg.holdout, holdout, st, dtype)
+    train_names, train_trajs, train_kg = _trajectories(cfg.train, train, st, dtype, cfg.limits.limits())
+    hold_names, hold_trajs, hold_kg = _trajectories(cfg.holdout, holdout, st, dtype, cfg.limits.limits())
     n_train = len(train_names)
     m = min(ts.batch_size, n_train)
     theta = problem.theta0()
@@ -294,7 +294,7 @@ def gradient_step_cost(config, *, checkpoint: bool = True, repeats: int = 3,
     cfg = as_config(config, "tune")
     with jax.enable_x64(cfg.study.dtype == "float64"):
         problem = make_problem(cfg, checkpoint=checkpoint)
-        _, trajs, kg = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype))
+        _, trajs, kg = _trajectories(cfg.train, train, cfg.study, np.dtype(cfg.study.dtype), cfg.limits.limits())
         m = min(cfg.tune.batch_size, trajs.t.shape[0])
         batch = jax.tree_util.tree_map(lambda x: x[:m], trajs)
         kg = None if kg is None else kg[:m]

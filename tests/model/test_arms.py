@@ -282,8 +282,10 @@ def test_study_config_takes_the_arm_from_its_model(tmp_path):
     assert cfg.limits.qdd_max_deg == read_limits_deg(MODELS_DIR / "panda_limits.json")[1]
     bad = {"limits.qd_max_deg": body + "[limits]\nqd_max_deg = [180.0, 180.0, 180.0, 180.0, 180.0, 180.0]\n"
                                        "qdd_max_deg = 1000.0\n",
-           "base.Ka": body + "[base]\nKa = [400.0, 400.0, 400.0, 400.0, 600.0, 600.0]\n",
-           "trajectories": body.replace('files = ["line.npz"]', 'builtin = ["wrist"]')}
+           "base.Ka": body + "[base]\nKa = [400.0, 400.0, 400.0, 400.0, 600.0, 600.0]\n"}
+    (tmp_path / "own.toml").write_text(body.replace('files = ["line.npz"]', 'builtin = ["wrist"]\nrandom = { n = 2 }'))
+    own = load_study_config(tmp_path / "own.toml")  # the arm's own lines and random crossings (studies.designs)
+    assert own.trajectories.count == 3 and own.study.nv == 7
     for key, text in bad.items():
         (tmp_path / "bad.toml").write_text(text)
         with pytest.raises(ValueError, match=f"key '{key}'"):

@@ -56,3 +56,19 @@ def test_another_arm_needs_its_limits(tmp_path):
     (tmp_path / "arm.xml").write_text((MODELS_DIR / "ur5e.xml").read_text())
     with pytest.raises(ValueError, match="limits"):
         load_trajectories(TrajectorySpec(random_n=1), DT, DURATION, load_robot(tmp_path / "arm.xml"))
+
+
+def test_another_arms_paths_are_timed_by_the_limits_given(monkeypatch):
+    """The limits a study gives time the arm's paths (the sweep and the tuner pass the config's); without
+    them, its <model>_limits.json does."""
+    from fdc_jax.control.limits import limits_beside, load_limits
+    monkeypatch.setattr(designs, "ARM_KIND_STARTS", 64)
+    monkeypatch.setattr(designs, "_ARM_KINDS", {})
+    robot = load_robot(MODELS_DIR / "ur5e.xml")
+    own = load_limits(limits_beside(robot.path), robot.nv)
+    spec = TrajectorySpec(builtin=("wrist",), random_n=1, random_seed=5)
+    default, same, half = (load_trajectories(spec, DT, DURATION, robot, lim) for lim in (None, own, own.scaled(0.5)))
+    for name in default:
+        assert all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(default[name], same[name]))
+        assert not all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(default[name], half[name]))
+
