@@ -8,8 +8,8 @@ keyed by sha256 over everything they depend on:
 
 - the trajectory spec (a file by its bytes), dt and duration;
 - the arm: its arrays as float64, its static fields and model path, and the limits it is timed by;
-- the library's source (every .py file of the package), the versions of jax, numpy and mujoco, and
-  the host's CPU (XLA compiles its CPU code for it).
+- the library's source (every .py file of the package), the versions of jax, numpy and mujoco, whether
+  JAX runs in float64 (x64), and the host's CPU (XLA compiles its CPU code for it).
 
 `fdc-jax study` keeps its training and held-out sets the same way (`fdc_jax.studies.study.study_paths`),
 keyed by the settings they are drawn from. A key that differs in anything builds the paths again, as does an entry that does not read back.
@@ -87,7 +87,8 @@ def path_key(spec, dt: float, duration: float, robot, limits) -> str:
     fields = dataclasses.asdict(spec)
     files = [hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in getattr(spec, "files", ())]
     _feed(h, (type(spec).__name__, fields, files, float(dt), float(duration), str(Path(robot.path).resolve()) if robot is not None
-              else None, jax.__version__, np.__version__, mujoco.__version__, cpu_model(), _source_digest()))
+              else None, jax.__version__, np.__version__, mujoco.__version__, cpu_model(), _source_digest(),
+              bool(jax.config.jax_enable_x64)))  # paths built without x64 are float32
     _feed(h, robot)  # its MJX model and static fields
     _feed(h, limits)
     beside = limits_beside(robot.path) if robot is not None and limits is None else None

@@ -79,6 +79,8 @@ def test_key_changes_with_everything_the_paths_depend_on(robot, tmp_path):
                 key(dataclasses.replace(SPEC, builtin=("elbow",))), key(dt=0.001), key(duration=0.1),
                 key(r=model_variant(robot, 0.0, 1.1, False, True)), key(r=dataclasses.replace(robot, site="flange")),
                 key(limits=make_limits([100.0] * 6, [1000.0] * 6)), before, key(with_file)]
+    with jax.enable_x64(not jax.config.jax_enable_x64):  # the other precision builds other arrays
+        variants.append(key())
     assert len(set(variants)) == len(variants)
     assert key() == key()
 
