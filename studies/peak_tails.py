@@ -33,6 +33,7 @@ from fdc_jax.studies.judge import Judge as Evaluator
 from fdc_jax.studies.path_sets import HOLDOUT_KINDS, study_paths
 from fdc_jax.studies.peak_tails import gain_sets, judged_tails
 
+
 def picks_arg(text: str) -> tuple[str, Path]:
     """--picks [LABEL=]PATH -> (LABEL or "", PATH)."""
     label, _, path = text.rpartition("=")

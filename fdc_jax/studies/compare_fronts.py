@@ -214,12 +214,13 @@ class Judge:
         self.bench, self.trajs, self.cache = bench, trajs, {}
         self.reference = None  # (m, 2) the reference front IGD+ is taken against, once known
 
+    key = staticmethod(lambda r: tuple(np.round(r, 12)))  # a point's entry in `cache`
+
     def __call__(self, u) -> np.ndarray:
-        keys = [tuple(np.round(r, 12)) for r in np.atleast_2d(u)]
+        keys = [self.key(r) for r in np.atleast_2d(u)]
         new = list(dict.fromkeys(k for k in keys if k not in self.cache))
         if new:
-            for k, f in zip(new, self.bench.objectives(np.array(new), self.trajs)):
-                self.cache[k] = f
+            self.cache.update(zip(new, self.bench.objectives(np.array(new), self.trajs)))
         return np.array([self.cache[k] for k in keys]).reshape(-1, 2)
 
     def points(self) -> np.ndarray:

@@ -116,7 +116,7 @@ def dense_sweep(judge: cf.Judge, n: int, seed: int, stages) -> tuple[np.ndarray,
         saved = {"F": F.tolist(), "seconds": time.perf_counter() - t}
         stages.put("dense", saved)
     F = np.asarray(saved["F"], float).reshape(-1, 2)
-    judge.cache.update({tuple(np.round(r, 12)): f for r, f in zip(u, F)})
+    judge.cache.update({judge.key(r): f for r, f in zip(u, F)})
     return F, saved["seconds"]
 
 
