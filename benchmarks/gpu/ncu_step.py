@@ -87,13 +87,15 @@ def report(seq: list[tuple[str, float, float, dict]], steps: int, wall_step: flo
         by = defaultdict(list)
         for x in body:
             by[key(x[0])].append(x)
-        print(f"{title:48s} {'n/step':>6s} {'ms/step':>8s} {'%time':>6s}" + (f" {'MB/step':>8s} {'TB/s':>6s}" if b else "")
+        print(f"{title:48s} {'n/step':>6s} {'ms/step':>8s} {'%time':>6s}"
+              + (f" {'MB/step':>8s} {'TB/s':>6s}" if b else "")
               + "".join(f" {EXTRA[m]:>7s}" for m in extra if title == "kernel"))
         for name, xs in sorted(by.items(), key=lambda kv: -sum(x[1] for x in kv[1]))[:20]:
             s, nb = sum(x[1] for x in xs), sum(x[2] for x in xs)
             print(f"{name:48s} {len(xs) / per:6.1f} {s / per * 1e3:8.3f} {100 * s / (t * per):6.1f}"
                   + (f" {nb / per / 1e6:8.1f} {nb / s / 1e12:6.2f}" if b else "")
-                  + "".join(f" {statistics.mean(x[3].get(m, 0.0) for x in xs):7.1f}" for m in extra if title == "kernel"))
+                  + "".join(f" {statistics.mean(x[3].get(m, 0.0) for x in xs):7.1f}"
+                            for m in extra if title == "kernel"))
 
 
 def read_ncu(path: str) -> list[tuple[str, float, float, dict]]:
@@ -112,7 +114,8 @@ def read_ncu(path: str) -> list[tuple[str, float, float, dict]]:
             continue
         per[int(r["ID"])][r["Metric Name"]] = value
     return [(x["name"], x.get("gpu__time_duration.sum", 0.0),
-             x.get("dram__bytes_read.sum", 0.0) + x.get("dram__bytes_write.sum", 0.0), x) for _, x in sorted(per.items())]
+             x.get("dram__bytes_read.sum", 0.0) + x.get("dram__bytes_write.sum", 0.0), x)
+            for _, x in sorted(per.items())]
 
 
 if a.summarize:
