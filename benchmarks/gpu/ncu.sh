@@ -11,7 +11,7 @@
 # TRACE_S (default 150), one under ncu LIMIT_S (default 240). NCU_ARGS replaces the metrics asked of ncu, e.g.
 #   NCU_ARGS="--section SpeedOfLight --section Occupancy --section LaunchStats --print-metric-name name
 #             --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum" LAUNCHES=400
-# (the summary then gives each kernel's SM and DRAM throughput, occupancy, registers and launch shape).
+# (the summary adds a column per metric of ncu_step.py's EXTRA that ncu returns; not yet run on a card).
 # Results: $OUT/ncu_TAG.log (both runs, their summaries) and $OUT/ncu_TAG.csv (ncu's output),
 # TAG = DTYPE_VARIANT_BATCH_STEPS.
 set -uo pipefail
