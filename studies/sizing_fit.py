@@ -3,6 +3,7 @@
     python studies/sizing_fit.py grid --out DIR [--arms indy7,ur5e,panda,iiwa14]   # one vmapped batch per arm
     python studies/sizing_fit.py fit --out DIR                                       # fit, leave-one-arm-out
     python studies/sizing_fit.py refine --out DIR [--arms A] [--fold without|all]    # the refinement, held out
+    python studies/sizing_fit.py heldout --out DIR2 [--arms gen3,ur10e]              # arms the fit never saw
 
 Per arm at 1x and 0.5x its limits (eq. (24) for the Indy7): `lines_through` a wrist-side singular posture
 (a |J|^2 descent over the last joints) and a figure-eight, JD+CFS with the clip governor; judge = the
@@ -10,7 +11,9 @@ geometric mean over the paths of the mean position error. `grid`: (a, b0, f_cut)
 |J| -> DIR/<arm>.npz. `fit`: c_a, c_b, c_f on the grid landscapes (log-linear interpolation), on all arms and
 without each; the rule's gains rolled out beside the Indy7-constant gains -> DIR/fit.json. `refine`: the
 rule of fit.json's fold without the arm (or all), refined on the arm's own paths, judged on these paths
-against the grid's best -> DIR/refine_<fold>_<arms>.json.
+against the grid's best -> DIR/refine_<fold>_<arms>.json. `heldout`: on arms outside the fit, the grid (DIR2/<arm>.npz)
+and what `fdc-jax gains` returns, rule and refinement, against its best -> DIR2/heldout_<arm>.json; an arm whose
+files exist is read back, not run again (a killed run resumes).
 """
 
 from __future__ import annotations
@@ -29,13 +32,19 @@ jax.config.update("jax_enable_x64", True)
 
 from fdc_jax import paper  # noqa: E402
 from fdc_jax.control import sizing  # noqa: E402
-from fdc_jax.studies.arm_rule_fit import (A_REL, ARMS, B0, F_CUT, FIELDS, SCALES, arm, fit, judge,  # noqa: E402
-                                          paths, refine_rows)
+from fdc_jax.studies.arm_rule_fit import (A_REL, ARMS, B0, F_CUT, FIELDS, HELDOUT, SCALES, arm, fit,  # noqa: E402
+                                          heldout_rows, judge, paths, refine_rows)
+
+
+def commit() -> str:
+    return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
 
 
 def cmd_grid(args):
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for name in args.arms.split(","):
+        if args.cmd == "heldout" and (Path(args.out) / f"{name}.npz").is_file():
+            continue  # its grid was run: resume
         (robot, lim), res = arm(name), {}
         s, (trajs, info) = sizing.arm_sizing(robot, lim), paths(robot)
         pts = np.array([(s.measure_quantiles[2] * a, b, f) for a, b, f in itertools.product(A_REL, B0, F_CUT)])
@@ -66,8 +75,7 @@ def cmd_fit(args):
                 rows.append({"arm": n, "scale": sc, "gains": k, **{f: float(getattr(g, f)) for f in FIELDS},
                              "gm_mm": float(v), "ratio": float(v) / best, "err_mm": e.tolist(), "peak": pk.tolist()})
                 print(f"{n:7s} x{sc:<4} {k:16s} ratio {v / best:6.3f}  gm {v:.4g} mm  peak {pk.max():.3f}", flush=True)
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    (out / "fit.json").write_text(json.dumps({"rule": sizing.RULE, "commit": commit, "folds": {
+    (out / "fit.json").write_text(json.dumps({"rule": sizing.RULE, "commit": commit(), "folds": {
         k: dict(zip(("loss", "a_scale", "b0_scale", "f_cut_scale"), v)) for k, v in folds.items()},
         "grid": {"a_rel": A_REL, "b0": B0, "f_cut": F_CUT, "scales": SCALES}, "rows": rows}, indent=1))
 
@@ -83,17 +91,30 @@ def cmd_refine(args):
             print(f"{n:7s} x{row['scale']:<4} rule {row['rule_ratio']:6.3f}  refined {row['refined_ratio']:6.3f}  "
                   f"peak {row['refined_peak']:.3f}  pick {row['pick']}  ({row['feasible']} feasible, "
                   f"{row['refine_s']:.0f} s)", flush=True)
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     from fdc_jax.studies.sizing_refine import REFINE_SEED
     (out / f"refine_{args.fold}_{args.arms.replace(',', '_')}.json").write_text(json.dumps(
-        {"rule": sizing.RULE, "commit": commit, "refine_seed": REFINE_SEED, "rows": rows}, indent=1))
+        {"rule": sizing.RULE, "commit": commit(), "refine_seed": REFINE_SEED, "rows": rows}, indent=1))
+
+
+def cmd_heldout(args):
+    from fdc_jax.studies.sizing_refine import REFINE_SEED
+    cmd_grid(args)
+    for n in args.arms.split(","):
+        if not (path := Path(args.out) / f"heldout_{n}.json").is_file():
+            rows = heldout_rows(n, np.load(Path(args.out) / f"{n}.npz"))
+            path.write_text(json.dumps({"rule": sizing.RULE, "commit": commit(), "refine_seed": REFINE_SEED,
+                                        "rows": rows}, indent=1))
+        for r in json.loads(path.read_text())["rows"]:
+            print(f"{n:7s} x{r['scale']:<4} {r['gains']:16s} ratio {r['ratio']:6.3f}  gm {r['gm_mm']:.4g} mm  "
+                  f"peak {r['peak']:.3f}{'  diverged' if r['diverged'] else ''}", flush=True)
 
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser()
-    p.add_argument("cmd", choices=["grid", "fit", "refine"])
+    p.add_argument("cmd", choices=["grid", "fit", "refine", "heldout"])
     p.add_argument("--out", default="studies/results/sizing_fit")
-    p.add_argument("--arms", default=",".join(ARMS))
+    p.add_argument("--arms", help=f"default: {','.join(ARMS)} ({','.join(HELDOUT)} for heldout)")
     p.add_argument("--fold", choices=["without", "all"], default="without")
     a = p.parse_args()
-    {"grid": cmd_grid, "fit": cmd_fit, "refine": cmd_refine}[a.cmd](a)
+    a.arms = a.arms or ",".join(HELDOUT if a.cmd == "heldout" else ARMS)
+    {"grid": cmd_grid, "fit": cmd_fit, "refine": cmd_refine, "heldout": cmd_heldout}[a.cmd](a)

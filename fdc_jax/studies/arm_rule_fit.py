@@ -5,6 +5,8 @@ Per arm at 1x and 0.5x its limits (eq. (24) for the Indy7): `lines_through` a wr
 (CONFIG, ours); `judge` = the geometric mean over the paths of the mean position error. The grid: (a, b0,
 f_cut) sets, a x the arm's median |J|. `fit`: c_a, c_b, c_f of the rule of `fdc_jax.control.sizing` (ours)
 on the grid landscapes (log-linear interpolation, `landscape`), least worst log ratio to the grid's best.
+`heldout_rows`: on an arm the fit never saw (HELDOUT), what `fdc-jax gains` returns (the rule with the
+fitted constants, then its refinement on the arm's own paths) against the grid's best and the Indy7's constants.
 Run with float64 enabled (`jax_enable_x64`), as the driver does.
 """
 
@@ -25,7 +27,8 @@ from fdc_jax.model.robot import load_robot, singularity_measure
 from fdc_jax.model.terms import robot_terms
 from fdc_jax.studies.sizing_check import lines_through, run_batch
 
-ARMS = {"indy7": None, **{n: f"models/{n}_limits.json" for n in ("ur5e", "panda", "iiwa14")}}
+ARMS = ("indy7", "ur5e", "panda", "iiwa14")  # the fit's: models/<name>.xml, <name>_limits.json (indy7: eq. (24))
+HELDOUT = ("gen3", "ur10e")  # arms the fit never saw: models/<name>.xml with models/<name>_limits.json
 SCALES = (1.0, 0.5)
 A_REL = (0.0625, 0.125, 0.25, 0.5, 1.0)  # x median |J|
 B0 = (0.5, 2.0, 8.0, 32.0, 128.0)  # [N m s/rad]
@@ -37,7 +40,7 @@ CONFIG = mode("JD+CFS", saturation="continuous", governor="clip", margin=0.95)
 
 def arm(name):
     robot = load_robot(f"models/{name}.xml", site="tcp", dtype=jnp.float64)
-    return robot, paper_limits() if ARMS[name] is None else load_limits(ARMS[name], robot.nv)
+    return robot, paper_limits() if name == "indy7" else load_limits(f"models/{name}_limits.json", robot.nv)
 
 
 def wrist_posture(robot, seed=0, n=64, steps=300):
@@ -126,4 +129,35 @@ def refine_rows(name, consts, fold, grid_npz):
                      "refine_s": round(wall, 1), "refined_peak": float(peak[1].max()),
                      "refined_diverged": bool(div[1].any()), "refine_paths": None if r is None else r["paths"],
                      **{f: float(getattr(picked, f)) for f in FIELDS}})
+    return rows
+
+
+def heldout_rows(name, grid_npz):
+    """On arm `name` (held out of the fit), per limit scale: the Indy7's constants, the rule's gains and their
+    refinement as `fdc-jax gains` makes them (`recommendation`, `refine` at seed `REFINE_SEED`, never this
+    module's 0), judged on this module's paths against the grid's best (`grid_npz`, the same paths)."""
+    import time
+
+    from fdc_jax.control.gains import paper
+    from fdc_jax.studies.recommended import recommendation
+    from fdc_jax.studies.sizing_refine import REFINE_SEED, refine
+    assert REFINE_SEED != 0, "the refinement must not draw the judging paths"
+    (robot, lim), rows = arm(name), []
+    trajs, _ = paths(robot)
+    for sc in SCALES:
+        rec = recommendation(lim.scaled(sc), robot)
+        assert rec.config == CONFIG, "the judge must run the controller `fdc-jax gains` recommends"
+        t0 = time.perf_counter()
+        r = refine(robot, rec.gains, rec.limits, rec.config)
+        wall = time.perf_counter() - t0
+        picked = rec.gains if r is None else rec.gains.replace(**{k: getattr(rec.gains, k) * r["factors"][k]
+                                                                 for k in FIELDS})
+        sets = {"indy7_constants": paper(nv=robot.nv), "rule": rec.gains, "refined": picked}
+        gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), list(sets.values()), pad=len(sets))
+        best = float(np.min(grid_npz[f"gm_{sc}"]))
+        rows += [{"arm": name, "scale": sc, "gains": k, "ratio": float(v) / best, "gm_mm": float(v),
+                  "grid_best_mm": best, "peak": float(pk.max()), "diverged": bool(dv.any()),
+                  **{f: float(getattr(g, f)) for f in FIELDS},
+                  **({"pick": None if r is None else r["pick"], "refine_s": round(wall, 1)} if k == "refined" else {})}
+                 for (k, g), v, pk, dv in zip(sets.items(), gm, peak, div)]
     return rows
