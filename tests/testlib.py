@@ -98,3 +98,15 @@ def mujoco_site_kinematics(robot, mj, md, q):
     jp, jr = np.zeros((3, robot.nv)), np.zeros((3, robot.nv))
     mujoco.mj_jacSite(mj, md, jp, jr, robot.site_id)
     return md.site_xpos[robot.site_id].copy(), md.site_xmat[robot.site_id].reshape(3, 3).copy(), jp, jr
+
+
+def sigma_min_and_tcp(m, q, site: str = "tcp"):
+    """MuJoCo C at q on model `m`: the smallest singular value of the site's 6 x nv Jacobian, and the
+    site's position (3,). The reference of the example arms' header checks."""
+    import mujoco
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jp, jr, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site))
+    return np.linalg.svd(np.vstack([jp, jr]), compute_uv=False)[-1], d.site_xpos[0].copy()
