@@ -4,7 +4,9 @@
 #
 #   bash benchmarks/gpu/launch.sh [budget_s]      # default 480 s; results in $OUT/launch.log
 #
-# XLA_VARIANTS lists the XLA_FLAGS settings tried ("default" leaves XLA_FLAGS unset).
+# XLA_VARIANTS lists the XLA_FLAGS settings tried ("default" leaves XLA_FLAGS unset), separated by ';';
+# DTYPES the dtypes (default "float32 float64"). Each setting's metrics are saved and compared with the
+# first setting's at the end (throughput.py --compare): a flag may change rounding, never results.
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -21,13 +23,20 @@ python3 -c "import jax; print('jax', jax.__version__, jax.devices())" | tee -a "
 UNROLL=${UNROLL:-1 8 32}
 BATCH=${BATCH:-131072 262144}
 IFS=';' read -ra variants <<< "${XLA_VARIANTS:-default;--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,WHILE,CONDITIONAL}"
-for dtype in float32 float64; do
+for dtype in ${DTYPES:-float32 float64}; do
+  i=0
   for v in "${variants[@]}"; do
+    i=$((i + 1))
     echo "== $dtype XLA_FLAGS=$v" | tee -a "$log"
     left=$(( SUITE_END - $(date +%s) ))
     if [ "$left" -lt 30 ]; then echo "skipped: $left s of the budget left" | tee -a "$log"; continue; fi
     if [ "$v" = default ]; then flags=""; else flags="$v"; fi
     XLA_FLAGS="$flags" timeout "$left" python3 benchmarks/gpu/throughput.py --dtype $dtype \
-      --backend chain --variant nominal nric --batch $BATCH --unroll $UNROLL 2>&1 | grep -v "^WARNING" | tee -a "$log"
+      --backend chain --variant nominal nric --batch $BATCH --unroll $UNROLL --save /tmp/launch_${dtype}_$i 2>&1 \
+      | grep -v "^WARNING" | tee -a "$log"
+    if [ "$i" -gt 1 ]; then
+      echo "metrics against setting 1 (${variants[0]}):" | tee -a "$log"
+      python3 benchmarks/gpu/throughput.py --compare /tmp/launch_${dtype}_$i /tmp/launch_${dtype}_1 | tee -a "$log"
+    fi
   done
 done

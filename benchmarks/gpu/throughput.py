@@ -8,10 +8,17 @@ vmapped over f_cut), with
 steps = clip(target / batch, 256, 4096) a power of two and decimation 128 (no padded steps).
 `--unroll` lists the scan unroll factors to time (`fdc_jax.sim.rollout.rollout`): each factor's metrics
 are compared with unroll 1's (max relative difference printed). Every program is compiled first, in
-parallel threads; the timed runs hold the GPU lock.
+parallel threads; the timed runs hold the GPU lock. `--save DIR` writes each program's metrics to
+DIR/<backend>_<variant>_<dtype>_<batch>_<unroll>.npz, so that runs under other XLA flags can be compared:
+
+    python benchmarks/gpu/throughput.py --compare DIR_A DIR_B     # max relative difference per program
 """
 import argparse
+import sys
 import time
+from pathlib import Path
+
+import numpy as np
 
 import jax
 import jax.numpy as jnp
@@ -23,7 +30,7 @@ from fdc_jax.sim.benchmark_problem import batch_gains, circle, problem_models
 from fdc_jax.sim.rollout import simulate
 
 ap = argparse.ArgumentParser()
-ap.add_argument("--dtype", required=True)
+ap.add_argument("--dtype", help="float32 or float64 (required but with --compare)")
 ap.add_argument("--backend", nargs="+", default=["chain", "mjx"])
 ap.add_argument("--variant", nargs="+", default=["nominal", "nric"])
 ap.add_argument("--batch", type=int, nargs="+", default=[32768, 131072, 8192])
@@ -32,7 +39,20 @@ ap.add_argument("--target", type=int, default=2 ** 25)
 ap.add_argument("--repeats", type=int, default=3)
 ap.add_argument("--workers", type=int, default=8)
 ap.add_argument("--reserve", type=float, default=0.0, help="seconds of the deadline left to others")
+ap.add_argument("--save", help="folder for each program's metrics (.npz)")
+ap.add_argument("--compare", nargs=2, metavar="DIR", help="compare two --save folders and exit")
 a = ap.parse_args()
+if not (a.compare or a.dtype):
+    ap.error("--dtype is required")
+if a.compare:
+    for f in sorted(Path(a.compare[0]).glob("*.npz")):
+        if (g := Path(a.compare[1]) / f.name).is_file():
+            x, y = np.load(f), np.load(g)
+            rel = max(float(np.max(np.abs(x[k] - y[k]) / np.maximum(np.abs(y[k]), 1e-30), initial=0.0)) for k in x
+                      if np.issubdtype(x[k].dtype, np.floating) and np.isfinite(y[k]).all())
+            same = all(np.array_equal(x[k], y[k]) for k in x if not np.issubdtype(x[k].dtype, np.floating))
+            print(f"{f.stem}: max relative difference {rel:.1e}, other fields {'equal' if same else 'DIFFER'}")
+    sys.exit(0)
 jax.config.update("jax_enable_x64", a.dtype == "float64")  # a float32 run keeps x64 off
 print(machine(), flush=True)
 dt_ = jnp.dtype(a.dtype)
@@ -81,6 +101,9 @@ for key, c, csec in compile_iter(builders, workers=a.workers):
         print(f"{head} {csec:10.1f} {med:9.4f} {sps:14,.0f}  {[round(t, 4) for t in ts]} warm {warm:.3f} "
               f"diverged {div} rel_diff_vs_first_unroll {rel:.1e}", flush=True)
         rows.append((be, var, a.dtype, B, sps, u))
+        if a.save:
+            Path(a.save).mkdir(parents=True, exist_ok=True)
+            np.savez(Path(a.save) / f"{be}_{var}_{a.dtype}_{B}_{u}.npz", **{k: np.asarray(v) for k, v in out._asdict().items()})
     except Exception as e:
         print(f"{head}  FAILED {type(e).__name__}: {str(e)[:300]}", flush=True)
     del c
