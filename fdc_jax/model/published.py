@@ -8,9 +8,10 @@ the serial-chain requirement of fdc_jax cannot take it, edits the `mujoco.MjSpec
 again, so that a model MuJoCo loads also loads here:
 
 - missing asset files (meshes, textures, height fields; as a published MJCF without its
-  ``assets/`` folder): the geoms using them and the assets are dropped. Bodies with an explicit
-  ``<inertial>`` keep it; a body whose inertia MuJoCo infers from its geoms (``inertiafromgeom``)
-  and which lost a mesh geom is named in the note: its inertia then comes from what is left;
+  ``assets/`` folder): the geoms using them (mesh geoms, and primitive geoms fitted to a mesh)
+  and the assets are dropped. Bodies with an explicit ``<inertial>`` keep it; a moving body whose
+  inertia MuJoCo infers from its geoms (``inertiafromgeom``) and which lost a mesh geom is named
+  in the note: its inertia then comes from what is left;
 - joints that hang off the end of the chain below the end effector's last joint and not on the
   path to the end effector (a gripper's fingers): locked where they are at qpos0 (the joints are
   removed, the finger bodies weld to the hand, their mass stays), with the tendons, equality
@@ -77,11 +78,12 @@ def drop_missing_assets(spec: mujoco.MjSpec) -> list[str]:
     lost_inertia = set()
     n_geoms = 0
     for g in list(spec.geoms):
-        if (g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname in meshes) or \
-                (g.type == mujoco.mjtGeom.mjGEOM_HFIELD and g.hfieldname in hfields):
+        # a primitive geom naming a mesh (a capsule or box fitted to it) needs the file as much as a mesh geom
+        if g.meshname in meshes or (g.type == mujoco.mjtGeom.mjGEOM_HFIELD and g.hfieldname in hfields):
             body = g.parent
-            if from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or \
-                    (from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO and not body.explicitinertial):
+            if _moves(body) and (from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE or
+                                 (from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO and
+                                  not body.explicitinertial)):
                 lost_inertia.add(body.name)
             spec.delete(g)
             n_geoms += 1
@@ -98,6 +100,16 @@ def drop_missing_assets(spec: mujoco.MjSpec) -> list[str]:
         notes.append(f"warning: bodies {sorted(lost_inertia)} took their inertia from dropped mesh geoms "
                      f"(no <inertial>): it now comes from their other geoms")
     return notes
+
+
+def _moves(body) -> bool:
+    """Whether a joint moves `body` (a joint on it or on an ancestor): a body welded to the world adds
+    nothing to the arm's dynamics, so its inertia is no concern."""
+    while body is not None and body.name != "world":
+        if len(body.joints):
+            return True
+        body = body.parent
+    return False
 
 
 def _missing(spec, folder, file) -> bool:
