@@ -49,7 +49,7 @@ def _cmd_terms(args) -> int:
     import numpy as np
     from fdc_jax.model.ik import home_posture
     from fdc_jax.model.terms import robot_terms
-    arm = load_arm(args)
+    arm = load_arm(args, need_limits=False)  # terms only shows the limits: an arm of 7 joints needs none
     robot = arm.nominal
     if args.model is None:  # the Indy7's home and its three singular postures [deg]
         poses = {"home": [0, 0, -90, 0, -90, 0], "wrist (q5=0)": [0, 0, -90, 0, 0, 0],

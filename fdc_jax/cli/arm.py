@@ -51,12 +51,15 @@ class Arm(NamedTuple):
     limits_source: str  # the limits file, or "eq. (24)"
 
 
-def load_arm(args, dtype=None) -> Arm:
+def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
     """The nominal robot and its limits from the parsed options.
 
     Args:
       args: the parsed options (model, site, and limits where the command has them).
       dtype: float dtype of the model (default: JAX's default float).
+      need_limits: False for a command that only shows the limits (`terms`): an arm of other than 6
+        joints without a limits file then gets none (limits None, source "none given") instead of
+        the error.
 
     Returns:
       `Arm` (nominal, limits, limits_source).
@@ -86,6 +89,8 @@ def load_arm(args, dtype=None) -> Arm:
         return Arm(robot, with_model_limits(load_limits(path, robot.nv), robot), str(path))
     stated = _stated_velocities(robot) if model is not None else ""
     if robot.nv != len(paper_limits().qd_max):
+        if not need_limits:
+            return Arm(robot, None, f"none given (--limits LIMITS.json{stated})")
         raise ValueError(f"model {robot.path} has {robot.nv} joints: give its limits with --limits LIMITS.json"
                          f"{stated}")
     if model is not None:

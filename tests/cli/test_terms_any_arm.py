@@ -1,0 +1,50 @@
+"""`fdc-jax terms` looks at any arm, as docs/arms.md's step 1 says: an arm of 7 joints without a
+limits file is shown (the limits are only printed there), where `gains`, `paths` and `simulate`,
+which judge by the limits, still refuse it with one line."""
+
+from __future__ import annotations
+
+import pytest
+
+from fdc_jax import cli
+
+_AXES = ("0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1")
+
+
+def _arm7(folder):
+    inner = '<site name="tcp" pos="0 0 0.1"/>'
+    for i in reversed(range(7)):
+        inner = (f'<body name="l{i}" pos="0 0 {0.1 if i else 0.2}"><joint name="j{i}" axis="{_AXES[i]}" '
+                 f'range="-2.5 2.5"/><geom type="capsule" size="0.03" fromto="0 0 0 0 0 0.1" mass="{2.0 - 0.25 * i}"/>'
+                 f'{inner}</body>')
+    path = folder / "arm7.xml"
+    path.write_text(f"<mujoco><worldbody>{inner}</worldbody></mujoco>")
+    return path
+
+
+@pytest.fixture
+def run(monkeypatch, capsys):
+    """`cli.main(argv)` in this process -> (exit code, stdout, stderr)."""
+    monkeypatch.setattr(cli, "_setup_jax", lambda dtype: None)
+
+    def call(*argv):
+        capsys.readouterr()
+        try:
+            rc = cli.main([str(a) for a in argv])
+        except SystemExit as exc:
+            rc = exc.code
+        out, err = capsys.readouterr()
+        return rc, out, err
+    return call
+
+
+def test_terms_of_a_7_joint_arm_without_limits(tmp_path, run):
+    rc, out, err = run("terms", "--model", _arm7(tmp_path))
+    assert rc == 0, err
+    assert "7 hinge joints" in out and "limits none given" in out, out
+    assert "w = sqrt(det J J^T)" in out
+
+
+def test_gains_of_a_7_joint_arm_without_limits_is_still_one_line(tmp_path, run):
+    rc, out, err = run("gains", "--model", _arm7(tmp_path), "--no-check", "--no-refine")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--limits" in err, err
