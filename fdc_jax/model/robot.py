@@ -19,6 +19,7 @@ import mujoco
 
 from fdc_jax.model import linalg
 from fdc_jax.model._mjx import mjx
+from fdc_jax.model.model_numbers import check_numbers, mujoco_warnings
 from fdc_jax.model.published import ArmModel, chain_joints, check_chain, compile_arm, site_or_error
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -141,9 +142,18 @@ def _load_arm(path: str, site: str = "tcp", lock_tool_joints: bool = True) -> Ar
     The file goes through `model_spec` (a site `site` at the origin of the body of that name if the
     file has no such site; for a URDF, the link) and `fdc_jax.model.published.compile_arm` (what
     MJX cannot take and FDC does not use dropped, a tool's joints locked), so both backends and
-    MuJoCo C see the same model. A model that needs none of it compiles as the file says.
+    MuJoCo C see the same model. A model that needs none of it compiles as the file says. Its
+    numbers are checked (`fdc_jax.model.model_numbers.check_numbers`: no NaN or infinity, no
+    negative armature, damping or friction loss); what MuJoCo warns while reading and compiling it
+    becomes one note instead of lines on the terminal and a MUJOCO_LOG.TXT in the working directory.
     """
-    return compile_arm(model_spec(path, site), site, f"model {path}", lock_tool_joints)
+    where = f"model {path}"
+    with mujoco_warnings() as said:
+        arm = compile_arm(model_spec(path, site), site, where, lock_tool_joints)
+    check_numbers(arm.model, where)
+    if said:
+        arm = arm._replace(notes=arm.notes + (f"MuJoCo warned: {'; '.join(dict.fromkeys(said))}",))
+    return arm
 
 
 def _load_mj_model(path: str, site: str = "tcp") -> mujoco.MjModel:
