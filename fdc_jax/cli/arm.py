@@ -74,11 +74,16 @@ def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
     from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     model = getattr(args, "model", None)
     robot = load_robot(model or NOMINAL_MODEL, site=args.site, dtype=dtype)
-    if robot.notes:
-        print(f"fdc-jax: note: model {Path(robot.path).name}: {notes_line(robot.notes)}", file=sys.stderr)
     if robot.nv < TASK_DIM:
+        if robot.notes:
+            print(f"fdc-jax: note: model {Path(robot.path).name}: {notes_line(robot.notes)}", file=sys.stderr)
         raise ValueError(f"model {robot.path}: {robot.nv} hinge joints; a 6-D task (position and "
                          f"orientation) needs at least 6")
+    from fdc_jax.model.home import home_choice
+    said = [notes_line(robot.notes)] if robot.notes else []
+    said += [home_choice(robot)[1]] if model is not None and home_choice(robot)[1] else []
+    if said:  # one line: what loading dropped, and a home posture fdc_jax chose
+        print(f"fdc-jax: note: model {Path(robot.path).name}: {'; '.join(said)}", file=sys.stderr)
     if not hasattr(args, "limits"):
         return Arm(robot, None, "")
     path = args.limits

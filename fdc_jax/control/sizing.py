@@ -144,8 +144,7 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     if np.linalg.cond(JMJ) > 1e12:
         raise ValueError(f"the home posture q = {np.round(np.rad2deg(qh), 1).tolist()} deg is singular: Lambda = "
                          f"(J M^-1 J^T)^-1 does not exist there; give the model a keyframe named 'home' at a "
-                         f"posture away from its singularities (the home posture is that keyframe, else qpos0; "
-                         f"for six joints, the Indy7's home)")
+                         f"posture away from its singularities (fdc_jax.model.home)")
     lam = np.linalg.inv(JMJ)
     lo, hi = joint_ranges(robot)
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.nv))

@@ -29,9 +29,9 @@ import numpy as np
 
 from fdc_jax.model import so3
 from fdc_jax.model.chain import site_pose
+from fdc_jax.model.home import HOME, home_choice  # noqa: F401 (HOME: the Indy7's, imported from here)
 from fdc_jax.model.robot import Robot, cast_model, singularity_measure
 
-HOME = np.deg2rad([0.0, 0.0, -90.0, 0.0, -90.0, 0.0])  # (6,) Indy7 home posture [rad], tcp pointing down
 POS_TOL = 1e-9  # [m] accepted position residual
 ROT_TOL = 1e-8  # [rad] accepted orientation residual
 MAX_ITER = 100  # Newton iterations per solve
@@ -41,10 +41,11 @@ FOLD_BLEND = 1e-2  # [rad] an unconverged solve this close to its prediction kee
 
 
 def home_posture(robot: Robot) -> np.ndarray:
-    """The arm's home posture.
+    """The arm's home posture (`fdc_jax.model.home.home_choice`).
 
     The model's keyframe "home", else `HOME` for a 6-DOF arm (the Indy7's), else the model's
-    reference posture qpos0.
+    reference posture qpos0; where that posture is singular (or a default one lies outside the
+    joint ranges), the nearest well-conditioned posture inside them (ours).
 
     Args:
       robot: the arm.
@@ -52,11 +53,7 @@ def home_posture(robot: Robot) -> np.ndarray:
     Returns:
       (nv,) joint angles [rad], NumPy float64.
     """
-    m = robot.mj_model()
-    k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
-    if k >= 0:
-        return np.array(m.key_qpos[k], dtype=np.float64)
-    return HOME.copy() if robot.nv == len(HOME) else np.array(m.qpos0, dtype=np.float64)
+    return home_choice(robot)[0]
 
 
 class IKSolution(NamedTuple):

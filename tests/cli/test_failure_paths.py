@@ -61,14 +61,19 @@ def test_bad_distributed_flags_are_one_line_before_any_work(tmp_path, main, flag
     assert not (tmp_path / "out").exists()
 
 
-def test_gains_on_an_arm_whose_home_is_singular_says_how_to_give_it_one(tmp_path, main):
-    """A model without a 'home' keyframe whose qpos0 is singular (the iiwa14 upright and stretched):
-    one line naming the posture and the keyframe that fixes it."""
+def test_gains_on_an_arm_whose_home_is_singular_takes_a_near_posture_and_says_so(tmp_path, main):
+    """A model without a 'home' keyframe whose qpos0 is singular (the iiwa14 upright and stretched; a
+    URDF cannot carry a keyframe): the gains are derived at the nearest well-conditioned posture
+    (fdc_jax.model.home), and one note line names the posture and the keyframe that chooses another."""
     from fdc_jax.model.robot import MODELS_DIR
     text = (MODELS_DIR / "iiwa14.xml").read_text()
     start, end = text.index("<keyframe>"), text.index("</keyframe>") + len("</keyframe>")
     (tmp_path / "arm.xml").write_text(text[:start] + text[end:])
     (tmp_path / "arm_limits.json").write_text((MODELS_DIR / "iiwa14_limits.json").read_text())
-    rc, err = main("gains", "--model", tmp_path / "arm.xml", "--no-refine", "--out", tmp_path / "gains.json")
-    _one_line(rc, err, "home posture q = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] deg is singular", "keyframe named 'home'")
-    assert not (tmp_path / "gains.json").exists()
+    rc, err = main("gains", "--model", tmp_path / "arm.xml", "--no-refine", "--no-check",
+                   "--out", tmp_path / "gains.json")
+    assert rc == 0, err
+    notes = [line for line in err.splitlines() if "note:" in line]
+    assert len(notes) == 1 and "qpos0 [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] deg is singular" in notes[0], err
+    assert "keyframe 'home'" in notes[0]
+    assert (tmp_path / "gains.json").exists()
