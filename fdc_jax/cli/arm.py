@@ -69,21 +69,25 @@ def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
         non-6-joint arm without --limits; a bad limits file).
     """
     from fdc_jax.control.gains import TASK_DIM
-    from fdc_jax.control.limits import limits_beside, load_limits, paper_limits, with_model_limits
     from fdc_jax.model.published import notes_line
     from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     model = getattr(args, "model", None)
     robot = load_robot(model or NOMINAL_MODEL, site=args.site, dtype=dtype)
     if robot.nv < TASK_DIM:
-        if robot.notes:
-            print(f"fdc-jax: note: model {Path(robot.path).name}: {notes_line(robot.notes)}", file=sys.stderr)
         raise ValueError(f"model {robot.path}: {robot.nv} hinge joints; a 6-D task (position and "
                          f"orientation) needs at least 6")
+    arm = _arm_with_limits(args, robot, model, need_limits)
     from fdc_jax.model.home import home_choice
     said = [notes_line(robot.notes)] if robot.notes else []
     said += [home_choice(robot)[1]] if model is not None and home_choice(robot)[1] else []
-    if said:  # one line: what loading dropped, and a home posture fdc_jax chose
+    if said:  # one line, once the arm is taken (an error is its one line): what loading dropped, a home chosen
         print(f"fdc-jax: note: model {Path(robot.path).name}: {'; '.join(said)}", file=sys.stderr)
+    return arm
+
+
+def _arm_with_limits(args, robot, model, need_limits: bool) -> Arm:
+    """`load_arm`'s limits: --limits, the file beside the model, eq. (24) for 6 joints, or none."""
+    from fdc_jax.control.limits import limits_beside, load_limits, paper_limits, with_model_limits
     if not hasattr(args, "limits"):
         return Arm(robot, None, "")
     path = args.limits
@@ -105,15 +109,23 @@ def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
 
 
 def _stated_velocities(robot) -> str:
-    """A clause (from "; ") quoting the joint velocity limits a URDF model states, in the limits file's form;
-    "" for another model or a URDF without them."""
+    """A clause (from "; ") quoting the joint velocity limits a URDF model states, and the accelerations
+    where it states them too (Drake's ``drake:acceleration``), in the limits file's form; "" for another
+    model or a URDF without velocities."""
     import numpy as np
-    from fdc_jax.model.arm_limits import urdf_velocity_limits
+    from fdc_jax.model.arm_limits import urdf_acceleration_limits, urdf_velocity_limits
     m = robot.mj_model()
-    v = urdf_velocity_limits(robot.path, [m.joint(j).name for j in range(m.njnt)])
-    return "" if v is None else (f"; its URDF states joint velocity limits but no accelerations: put both in "
-                                 f"--limits, e.g. {{\"qd_max_deg\": {np.round(np.rad2deg(v), 1).tolist()}, "
-                                 f"\"qdd_max_deg\": [...]}}")
+    names = [m.joint(j).name for j in range(m.njnt)]
+    v = urdf_velocity_limits(robot.path, names)
+    if v is None:
+        return ""
+    a = urdf_acceleration_limits(robot.path, names)
+    qd = np.round(np.rad2deg(v), 1).tolist()
+    if a is not None:
+        return (f"; its URDF states joint velocity and (drake:acceleration) acceleration limits: put them in "
+                f"--limits, e.g. {{\"qd_max_deg\": {qd}, \"qdd_max_deg\": {np.round(np.rad2deg(a), 1).tolist()}}}")
+    return (f"; its URDF states joint velocity limits but no accelerations: put both in "
+            f"--limits, e.g. {{\"qd_max_deg\": {qd}, \"qdd_max_deg\": [...]}}")
 
 
 def real_plant(args, nominal, dtype=None) -> tuple[Any, dict]:

@@ -79,13 +79,26 @@ def urdf_velocity_limits(path, names) -> np.ndarray | None:
     """(len(names),) [rad/s] the ``<limit velocity>`` a URDF states for each of the joints `names`, or None
     unless the file is a URDF stating a positive one for every joint. MuJoCo's import keeps the ranges and
     the efforts but drops the velocities; a URDF states no accelerations, so these alone are not eq. (3)."""
+    return _urdf_limit(path, names, "velocity")
+
+
+DRAKE_ACCELERATION = "{http://drake.mit.edu}acceleration"  # Drake's URDF extension <limit drake:acceleration>
+
+
+def urdf_acceleration_limits(path, names) -> np.ndarray | None:
+    """(len(names),) [rad/s^2] the ``<limit drake:acceleration>`` a URDF written for Drake states for each
+    of the joints `names` (Drake's own iiwa and Panda files do), or None as `urdf_velocity_limits`."""
+    return _urdf_limit(path, names, DRAKE_ACCELERATION)
+
+
+def _urdf_limit(path, names, attribute: str) -> np.ndarray | None:
     import xml.etree.ElementTree as ET
     if not str(path).lower().endswith(".urdf"):
         return None
     try:
         limits = {j.get("name"): j.find("limit") for j in ET.parse(path).getroot().findall("joint")}  # not
         # the joints that ros2_control and transmission blocks name
-        v = [float(limits[n].get("velocity")) for n in names]
+        v = [float(limits[n].get(attribute)) for n in names]
     except (ET.ParseError, OSError, KeyError, AttributeError, TypeError, ValueError):  # absent or not a number
         return None
     return np.array(v) if all(np.isfinite(v)) and min(v) > 0 else None

@@ -23,6 +23,7 @@ import numpy as np
 
 HOME = np.deg2rad([0.0, 0.0, -90.0, 0.0, -90.0, 0.0])  # (6,) Indy7 home posture [rad], tcp pointing down
 SINGULAR_FRACTION = 0.05  # the model's home is replaced below this fraction of the median sigma_min(J)
+SINGULAR_EVERYWHERE = 1e-9  # median sigma_min(J) of an arm whose joints cannot span a 6-D task anywhere
 GOOD_FRACTION = 0.5  # a replacement reaches this fraction of the median sigma_min(J)
 N_DRAWS = 512  # postures per family of candidates (uniform in the ranges; near the home; farther)
 SEED = 0
@@ -83,7 +84,8 @@ def _choose(m: mujoco.MjModel, site: int, nv: int) -> tuple[np.ndarray, str]:
     uniform = rng.uniform(lo, hi, (N_DRAWS, nv))
     typical = float(np.median(_sigma_min(m, site, uniform)))
     s0 = float(_sigma_min(m, site, q0[None])[0])
-    if s0 >= SINGULAR_FRACTION * typical:
+    if s0 >= SINGULAR_FRACTION * typical or typical < SINGULAR_EVERYWHERE:  # (an arm singular everywhere
+        # has no better posture: what it cannot do is said where Lambda is needed, control.sizing)
         return q0, (f"home posture: {source} is {why}, clipped into them: "
                     f"{np.round(np.rad2deg(q0), 1).tolist()} deg" if why else "")
     near = np.clip(q0 + rng.normal(0.0, 1.0, (2 * N_DRAWS, nv)) * np.repeat([0.3, 1.0], N_DRAWS)[:, None],
