@@ -36,6 +36,7 @@ from __future__ import annotations
 import warnings
 from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
 
 from fdc_jax.control.config import DT
@@ -136,7 +137,21 @@ def _inside(robot: Robot, spec: SingularSpec) -> bool:
 def _path(robot, spec, family, duration, dt):
     if family == "crossing":
         return singular_crossing(robot, spec, duration, dt)
-    return singular_line(robot, spec, duration, dt, blend=0.0 if family == "nonsingular" else LOST_BLEND)
+    traj = singular_line(robot, spec, duration, dt, blend=0.0 if family == "nonsingular" else LOST_BLEND)
+    return _start_inside(robot, traj)
+
+
+def _start_inside(robot: Robot, traj: Trajectory) -> Trajectory:
+    """A line's start posture inside the joint ranges: IK from a seed inside them may converge to a
+    posture outside (a Piper's wrist); turns of 2 pi bring a joint back where they can (the same
+    pose), else ValueError, and the caller draws another path."""
+    lo, hi = sing.model_ranges(robot)
+    q0 = np.asarray(traj.q0, dtype=np.float64)
+    turns = np.where(q0 < lo, np.ceil((lo - q0) / (2 * np.pi)), np.where(q0 > hi, -np.ceil((q0 - hi) / (2 * np.pi)), 0))
+    q = q0 + 2 * np.pi * turns
+    if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+        raise ValueError("the line's start posture is outside the joint ranges")
+    return traj if not turns.any() else traj._replace(q0=jnp.asarray(q, dtype=traj.q0.dtype))
 
 
 def _kind_path(robot, limits, kind, family, rng, duration, fraction, dt, q=None, shift=0.0, passes=1):
