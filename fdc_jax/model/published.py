@@ -15,7 +15,8 @@ again, so that a model MuJoCo loads also loads here:
 - joints that hang off the end of the chain below the end effector's last joint and not on the
   path to the end effector (a gripper's fingers): locked where they are at qpos0 (the joints are
   removed, the finger bodies weld to the hand, their mass stays), with the tendons, equality
-  constraints and actuators that use them;
+  constraints and actuators that use them; likewise the joints of bodies in another tree of the
+  world than the arm's (a scene's free objects, a second arm), welded where they are at qpos0;
 - whatever MJX refuses and FDC does not use (`mjx_fit`): collisions switched off (contype,
   conaffinity 0; contact pairs and excludes removed), the integrator set to Euler, the solver to
   Newton, fluid forces and unsupported enable flags off, sensors, tendons, equality constraints
@@ -144,9 +145,23 @@ def chain_joints(m: mujoco.MjModel, site_body: int) -> tuple[list[int], list[int
     return chain, tool, other
 
 
+def _apart(m: mujoco.MjModel, joints: list[int], site_body: int) -> list[int]:
+    """The `joints` in another tree of the world than the arm's (a scene's free objects, a second arm):
+    nothing attaches them to the arm, so with contacts off they add nothing to its dynamics."""
+    def root(b: int) -> int:
+        while int(m.body_parentid[b]) != 0:
+            b = int(m.body_parentid[b])
+        return b
+    arm = root(site_body)
+    return [j for j in joints if root(int(m.jnt_bodyid[j])) != arm]
+
+
 def _remove_joints(spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list[int]) -> None:
     """Delete `joints` (ids of `m`) from `spec` with what refers to them; keyframes keep the rest."""
     names = {_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints}
+    # an unnamed joint (a scene object's <freejoint/>) is found by its body's name
+    on_bodies = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.jnt_bodyid[j])) or "" for j in joints
+                 if not mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)}
     keep_q = np.concatenate([np.arange(m.jnt_qposadr[j], m.jnt_qposadr[j] + _nq(m, j))
                              for j in range(m.njnt) if j not in joints] or [np.zeros(0, int)]).astype(int)
     keep_v = np.concatenate([np.arange(m.jnt_dofadr[j], m.jnt_dofadr[j] + _nv(m, j))
@@ -155,7 +170,7 @@ def _remove_joints(spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list[int]) ->
         key.qpos = np.asarray(m.key_qpos[k])[keep_q]
         key.qvel = np.asarray(m.key_qvel[k])[keep_v]
     for j in list(spec.joints):
-        if j.name in names:
+        if j.name in names or (not j.name and j.parent.name in on_bodies):
             spec.delete(j)
 
 
@@ -277,12 +292,18 @@ def compile_arm(spec: mujoco.MjSpec, site: str, where: str, lock_tool_joints: bo
         names = [_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in tool]
         raise ValueError(f"{where}: joints {names} hang below the chain to '{site}' (a tool's, e.g. a "
                          f"gripper's); fdc_jax needs a serial chain: lock them (lock_tool_joints=True)")
-    check_chain(m, chain, other, site, where)
-    if tool:
+    apart = _apart(m, other, int(m.site_bodyid[sid]))
+    check_chain(m, chain, [j for j in other if j not in apart], site, where)
+    if tool or apart:
         notes += mjx_fit(spec, m)  # before the joints go: their tendons, equalities and actuators go too
-        _remove_joints(spec, m, tool)
-        notes.append(f"locked the joints {[_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in tool]} below the "
-                     f"chain (a tool's, e.g. a gripper's) at qpos0")
+        _remove_joints(spec, m, tool + apart)
+        if tool:
+            notes.append(f"locked the joints {[_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in tool]} below the "
+                         f"chain (a tool's, e.g. a gripper's) at qpos0")
+        if apart:
+            bodies = sorted({_name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.jnt_bodyid[j])) for j in apart})
+            notes.append(f"welded the bodies {bodies}, not attached to the arm (a scene's objects or another "
+                         f"arm), where they are at qpos0")
         m = spec.compile()
     try:
         mjx.put_model(m)
