@@ -74,8 +74,9 @@ def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
     model = getattr(args, "model", None)
     robot = load_robot(model or NOMINAL_MODEL, site=args.site, dtype=dtype)
     if robot.nv < TASK_DIM:
-        raise ValueError(f"model {robot.path}: {robot.nv} hinge joints; a 6-D task (position and "
-                         f"orientation) needs at least 6")
+        locked = [n for n in robot.notes if n.startswith("locked the joints")]  # a site before the last joint
+        raise ValueError(f"model {robot.path}: {robot.nv} hinge joints move '{args.site}'; a 6-D task (position "
+                         f"and orientation) needs at least 6" + (f" ({locked[0]})" if locked else ""))
     arm = _arm_with_limits(args, robot, model, need_limits)
     from fdc_jax.model.home import home_choice
     said = [notes_line(robot.notes)] if robot.notes else []

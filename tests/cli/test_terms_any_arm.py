@@ -48,3 +48,11 @@ def test_terms_of_a_7_joint_arm_without_limits(tmp_path, run):
 def test_gains_of_a_7_joint_arm_without_limits_is_still_one_line(tmp_path, run):
     rc, out, err = run("gains", "--model", _arm7(tmp_path), "--no-check", "--no-refine")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--limits" in err, err
+
+
+def test_a_site_before_the_last_joints_names_the_joints_it_leaves(tmp_path, run):
+    """An end effector picked on the forearm leaves the wrist joints below it, locked as a tool's:
+    the one line says which, not only that the arm has too few joints."""
+    rc, out, err = run("terms", "--model", _arm7(tmp_path), "--site", "l3")
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "4 hinge joints move 'l3'" in err and "['j4', 'j5', 'j6']" in err, err
