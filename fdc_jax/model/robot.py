@@ -230,6 +230,9 @@ def _checked_load(path: str, site: str, lock_tool_joints: bool = True) -> ArmMod
         msg = " ".join(str(exc).split())
         if isinstance(exc, ValueError) and msg.startswith(f"model {path}"):
             raise ValueError(msg) from None
+        if "mass and inertia of moving bodies" in msg:  # MuJoCo names the body, not why it has none
+            msg += (" (a link without <inertial> in a URDF, or a body with neither <inertial> nor massive geoms: "
+                    "the dynamics need every moving link's mass and inertia)")
         raise ValueError(f"model {path} could not be loaded: {msg}") from None
 
 

@@ -60,3 +60,17 @@ def test_cli_bad_numbers_exit_2_one_line(tmp_path, monkeypatch, capsys):
     rc = cli.main(["terms", "--model", str(_arm(tmp_path, "cli_nan.xml", joint='damping="nan"'))])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "damping nan" in err, err
+
+
+def test_a_urdf_link_without_inertial_says_so(tmp_path):
+    """ROS-Industrial's xacro-expanded URDFs (the ABB IRB 2400) state no <inertial>: MuJoCo names
+    the body; the line says what is missing."""
+    path = tmp_path / "no_inertial.urdf"
+    joints = "".join(f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+                     f'<origin xyz="0 0 0.2"/><axis xyz="0 {i % 2} {1 - i % 2}"/>'
+                     f'<limit effort="0" lower="-3" upper="3" velocity="2"/></joint>' for i in range(6))
+    path.write_text(f'<robot name="r">{"".join(f"<link name={chr(34)}l{i}{chr(34)}/>" for i in range(7))}'
+                    f'{joints}</robot>')
+    with pytest.raises(ValueError) as exc:
+        load_robot(path, site="l6")
+    assert "'l1'" in str(exc.value) and "without <inertial>" in str(exc.value), str(exc.value)
