@@ -5,7 +5,8 @@ MuJoCo compiles a model with a NaN or an infinity in many fields (a joint's damp
 position, an inertia given as ``inf``) and with a negative armature, damping or friction loss; it
 only warns, on stdout and in a ``MUJOCO_LOG.TXT`` written to the working directory (or through
 Python's `warnings`). The dynamics FDC reads would then be NaN or indefinite (a negative armature
-makes M(q) indefinite, eq. (1)), and a rollout silently NaN. `check_numbers` refuses such a model
+makes M(q) indefinite, eq. (1)), and a rollout silently NaN; a joint range given upper first is
+taken as no range at all. `check_numbers` refuses such a model
 with one line naming the field and the joint or body; `mujoco_warnings` collects what MuJoCo says
 while a model is read and compiled, so that it can be reported in one note instead.
 """
@@ -57,6 +58,13 @@ def check_numbers(m: mujoco.MjModel, where: str) -> None:
             value = np.round(x[i], 6).tolist()
             raise ValueError(f"{where}: {kind} '{name or f'#{k}'}' has {field.split('_', 1)[1]} {value}; "
                              f"it must be {rule}")
+    rng = np.asarray(m.jnt_range, dtype=np.float64)
+    reversed_ = np.flatnonzero(rng[:, 0] > rng[:, 1]) if m.njnt else np.zeros(0, int)
+    if reversed_.size:  # MuJoCo's autolimits take such a joint as unlimited, silently
+        j = int(reversed_[0])
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+        raise ValueError(f"{where}: joint '{name}' has range {np.round(rng[j], 6).tolist()}, lower above upper; "
+                         f"give it as 'lower upper' (or no range for an unlimited joint)")
     g = np.asarray(m.opt.gravity)
     if not np.isfinite(g).all():
         raise ValueError(f"{where}: option gravity {g.tolist()} must be finite")

@@ -32,6 +32,7 @@ BAD = [
     ("friction_negative", dict(joint='frictionloss="-1"'), "joint 'j2' has frictionloss -1.0"),
     ("pos_nan", dict(body='pos="0 nan 0.2"'), "body 'l2' has pos"),
     ("mass_inf", dict(mass="inf"), "body 'l2' has mass inf"),
+    ("range_reversed", dict(joint='range="1.5 -1.5"'), "joint 'j2' has range [1.5, -1.5], lower above upper"),
 ]
 
 
@@ -44,7 +45,7 @@ def test_bad_numbers_are_refused_in_one_line(tmp_path, monkeypatch, capfd, name,
     with pytest.raises(ValueError) as exc:
         load_robot(path)
     msg = str(exc.value)
-    assert words in msg and "must be" in msg and "\n" not in msg, msg
+    assert words in msg and ("must be" in msg or "lower upper" in msg) and "\n" not in msg, msg
     out, err = capfd.readouterr()
     assert "NaN" not in out + err, out + err  # MuJoCo's warning is kept off the terminal
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
