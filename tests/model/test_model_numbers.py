@@ -8,6 +8,7 @@ import mujoco
 import pytest
 
 from fdc_jax import cli
+from fdc_jax.model.model_numbers import mujoco_warnings
 from fdc_jax.model.robot import load_robot
 
 _AXES = ("0 0 1", "0 1 0", "0 1 0", "0 0 1", "0 1 0", "0 0 1")
@@ -39,8 +40,9 @@ BAD = [
 @pytest.mark.parametrize("name, attrs, words", BAD, ids=[b[0] for b in BAD])
 def test_bad_numbers_are_refused_in_one_line(tmp_path, monkeypatch, capfd, name, attrs, words):
     path = _arm(tmp_path, f"{name}.xml", **attrs)
-    mujoco.MjModel.from_xml_path(str(path))  # MuJoCo takes it
     monkeypatch.chdir(tmp_path)
+    with mujoco_warnings():  # (quiet here: the check below is that load_robot keeps it quiet)
+        mujoco.MjModel.from_xml_path(str(path))  # MuJoCo takes it
     capfd.readouterr()
     with pytest.raises(ValueError) as exc:
         load_robot(path)
