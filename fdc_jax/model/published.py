@@ -19,8 +19,9 @@ again, so that a model MuJoCo loads also loads here:
   world than the arm's (a scene's free objects, a second arm), welded where they are at qpos0;
 - whatever MJX refuses and FDC does not use (`mjx_fit`): collisions switched off (contype,
   conaffinity 0; contact pairs and excludes removed), the integrator set to Euler, the solver to
-  Newton, fluid forces and unsupported enable flags off, sensors, tendons, equality constraints
-  and actuators removed. The actuators' torque limits are first copied to their joints'
+  Newton, fluid forces, bodies' gravity compensation (a passive force: FDC's torque carries g(q),
+  eq. (9)) and unsupported enable flags off, sensors, tendons, equality constraints and actuators
+  removed. The actuators' torque limits are first copied to their joints'
   ``actfrcrange`` (`fdc_jax.model.arm_limits` reads them back), keyframes lose their ``ctrl``.
 
 Each edit is listed, and `ArmModel.notes` says in one line what was dropped (the CLI prints it).
@@ -210,6 +211,12 @@ def mjx_fit(spec: mujoco.MjSpec, m: mujoco.MjModel) -> list[str]:
     if opt.density or opt.viscosity or np.any(opt.wind):
         notes.append("fluid forces")
         opt.density, opt.viscosity, opt.wind = 0.0, 0.0, np.zeros(3)
+    compensated = [b for b in spec.bodies if b.gravcomp]
+    for b in compensated:  # a passive force MuJoCo adds (qfrc_passive), which no term FDC reads includes
+        b.gravcomp = 0.0
+    if compensated:
+        notes.append(f"gravity compensation of {len(compensated)} bodies (FDC's torque, eq. (9), carries gravity "
+                     f"itself)")
     if opt.enableflags & ~_MJX_ENABLE:
         notes.append("enable flags")
         opt.enableflags = opt.enableflags & _MJX_ENABLE

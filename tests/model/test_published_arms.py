@@ -192,3 +192,19 @@ def _limits_file(folder):
     path = folder / "limits.json"
     path.write_text('{"qd_max_deg": 120, "qdd_max_deg": 600}')
     return path
+
+
+def test_gravity_compensation_is_dropped_with_a_note(tmp_path):
+    """Menagerie's Piper sets gravcomp on its links: MuJoCo adds it as a passive force, which no term FDC
+    reads includes (its torque carries g(q), eq. (9)); the model keeps the same terms without it."""
+    raw_xml = arm_xml().replace('<body name="link3"', '<body name="link3" gravcomp="1"', 1)
+    assert raw_xml != arm_xml()
+    path = tmp_path / "grav.xml"
+    path.write_text(raw_xml)
+    robot = load_robot(path)
+    assert "gravity compensation of 1 bodies" in notes_line(robot.notes)
+    assert not robot.mj_model().body_gravcomp.any()
+    raw = mujoco.MjModel.from_xml_path(str(path))
+    assert raw.body_gravcomp.any()
+    q, qd = _states(7)
+    assert_terms_close(mujoco_terms(robot.mj_model(), q, qd), mujoco_terms(raw, q, qd), _TOL_F64)
