@@ -12,7 +12,7 @@ import numpy as np
 from fdc_jax.cli.arm import load_arm, real_plant
 from fdc_jax.cli.gains import derives
 from fdc_jax.common.files import check_parent_writable
-from fdc_jax.control.config import mode
+from fdc_jax.control.config import Governor, mode
 from fdc_jax.control.gains import TASK_DIM
 from fdc_jax.sim.metrics import to_dict
 
@@ -95,7 +95,7 @@ def run_simulate(args) -> int:
             gains = recommended_gains(robot=nominal)  # the paper's gains: the Indy7 at eq. (24), the paper's setting
             gains_source = "the paper's gains (eqs. 23-25, f_cut = 300 N): the Indy7 at eq. (24), the paper's setting"
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
-        label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != "none" else "") + \
+        label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != Governor.NONE else "") + \
             (" (ours) with joint ranges and torque limits" if config.governor_range_torque else "") + \
             (" + NRIC" if args.nric else "")
     else:

@@ -84,13 +84,13 @@ CONSTRAINT_SATURATIONS = (Saturation.CONSTRAINT, Saturation.CONSTRAINT_SMOOTH)  
 
 def needs_limits(config: "ControllerConfig") -> bool:
     """Whether the step reads the limits of eq. (3): a constraint saturation or a governor."""
-    return config.saturation in CONSTRAINT_SATURATIONS or config.governor != "none"
+    return config.saturation in CONSTRAINT_SATURATIONS or config.governor != Governor.NONE
 
 
 def require_limits(config: "ControllerConfig", limits) -> None:
     """Raise (one line) if the step reads the limits of eq. (3) (`needs_limits`) and none were given."""
     if needs_limits(config) and limits is None:
-        what = f"governor '{config.governor}'" if config.governor != "none" else f"saturation '{config.saturation}'"
+        what = f"governor '{config.governor}'" if config.governor != Governor.NONE else f"saturation '{config.saturation}'"
         raise ValueError(f"{what} needs the limits of eq. (3): pass limits to fdc()")
 
 
@@ -154,7 +154,7 @@ class ControllerConfig:
         check_dt(self.dt)
         if not isinstance(self.governor_range_torque, bool):
             raise ValueError(f"governor_range_torque must be true or false, got {self.governor_range_torque!r}")
-        if self.governor_range_torque and self.governor == "none":
+        if self.governor_range_torque and self.governor == Governor.NONE:
             raise ValueError("governor_range_torque needs a governor (clip, scale, smooth or jerk)")
         if not self.sharpness >= 1:
             raise ValueError(f"sharpness must be >= 1, got {self.sharpness}")
@@ -166,12 +166,12 @@ class ControllerConfig:
             raise ValueError(f"jerk_time must be a finite number of seconds > 0, got {self.jerk_time}")
         if not (isinstance(self.margin, (int, float)) and 0 < self.margin <= 1):
             raise ValueError(f"margin must be in (0, 1], got {self.margin}")
-        if self.saturation in CONSTRAINT_SATURATIONS and self.impedance != "spd":
+        if self.saturation in CONSTRAINT_SATURATIONS and self.impedance != Impedance.SPD:
             raise ValueError(f"saturation '{self.saturation}' needs impedance 'spd' (eq. 12), got '{self.impedance}'")
         if self.f_cut_near is not None:
             if not (isinstance(self.f_cut_near, (int, float)) and 0 < self.f_cut_near <= 1):
                 raise ValueError(f"f_cut_near must be in (0, 1] (a fraction of f_cut), got {self.f_cut_near}")
-            if self.saturation == "none":
+            if self.saturation == Saturation.NONE:
                 raise ValueError("f_cut_near schedules f_cut, but saturation is 'none'")
         check_backend(self.backend)
         object.__setattr__(self, "backend", Backend(self.backend))

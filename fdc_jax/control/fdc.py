@@ -13,7 +13,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from fdc_jax.control.config import CONSTRAINT_SATURATIONS, ControllerConfig, require_limits
+from fdc_jax.control.config import (CONSTRAINT_SATURATIONS, ControllerConfig, DampingForm, Governor, Impedance,
+                                    Saturation, Start, require_limits)
 from fdc_jax.control.constraint import constraint_spring_scale, joint_limit_rows
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import TASK_DIM, Gains
@@ -89,9 +90,9 @@ def impedance_acceleration(nominal_terms: RobotTerms, gains: Gains, config: Cont
         qdd, scale = constrained_acceleration(nominal_terms, gains, config, qd, e, edot, b, f_cut, limits)
         return qdd, e, b, scale.s
     f_s, s = saturate_spring_force(Ke, e, f_cut, config.saturation, config.sharpness)
-    if config.impedance == "spd":
+    if config.impedance == Impedance.SPD:
         qdd, _ = stable_pd_acceleration(nominal_terms, qd, f_s, s * gains.K, gains.D, edot, b, config.dt,
-                                        tau0, implicit_damping=config.damping_form == "implicit")
+                                        tau0, implicit_damping=config.damping_form == DampingForm.IMPLICIT)
     else:
         qdd, _ = explicit_pd_acceleration(nominal_terms, qd, f_s, gains.D, edot, b, tau0)
     return qdd, e, b, applied_spring_scale(Ke, f_s, s, config.saturation)
@@ -108,11 +109,11 @@ def constrained_acceleration(nominal_terms: RobotTerms, gains: Gains, config: Co
     """
     require_limits(config, limits)
     q0, q1 = stable_pd_affine(nominal_terms, qd, gains.K, e, gains.D, edot, b, config.dt,
-                              config.damping_form == "implicit")
+                              config.damping_form == DampingForm.IMPLICIT)
     ke = so3.safe_norm(gains.K * e)
     s_cap = jnp.where(ke > f_cut, f_cut / jnp.where(ke > 0, ke, 1.0), 1.0)
     rows = joint_limit_rows(q0, q1, qd, limits.qd_max, limits.qdd_max, config.dt, config.margin)
-    scale = constraint_spring_scale(*rows, s_cap, smooth=config.saturation == "constraint_smooth",
+    scale = constraint_spring_scale(*rows, s_cap, smooth=config.saturation == Saturation.CONSTRAINT_SMOOTH,
                                     sharpness=config.sharpness)
     return q0 + scale.s * q1, scale
 
@@ -141,9 +142,9 @@ def fdc_step(nominal: Robot, real: Robot | None, gains: Gains, config: Controlle
     tn = robot_terms(nominal, state.q, state.qd, config.backend)
     qdd, e, b, sat = impedance_acceleration(tn, gains, config, state.qd, target, state.q, state.q_rest, limits)
     gov = jnp.zeros((), qdd.dtype)
-    if config.governor != "none":
+    if config.governor != Governor.NONE:
         asked = qdd
-        if config.governor == "jerk" and state.qdd_prev is None:
+        if config.governor == Governor.JERK and state.qdd_prev is None:
             raise ValueError("governor 'jerk' carries the last acceleration in the state: start from fdc(...).init(q0)")
         narrow = finish = None
         if config.governor_range_torque:  # ours: the joint ranges and torque limits too
@@ -197,9 +198,9 @@ def fdc(nominal: Robot, real: Robot | None, gains: Gains, config: ControllerConf
 
     def init(q0):
         state = init_state(q0)
-        if config.governor == "jerk":  # at rest: the acceleration before the first step is 0
+        if config.governor == Governor.JERK:  # at rest: the acceleration before the first step is 0
             state = state._replace(qdd_prev=jnp.zeros_like(state.qd))
-        if config.nric and config.start == "held":
+        if config.nric and config.start == Start.HELD:
             state = state._replace(integral=held_integral(nominal, real, q0, gains.Ka, gains.Ki, config.backend))
         return state
 

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fdc_jax.control.config import DT, IMPEDANCES, check_choice, check_dt
+from fdc_jax.control.config import DT, IMPEDANCES, Impedance, check_choice, check_dt
 
 NV = 6  # joints of the paper's Indy7 (the default arm)
 TASK_DIM = 6  # task space: 3 position, 3 orientation, whatever the arm
@@ -150,7 +150,7 @@ def make_gains(K, D=None, *, damping_ratio=None, b0=50.0, a=1 / 25, f_cut=F_CUT_
         r = float(_vec("damping_ratio", damping_ratio, None))
         D = r * dt * K
     D = _vec("D", D, TASK_DIM)
-    if impedance == "spd" and np.any(np.asarray(D) <= dt * np.asarray(K)):
+    if impedance == Impedance.SPD and np.any(np.asarray(D) <= dt * np.asarray(K)):
         raise ValueError(f"gain 'D' must exceed dt*K for the stable PD (D > {dt}*K), got D/(dt K) = "
                          f"{(np.asarray(D) / (dt * np.asarray(K))).round(3).tolist()}")
     return Gains(K=K, D=D, b0=_vec("b0", b0, None, allow_zero=True), a=_vec("a", a, None),

@@ -62,6 +62,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from fdc_jax.control.config import Governor
 from fdc_jax.model import so3
 
 
@@ -181,9 +182,9 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     Returns:
       (nv,) the acceleration the nominal plant integrates.
     """
-    if kind == "none":
+    if kind == Governor.NONE:
         return qdd
-    if kind == "jerk":
+    if kind == Governor.JERK:
         if qdd_prev is None or jerk_time is None:
             raise ValueError("governor 'jerk' needs the acceleration of the step before and jerk_time")
         lo, hi = jerk_box(qd, qdd_prev, qd_max, qdd_max, dt, margin, jerk_time)
@@ -194,12 +195,12 @@ def govern(qdd: jax.Array, qd: jax.Array, qd_max: jax.Array, qdd_max: jax.Array,
     lo, hi = acceleration_box(qd, qd_max, qdd_max, dt, margin)
     if narrow is not None:
         lo, hi = narrow(lo, hi)
-    if kind == "smooth":
+    if kind == Governor.SMOOTH:
         out = smooth_clip(qdd, lo, hi, margin * qdd_max / (2.0 * sharpness))
         return out if finish is None else finish(out, lo, hi)
-    if kind == "scale":
+    if kind == Governor.SCALE:
         qdd = acceleration_scale(qdd, qdd_max, margin) * qdd
-    elif kind != "clip":
+    elif kind != Governor.CLIP:
         raise ValueError(f"unknown governor '{kind}': expected one of none, clip, scale, smooth, jerk")
     out = jnp.clip(qdd, lo, hi)
     return out if finish is None else finish(out, lo, hi)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from fdc_jax.control.config import Saturation
 from fdc_jax.model import so3
 
 
@@ -56,16 +57,16 @@ def saturate_spring_force(Ke: jax.Array, e: jax.Array, f_cut: jax.Array, kind: s
         and f_cut/||Ke||, for gradient tuning; its gradient is non-zero everywhere; ||f|| < f_cut.
     """
     n = so3.safe_norm(Ke)
-    if kind == "none":
+    if kind == Saturation.NONE:
         return Ke, jnp.ones_like(n)
-    if kind == "paper":
+    if kind == Saturation.PAPER:
         dir_e = e / jnp.where(n > 0, so3.safe_norm(e), 1.0)
         return jnp.where(n < f_cut, Ke, f_cut * dir_e), jnp.ones_like(n)
-    if kind == "continuous":
+    if kind == Saturation.CONTINUOUS:
         s = jnp.minimum(1.0, f_cut / jnp.where(n > 0, n, 1.0))
         s = jnp.where(n > f_cut, s, 1.0)
         return s * Ke, s
-    if kind == "smooth":
+    if kind == Saturation.SMOOTH:
         r = n / f_cut
         s = jnp.exp(-jnp.log1p(r**sharpness) / sharpness)
         return s * Ke, s
@@ -78,7 +79,7 @@ def applied_spring_scale(Ke: jax.Array, f_spring: jax.Array, s: jax.Array, kind:
     Equal to the K scale `s` for "none", "continuous" and "smooth"; for "paper" (whose K scale is 1)
     it is f_cut / ||K e|| once saturated. This is what step logs report as `sat`.
     """
-    if kind != "paper":
+    if kind != Saturation.PAPER:
         return s
     n = so3.safe_norm(Ke)
     return jnp.where(n > 0, so3.safe_norm(f_spring) / jnp.where(n > 0, n, 1.0), 1.0)

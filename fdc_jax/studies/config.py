@@ -121,7 +121,7 @@ class Study:
         """The static controller configuration of this study."""
         fields = dict(dt=self.dt, backend=self.backend, nric=self.nric, margin=self.margin, jerk_time=self.jerk_time)
         fields |= {"saturation": self.saturation} if self.saturation is not None else {}
-        fields |= {"governor": self.governor} if self.governor != "none" else {}
+        fields |= {"governor": self.governor} if self.governor != Governor.NONE else {}
         return mode(self.mode, **{**fields, **overrides})
 
 

@@ -20,6 +20,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, TypeAdapter, ValidationError
 
 from fdc_jax.common.devices import host_device
+from fdc_jax.control.config import Impedance, Saturation
 from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import limits_beside, read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
@@ -172,7 +173,7 @@ class _Reader:
         self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}",
                   lo < 0 or lo == 0 and not zero)
         self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
-                  name == "damping_ratio" and self.controller.impedance == "spd" and lo <= 1)
+                  name == "damping_ratio" and self.controller.impedance == Impedance.SPD and lo <= 1)
         self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", v.points and kind != "grid")
         return Axis(name, lo, hi, v.scale, v.points)
 
@@ -194,7 +195,7 @@ class _Reader:
     def tune(self, study: Study) -> TuneSettings:
         s, cc = self.read(TuneSettings, self.data.get("tune"), "tune"), self.controller
         for when, key, msg in (
-                ("f_cut" in s.params and cc.saturation == "none", "params",
+                ("f_cut" in s.params and cc.saturation == Saturation.NONE, "params",
                  f"includes f_cut but mode '{study.mode}' has no spring-force saturation"),
                 ({"b0", "a"} & set(s.params) and not cc.joint_damping, "params",
                  f"includes b0/a but mode '{study.mode}' has no selective joint damping"),

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from fdc_jax.control.config import Saturation
 from fdc_jax.control.gains import Gains
 from fdc_jax.control.limits import Limits
 from fdc_jax.sim.rollout import simulate
@@ -202,7 +203,7 @@ def _judge(problem: TuneProblem, gains: dict[str, Gains], trajs, names, cfg: Tun
     (payload (n,) [kg]: the real plant's on each, or None)."""
     import pandas as pd
     control = cfg.study.controller()
-    if control.saturation == "smooth":
+    if control.saturation == Saturation.SMOOTH:
         control = control.replace(saturation="continuous")
     dtype = trajs.t.dtype
     lim = cfg.limits.limits()

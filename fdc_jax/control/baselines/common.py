@@ -101,7 +101,7 @@ def tracking_init(nominal: Robot, real: Robot | None, gains, config: BaselineCon
     """
     def init(q0):
         state = init_tracking_state(q0)
-        if real is not None and config.start == "held":
+        if real is not None and config.start == Start.HELD:
             state = state._replace(integral=held_integral(nominal, real, q0, gains.Ka, gains.Ki, config.backend))
         return state
     return init

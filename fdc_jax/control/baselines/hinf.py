@@ -19,6 +19,7 @@ import numpy as np
 
 from fdc_jax.control.baselines.common import (BaselineConfig, _Replace, no_reshaping, null_space_velocity,
                                               pseudo_inverse_solve, task_rates)
+from fdc_jax.control.config import Start
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.gains import NRIC_KA, NV, TASK_DIM, _vec, nric_defaults, pytree_dataclass
 from fdc_jax.control.nullspace import has_null_space
@@ -285,7 +286,7 @@ def hinf(nominal: Robot, real: Robot | None = None, gains: HinfGains | None = No
 
     def init(q0):
         state = init_hinf_state(q0)
-        if real is not None and config.start == "held":
+        if real is not None and config.start == Start.HELD:
             state = state._replace(integral=held_hinf_integral(nominal, real, gains, q0, config.backend))
         return state
 
