@@ -47,6 +47,7 @@ import numpy as np
 from fdc_jax.control.config import DT
 from fdc_jax.control.gains import Gains, make_gains
 from fdc_jax.control.limits import Limits
+from fdc_jax.model.home import joint_ranges
 from fdc_jax.model.robot import Robot
 from fdc_jax.model.terms import robot_terms
 
@@ -104,14 +105,6 @@ def _terms_at(robot: Robot, q: jax.Array):
 
 
 _terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
-
-
-def joint_ranges(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) joint ranges [rad] of the model; +-pi where a joint is unlimited."""
-    m = robot.mj_model()
-    lim = np.asarray(m.jnt_limited, dtype=bool)[: robot.nv]
-    lo, hi = np.asarray(m.jnt_range[: robot.nv, 0]), np.asarray(m.jnt_range[: robot.nv, 1])
-    return np.where(lim, lo, -np.pi), np.where(lim, hi, np.pi)
 
 
 def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,

@@ -37,6 +37,11 @@ def _ranges(m: mujoco.MjModel, nv: int) -> tuple[np.ndarray, np.ndarray]:
     return np.where(lim, m.jnt_range[:nv, 0], -np.pi), np.where(lim, m.jnt_range[:nv, 1], np.pi)
 
 
+def joint_ranges(robot) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) joint ranges [rad] of the model; +-pi where a joint is unlimited."""
+    return _ranges(robot.mj_model(), robot.nv)
+
+
 def _sigma_min(m: mujoco.MjModel, site: int, Q: np.ndarray) -> np.ndarray:
     d = mujoco.MjData(m)
     jac = np.zeros((6, m.nv))

@@ -106,21 +106,28 @@ def fit(data, names):
     return (float(loss.max(0)[i]), *map(float, c[i]))
 
 
+def _refined(robot, gains, limits, config):
+    """(the pick's gains, `refine`'s record or None, its wall time [s]): `gains` refined on the arm's own
+    paths (`sizing_refine`, seed `REFINE_SEED`, never this module's 0); the gains themselves where no set
+    was feasible."""
+    import time
+
+    from fdc_jax.studies.sizing_check import scaled_gains
+    from fdc_jax.studies.sizing_refine import REFINE_SEED, refine
+    assert REFINE_SEED != 0, "the refinement must not draw the judging paths"
+    t0 = time.perf_counter()
+    r = refine(robot, gains, limits, config)
+    return (gains if r is None else scaled_gains(gains, r["factors"])), r, time.perf_counter() - t0
+
+
 def refine_rows(name, consts, fold, grid_npz):
     """The rule with `consts` for arm `name`, refined on the arm's own paths (`sizing_refine`, seed
     `REFINE_SEED`, never this module's 0) and judged on this module's paths against the grid's best."""
-    import time
-
-    from fdc_jax.studies.sizing_refine import REFINE_SEED, refine
-    assert REFINE_SEED != 0, "the refinement must not draw the judging paths"
     (robot, lim), rows = arm(name), []
     trajs, _ = paths(robot)
     for sc in SCALES:
         g = sizing.sized_gains(sizing.arm_sizing(robot, lim.scaled(sc)), consts)
-        t0 = time.perf_counter()
-        r = refine(robot, g, lim.scaled(sc), CONFIG)
-        wall = time.perf_counter() - t0
-        picked = g if r is None else g.replace(**{k: getattr(g, k) * r["factors"][k] for k in FIELDS})
+        picked, r, wall = _refined(robot, g, lim.scaled(sc), CONFIG)
         gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), [g, picked], pad=2)
         best = float(np.min(grid_npz[f"gm_{sc}"]))
         rows.append({"arm": name, "scale": sc, "fold": fold, "rule_ratio": float(gm[0]) / best,
@@ -136,22 +143,14 @@ def heldout_rows(name, grid_npz):
     """On arm `name` (held out of the fit), per limit scale: the Indy7's constants, the rule's gains and their
     refinement as `fdc-jax gains` makes them (`recommendation`, `refine` at seed `REFINE_SEED`, never this
     module's 0), judged on this module's paths against the grid's best (`grid_npz`, the same paths)."""
-    import time
-
     from fdc_jax.control.gains import paper
     from fdc_jax.studies.recommended import recommendation
-    from fdc_jax.studies.sizing_refine import REFINE_SEED, refine
-    assert REFINE_SEED != 0, "the refinement must not draw the judging paths"
     (robot, lim), rows = arm(name), []
     trajs, _ = paths(robot)
     for sc in SCALES:
         rec = recommendation(lim.scaled(sc), robot)
         assert rec.config == CONFIG, "the judge must run the controller `fdc-jax gains` recommends"
-        t0 = time.perf_counter()
-        r = refine(robot, rec.gains, rec.limits, rec.config)
-        wall = time.perf_counter() - t0
-        picked = rec.gains if r is None else rec.gains.replace(**{k: getattr(rec.gains, k) * r["factors"][k]
-                                                                 for k in FIELDS})
+        picked, r, wall = _refined(robot, rec.gains, rec.limits, rec.config)
         sets = {"indy7_constants": paper(nv=robot.nv), "rule": rec.gains, "refined": picked}
         gm, err, peak, div = judge(robot, trajs, lim.scaled(sc), list(sets.values()), pad=len(sets))
         best = float(np.min(grid_npz[f"gm_{sc}"]))

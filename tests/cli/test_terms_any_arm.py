@@ -4,10 +4,6 @@ which judge by the limits, still refuse it with one line."""
 
 from __future__ import annotations
 
-import pytest
-
-from fdc_jax import cli
-
 _AXES = ("0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1")
 
 
@@ -22,37 +18,21 @@ def _arm7(folder):
     return path
 
 
-@pytest.fixture
-def run(monkeypatch, capsys):
-    """`cli.main(argv)` in this process -> (exit code, stdout, stderr)."""
-    monkeypatch.setattr(cli, "_setup_jax", lambda dtype: None)
-
-    def call(*argv):
-        capsys.readouterr()
-        try:
-            rc = cli.main([str(a) for a in argv])
-        except SystemExit as exc:
-            rc = exc.code
-        out, err = capsys.readouterr()
-        return rc, out, err
-    return call
-
-
-def test_terms_of_a_7_joint_arm_without_limits(tmp_path, run):
-    rc, out, err = run("terms", "--model", _arm7(tmp_path))
+def test_terms_of_a_7_joint_arm_without_limits(tmp_path, main_out):
+    rc, out, err = main_out("terms", "--model", _arm7(tmp_path))
     assert rc == 0, err
     assert "7 hinge joints" in out and "limits none given" in out, out
     assert "w = sqrt(det J J^T)" in out
 
 
-def test_gains_of_a_7_joint_arm_without_limits_is_still_one_line(tmp_path, run):
-    rc, out, err = run("gains", "--model", _arm7(tmp_path), "--no-check", "--no-refine")
+def test_gains_of_a_7_joint_arm_without_limits_is_still_one_line(tmp_path, main_out):
+    rc, out, err = main_out("gains", "--model", _arm7(tmp_path), "--no-check", "--no-refine")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--limits" in err, err
 
 
-def test_a_site_before_the_last_joints_names_the_joints_it_leaves(tmp_path, run):
+def test_a_site_before_the_last_joints_names_the_joints_it_leaves(tmp_path, main_out):
     """An end effector picked on the forearm leaves the wrist joints below it, locked as a tool's:
     the one line says which, not only that the arm has too few joints."""
-    rc, out, err = run("terms", "--model", _arm7(tmp_path), "--site", "l3")
+    rc, out, err = main_out("terms", "--model", _arm7(tmp_path), "--site", "l3")
     assert rc == 2 and len(err.strip().splitlines()) == 1, err
     assert "4 hinge joints move 'l3'" in err and "['j4', 'j5', 'j6']" in err, err
