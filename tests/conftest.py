@@ -33,8 +33,11 @@ jax.config.update("jax_enable_x64", True)
 os.environ["FDC_JAX_CACHE_DIR"] = os.environ.get("FDC_JAX_CACHE_DIR") or str(default_cache_dir())
 # The refinements `fdc-jax gains` and `simulate` cache (fdc_jax.cli.gains): one folder per test process,
 # never the user's, so that a test computes what it checks (child processes inherit it)
+import atexit  # noqa: E402
+import shutil  # noqa: E402
 import tempfile  # noqa: E402
 os.environ["FDC_JAX_GAINS_CACHE"] = tempfile.mkdtemp(prefix="fdc_jax_gains_")
+atexit.register(shutil.rmtree, os.environ["FDC_JAX_GAINS_CACHE"], ignore_errors=True)  # leaves no folder behind
 jax.config.update("jax_compilation_cache_dir", os.environ["FDC_JAX_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)

@@ -1,8 +1,9 @@
 """The `fdc-jax` command on bad input: exit code 2, one line on stderr naming the problem, no traceback.
 
-A representative case of each kind of bad input runs the command as a subprocess (each pays for a
-JAX import, ~3 s; all of them fail before any rollout is compiled), the rest call `cli.main` in
-this process. One subprocess runs a whole simulation towards a target 2 m outside the workspace.
+The first case of each kind of bad input, and one of each command, runs the command as a subprocess
+(what only a process shows: its stderr from import to exit, MuJoCo's own output, the exit code; each
+pays for a JAX import, ~3 s; all of them fail before any rollout is compiled); the rest call
+`cli.main` in this process. One subprocess runs a whole simulation towards a target 2 m outside the workspace.
 """
 
 from __future__ import annotations
@@ -104,86 +105,104 @@ def _usage_error(proc: subprocess.CompletedProcess, *words: str) -> str:
 
 
 # ------------------------------------------------------------------------------------------------
-# Subprocess: one case of each kind
+# Each kind of bad input: its first case as a subprocess, the others in process
 # ------------------------------------------------------------------------------------------------
 
-SUBPROCESS_GAINS = {  # name: (fields replaced, words the message must contain)
-    "wrong_shape": ({"K": [1e6] * 5}, ("gain 'K'", "shape")),
+def _cli(files: Path, main, monkeypatch, subprocess_: bool, *args) -> tuple[int, str]:
+    """`fdc-jax ARGS` run in `files`: as a subprocess, or `cli.main` in this process -> (exit code, stderr)."""
+    if subprocess_:
+        proc = _run(files, *args)
+        return proc.returncode, proc.stderr
+    monkeypatch.chdir(files)
+    return main(*args)
+
+
+def _first_in_a_subprocess(cases) -> list:
+    """pytest params (case, subprocess_): the first case of a kind runs as a subprocess, the others in process."""
+    return [pytest.param(c, i == 0, id=f"{c}-{'subprocess' if i == 0 else 'in_process'}") for i, c in enumerate(cases)]
+
+
+GAINS_FILES = {  # name: (fields replaced, words the message must contain)
     "nan": ({"f_cut": math.nan}, ("gain 'f_cut'", "finite")),
+    "wrong_shape": ({"K": [1e6] * 5}, ("gain 'K'", "shape")),
     "d_below_dt_k": ({"D": [1.0] * 6}, ("gain 'D'", "dt*K")),
 }
 
 
-@pytest.mark.parametrize("case", list(SUBPROCESS_GAINS))
-def test_bad_gains_file(files, case):
-    fields, words = SUBPROCESS_GAINS[case]
-    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--gains", _gains(files, case, **fields))
-    _usage_error(proc, "fdc-jax simulate: error:", *words)
+@pytest.mark.parametrize("case, subprocess_", _first_in_a_subprocess(GAINS_FILES))
+def test_bad_gains_file(files, main, monkeypatch, case, subprocess_):
+    fields, words = GAINS_FILES[case]
+    path = _gains(files, case, **fields)
+    _one_line(*_cli(files, main, monkeypatch, subprocess_, "simulate", "--trajectory", "hold.npz", "--gains", path),
+              "fdc-jax simulate: error:", *words)
 
 
-SUBPROCESS_TRAJECTORIES = {  # name: (edit of a valid file, words the message must contain)
+TRAJECTORY_FILES = {  # name: (edit of a valid file, words the message must contain)
     "missing_key": (lambda f: {k: v for k, v in f.items() if k != "p"}, ("missing key 'p'",)),
     "time_not_increasing": (lambda f: {**f, "t": f["t"][::-1]}, ("not strictly increasing",)),
     "time_step_1ms": (lambda f: {**f, "t": 2 * f["t"]}, ("time step 0.001", "dt = 0.0005")),
 }
 
 
-@pytest.mark.parametrize("case", list(SUBPROCESS_TRAJECTORIES))
-def test_bad_trajectory_file(files, case):
-    edit, words = SUBPROCESS_TRAJECTORIES[case]
+@pytest.mark.parametrize("case, subprocess_", _first_in_a_subprocess(TRAJECTORY_FILES))
+def test_bad_trajectory_file(files, main, monkeypatch, case, subprocess_):
+    edit, words = TRAJECTORY_FILES[case]
     path = _trajectory(files, case, edit)
-    _usage_error(_run(files, "simulate", "--trajectory", path.name), f"load_npz {path.name}", *words)
+    _one_line(*_cli(files, main, monkeypatch, subprocess_, "simulate", "--trajectory", path.name),
+              f"load_npz {path.name}", *words)
 
 
-def test_missing_trajectory_file(files):
-    _usage_error(_run(files, "simulate", "--trajectory", "absent.npz"), "absent.npz", "file not found")
+def test_missing_trajectory_file(files, main, monkeypatch):
+    _one_line(*_cli(files, main, monkeypatch, False, "simulate", "--trajectory", "absent.npz"), "absent.npz",
+              "file not found")
 
 
-def test_unknown_mode(files):
-    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--mode", "PD")
-    _usage_error(proc, "unknown mode 'PD'", "JD+CFS")
-
-
-def test_unknown_controller(files):
-    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--controller", "pid")
-    _usage_error(proc, "--controller", "'pid'")
-
-
-@pytest.mark.parametrize("model, text, words", [
-    ("absent.xml", None, ("model file not found", "absent.xml")),
-    ("malformed.xml", _TWO_LINKS.replace("</worldbody>", ""), ("malformed.xml", "could not be loaded")),
+@pytest.mark.parametrize("option, value, words, subprocess_", [
+    ("--mode", "PD", ("unknown mode 'PD'", "JD+CFS"), True),
+    ("--controller", "pid", ("--controller", "'pid'"), False),
 ])
-def test_bad_model_file(files, model, text, words):
+def test_unknown_choice(files, main, monkeypatch, option, value, words, subprocess_):
+    _one_line(*_cli(files, main, monkeypatch, subprocess_, "simulate", "--trajectory", "hold.npz", option, value),
+              *words)
+
+
+@pytest.mark.parametrize("model, text, words, subprocess_", [
+    ("malformed.xml", _TWO_LINKS.replace("</worldbody>", ""), ("malformed.xml", "could not be loaded"), True),
+    ("absent.xml", None, ("model file not found", "absent.xml"), False),
+])
+def test_bad_model_file(files, main, monkeypatch, model, text, words, subprocess_):
     if text is not None:
         (files / model).write_text(text)
-    _usage_error(_run(files, "simulate", "--trajectory", "hold.npz", "--model", model), *words)
+    _one_line(*_cli(files, main, monkeypatch, subprocess_, "simulate", "--trajectory", "hold.npz", "--model", model),
+              *words)
 
 
-def test_unwritable_simulate_output(files):
-    proc = _run(files, "simulate", "--trajectory", "hold.npz", "--out", "blocker/metrics.json")
-    _usage_error(proc, "--out", "blocker")
+def test_unwritable_simulate_output(files, main, monkeypatch):
+    _one_line(*_cli(files, main, monkeypatch, False, "simulate", "--trajectory", "hold.npz", "--out",
+                    "blocker/metrics.json"), "--out", "blocker")
 
 
-def test_unwritable_sweep_output(files):
+def test_unwritable_sweep_output(files, main, monkeypatch):
     """Checked before the trajectories are built or anything is compiled."""
-    proc = _run(files, "sweep", "sweep.toml", "--out", "blocker/out", "--no-progress")
-    _usage_error(proc, "fdc-jax sweep: error:", "blocker", "not writable")
+    _one_line(*_cli(files, main, monkeypatch, False, "sweep", "sweep.toml", "--out", "blocker/out", "--no-progress"),
+              "fdc-jax sweep: error:", "blocker", "not writable")
 
 
-SUBPROCESS_CONFIGS = {  # name: (TOML text replacing part of sweep.toml, key named in the message)
+SWEEP_CONFIGS = {  # name: (TOML text replacing part of sweep.toml, key named in the message)
     "unknown_key": (("[study]\n", "[study]\nspeed = 2\n"), "study.speed"),
     "wrong_type": (("duration = 0.1", 'duration = "short"'), "study.duration"),
     "empty_range": (("range = [20.0, 200.0]", "range = []"), "vary.f_cut.range"),
 }
 
 
-@pytest.mark.parametrize("case", list(SUBPROCESS_CONFIGS))
-def test_bad_sweep_config(files, case):
-    (old, new), key = SUBPROCESS_CONFIGS[case]
+@pytest.mark.parametrize("case, subprocess_", _first_in_a_subprocess(SWEEP_CONFIGS))
+def test_bad_sweep_config(files, main, monkeypatch, case, subprocess_):
+    (old, new), key = SWEEP_CONFIGS[case]
     text = (files / "sweep.toml").read_text()
     assert old in text
     (files / f"{case}.toml").write_text(text.replace(old, new))
-    _usage_error(_run(files, "sweep", f"{case}.toml", "--out", f"out_{case}"), f"{case}.toml", f"key '{key}'")
+    _one_line(*_cli(files, main, monkeypatch, subprocess_, "sweep", f"{case}.toml", "--out", f"out_{case}"),
+              f"{case}.toml", f"key '{key}'")
     assert not (files / f"out_{case}").exists()  # nothing written for a config that does not parse
 
 
@@ -215,7 +234,7 @@ def test_target_outside_the_workspace_runs_to_the_end(files):
 
 
 # ------------------------------------------------------------------------------------------------
-# In process: the other cases
+# In process: the other kinds
 # ------------------------------------------------------------------------------------------------
 
 IN_PROCESS_GAINS = {
