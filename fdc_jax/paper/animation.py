@@ -3,8 +3,9 @@
 `animate_rollout` draws, for every frame, the links as segments between the body origins (forward
 kinematics of every body at the logged joint angles), the target path, the end-effector trace so
 far, and beside it the singularity measure of eq. (17) and the peak |qdot_i| / qdot_max_i and
-|qddot_i| / qddot_max_i over the joints against the limit 1 (eq. 3). It uses matplotlib's animation
-writers on an Agg canvas (no display): a .gif through Pillow, an .mp4 through ffmpeg if installed.
+|qddot_i| / qddot_max_i over the joints against the limit 1 (eq. 3). It draws on an Agg canvas (no display):
+the still parts once, then each frame only the moving artists over them (blitting); a .gif is written
+through Pillow, an .mp4 through ffmpeg if installed.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from fdc_jax.model.robot import Robot
 
 FRAMES = 120  # frames drawn at most (the log is subsampled evenly)
 FPS = 20
+DPI = 80  # [dots per inch] of the frames (10 x 5 in: 800 x 400 pixels)
 FORMATS = (".gif", ".mp4")
 
 
@@ -80,7 +82,7 @@ def animate_rollout(robot: Robot, traj: Trajectory, log, limits: Limits, path, t
     target = np.asarray(traj.p, np.float64)
     parent = robot.body_parent
 
-    fig = Figure(figsize=(10.0, 5.0))
+    fig = Figure(figsize=(10.0, 5.0), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax_m, ax_r = fig.add_subplot(2, 2, 2), fig.add_subplot(2, 2, 4)
@@ -119,8 +121,50 @@ def animate_rollout(robot: Robot, traj: Trajectory, log, limits: Limits, path, t
         return [*links, trace, *cursors]
 
     fig.tight_layout()
-    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    suffix = Path(path).suffix.lower()
-    writer = animation.PillowWriter(fps=FPS) if suffix == ".gif" else animation.FFMpegWriter(fps=FPS)
-    anim.save(os.fspath(path), writer=writer, dpi=80)
+    dynamic = [*links, trace, *cursors]
+    frames_rgba = _blitted_frames(fig, dynamic, draw, len(idx))
+    if Path(path).suffix.lower() == ".gif":
+        _write_gif(path, frames_rgba)
+    else:
+        _write_mp4(path, frames_rgba)
     return os.fspath(path)
+
+
+def _blitted_frames(fig: Figure, dynamic: list, update, n: int):
+    """RGBA arrays of the n frames: the figure without `dynamic` drawn once, then per frame that
+    background restored and only the `dynamic` artists (after `update(k)`) drawn over it."""
+    for a in dynamic:
+        a.set_animated(True)  # left out of the background
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for k in range(n):
+        canvas.restore_region(background)
+        update(k)
+        for a in dynamic:
+            a.axes.draw_artist(a)
+        yield np.asarray(canvas.buffer_rgba()).copy()
+
+
+def _write_gif(path, frames) -> None:
+    from PIL import Image
+    images = [Image.fromarray(f[..., :3]).convert("P", palette=Image.Palette.ADAPTIVE) for f in frames]
+    images[0].save(os.fspath(path), save_all=True, append_images=images[1:], duration=round(1000 / FPS), loop=0)
+
+
+def _write_mp4(path, frames) -> None:
+    """Raw RGBA frames piped to ffmpeg (H.264, yuv420p: what players read)."""
+    import subprocess
+    import matplotlib
+    proc = None
+    for f in frames:
+        if proc is None:
+            h, w = f.shape[:2]
+            cmd = [matplotlib.rcParams["animation.ffmpeg_path"], "-y", "-loglevel", "error", "-f", "rawvideo",
+                   "-pix_fmt", "rgba", "-s", f"{w}x{h}", "-r", str(FPS), "-i", "-",
+                   "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-vcodec", "libx264", "-pix_fmt", "yuv420p", os.fspath(path)]
+            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        proc.stdin.write(f.tobytes())
+    _, err = proc.communicate()
+    if proc.returncode != 0:
+        raise ValueError(f"--animate {path}: ffmpeg failed: {err.decode(errors='replace').strip()[-300:]}")

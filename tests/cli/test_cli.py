@@ -448,6 +448,10 @@ def test_animation_is_written_headless(files, main):
     from PIL import Image
     with Image.open(out) as im:
         assert im.format == "GIF" and im.n_frames > 10
+        first = np.asarray(im.convert("RGB"))
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB"))
+    assert first.shape == last.shape and (first != last).any(axis=-1).mean() > 1e-3  # the cursors moved
     rc, err = main("simulate", "--trajectory", files / "hold.npz", "--animate", files / "hold.avi")
     _one_line(rc, err, "--animate", ".gif or .mp4")
     assert not (files / "hold.avi").exists()
