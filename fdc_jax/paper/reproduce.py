@@ -19,6 +19,7 @@ Writes PNG figures and `summary.json`:
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
@@ -59,27 +60,40 @@ def _row(m, i=None) -> dict:
     return {k: d[k] for k in SUMMARY_KEYS} | {"qd_ratio": d["qd_ratio"], "qdd_ratio": d["qdd_ratio"]}
 
 
+# Module-level programs with the arms, gains and paths as arguments: a case that repeats another's
+# config and shapes (the FDC and peer runs of the singular paths and of the crossings) reuses its trace.
+@functools.partial(jax.jit, static_argnames=("config", "decimation"))
+def _fdc_over_gains(nominal, gains, traj, config, limits, real, decimation):
+    return jax.vmap(lambda g: simulate(nominal, g, traj, config, limits, real=real, decimation=decimation))(gains)
+
+
+@functools.partial(jax.jit, static_argnames=("config", "decimation"))
+def _fdc_over_trajs(nominal, gains, trajs, config, limits, real, decimation):
+    return jax.vmap(lambda tr: simulate(nominal, gains, tr, config, limits, real=real, decimation=decimation))(trajs)
+
+
+@functools.partial(jax.jit, static_argnames=("name", "config", "decimation"))
+def _baseline_over_trajs(name, nominal, gains, trajs, limits, real, config, decimation):
+    return jax.vmap(lambda tr: simulate_baseline(name, nominal, gains, tr, limits, real=real, config=config,
+                                                 decimation=decimation))(trajs)
+
+
 def _run_fdc(nominal, gains_list, traj, config, limits, real=None, decimation=1):
     """Vmapped FDC over a list of gain sets on one trajectory; (metrics, logs) batched."""
-    fn = jax.jit(jax.vmap(lambda g: simulate(nominal, g, traj, config, limits, real=real,
-                                             decimation=decimation)))
-    return jax.device_get(fn(_stack(gains_list)))
+    return jax.device_get(_fdc_over_gains(nominal, _stack(gains_list), traj, config, limits, real, decimation))
 
 
 def _run_fdc_trajs(nominal, gains, trajs, config, limits, real=None, decimation=1):
     """Vmapped FDC over stacked equal-length trajectories."""
-    fn = jax.jit(jax.vmap(lambda tr: simulate(nominal, gains, tr, config, limits, real=real,
-                                              decimation=decimation)))
-    return jax.device_get(fn(trajectories.stack(trajs)))
+    return jax.device_get(_fdc_over_trajs(nominal, gains, trajectories.stack(trajs), config, limits, real, decimation))
 
 
 def _run_baseline_trajs(name, nominal, trajs, limits, real, decimation=1):
     """Vmapped peer over stacked trajectories; on the real plant it starts held, like FDC here."""
     gains = baselines.default_gains(name, plant="real" if real is not None else "nominal")
     config = baselines.default_config(name, start="held")
-    fn = jax.jit(jax.vmap(lambda tr: simulate_baseline(name, nominal, gains, tr, limits, real=real, config=config,
-                                                       decimation=decimation)))
-    return jax.device_get(fn(trajectories.stack(trajs)))
+    return jax.device_get(_baseline_over_trajs(name, nominal, gains, trajectories.stack(trajs), limits, real, config,
+                                               decimation))
 
 
 def _run_peers(cases: dict, group: str, nominal, gains, paths: dict, limits, real, fdc_modes) -> None:
