@@ -437,10 +437,17 @@ def test_gains_json_round_trip(tmp_path):
         gains_from_json(text.replace('"a": 0.04', '"a": -1.0'))
 
 
-def test_run_tune_writes_gains_history_and_holdout(tmp_path):
-    out = tmp_path / "tune"
-    path = run_tune(TUNE, out, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
-    tuned = gains_from_json(path)
+@pytest.fixture(scope="module")
+def tuned_dir(tmp_path_factory):
+    """One `run_tune` of the tiny problem (two steps, one held-out path), shared by the tests of its files."""
+    out = tmp_path_factory.mktemp("tune")
+    run_tune(TUNE, out, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    return out
+
+
+def test_run_tune_writes_gains_history_and_holdout(tuned_dir):
+    out = tuned_dir
+    tuned = gains_from_json(out / "gains.json")
     hist = pd.read_csv(out / "history.csv")
     assert len(hist) == 2 and np.isfinite(hist[["loss", "grad_log_f_cut", "grad_log_b0"]]).all().all()
     assert hist["f_cut"][0] == pytest.approx(60.0) and float(tuned.f_cut) != pytest.approx(60.0)
@@ -490,12 +497,11 @@ def test_run_tune_judges_each_step_on_the_next_steps_paths(tmp_path, monkeypatch
         cfg.train, train, cfg.study, np.float64)[1])) for epoch in data_order(cfg, 3, 1) for idx in epoch]
 
 
-def test_run_tune_reruns_are_bit_identical(tmp_path):
+def test_run_tune_reruns_are_bit_identical(tuned_dir, tmp_path):
     """The same config, paths and seed twice: the same gains file, history and held-out rows, bit for bit
     (timing columns aside)."""
-    for name in ("a", "b"):
-        run_tune(TUNE, tmp_path / name, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
-    a, b = tmp_path / "a", tmp_path / "b"
+    run_tune(TUNE, tmp_path, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    a, b = tuned_dir, tmp_path
     assert (a / "gains.json").read_text() == (b / "gains.json").read_text()
     for name in ("history.csv", "holdout.csv"):
         x, y = pd.read_csv(a / name), pd.read_csv(b / name)

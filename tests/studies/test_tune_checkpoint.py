@@ -92,11 +92,11 @@ def _tune(child: Path, cfg: Path, out: Path, *extra, kill_at: int = 0, how: str 
 def test_killed_and_resumed_equals_uninterrupted(tmp_path):
     """SIGKILL just after the first save, then SIGKILL halfway through writing the second save of the
     resumed run (the old checkpoint stays whole), then resume to the end: the files of an
-    uninterrupted run, bit for bit."""
+    uninterrupted run (in this process, from the same file), bit for bit."""
     cfg, child = tmp_path / "resume.toml", _child(tmp_path)
     cfg.write_text(CONFIG)
     ref = tmp_path / "ref"
-    assert _tune(child, cfg, ref) == 0
+    run_tune(cfg, ref, progress=False)
     out = tmp_path / "killed"
     assert _tune(child, cfg, out, kill_at=1) == -signal.SIGKILL
     assert checkpoint_step(out / CHECKPOINT) == 1
