@@ -1,9 +1,7 @@
 """Study configurations: the schema of a TOML study file, as frozen dataclasses.
 
-A sweep file has `[design]` and `[vary.<gain>]` tables; a tuning file has `[tune]`, `[train]` and
-`[holdout]`. Both share `[study]`, `[base]` (the gains not varied; `control.gains.paper()` by default)
-and `[limits]` (eq. (3); eq. (24) by default). Each field is declared once, with its type, unit and
-bounds; `config_reader` validates a file against these annotations with pydantic, before any tracing.
+A sweep has [design] and [vary.<gain>], a tuning study [tune], [train] and [holdout]; both [study], [base], [limits].
+Each field is declared once with its type, unit and bounds, which `config_reader` checks with pydantic.
 """
 
 from __future__ import annotations
@@ -43,8 +41,7 @@ def _unique(what: str) -> AfterValidator:
 
 
 def _path(p, info: ValidationInfo, exists: bool = False):
-    """A file path (of a file that exists, if `exists`); a relative one resolved against the config's
-    folder (the validation context)."""
+    """A file path (of a file that exists, if `exists`), a relative one resolved against the config's folder."""
     if not isinstance(p, str):
         return p  # then refused as not a string
     if "\x00" in p or not p:
@@ -58,10 +55,10 @@ def _path(p, info: ValidationInfo, exists: bool = False):
 
 
 def _per_joint(n: int | None = None):
-    """A validator: one number broadcast to n entries, a list of numbers checked to have n (n None: the
-    context's nv, the arm's joints)."""
+    """A validator: one number broadcast to n entries, a list of numbers checked to have n (None: the arm's nv)."""
     def check(v, info: ValidationInfo):
-        size, number = n or info.context["nv"], lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        size = n or info.context["nv"]
+        number = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)  # noqa: E731
         if isinstance(v, list) and all(map(number, v)) and len(v) != size:
             fail(f"must have {size} entries, got {len(v)}")
         return [v] * size if number(v) else v
@@ -92,6 +89,7 @@ JointLimits = Annotated[tuple[Positive, ...], _per_joint()]  # (nv,), or one num
 JointGains = Annotated[tuple[NonNegative, ...], _per_joint()]  # (nv,), or one number
 Payload = Annotated[tuple[NonNegative, ...], rule(lambda v: len(v) == 2 and v[0] <= v[1],
                                                   "must be [lo, hi] with 0 <= lo <= hi [kg], got {}")]
+ReadFromModel = Annotated[Int, BeforeValidator(lambda v: fail("is read from the nominal model, not given"))]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,8 +111,7 @@ class Study:
     nominal_model: File | None = None  # MJCF or URDF path; None: models/indy7.xml
     real_model: File | None = None  # None: models/indy7_real.xml for the Indy7, else derived (model.real_plant)
     site: Text = "tcp"  # end effector: a site, or a body / URDF link of the nominal (and real) model
-    nv: Annotated[Int, BeforeValidator(lambda v: fail("is read from the nominal model, not given"))] = 6  # joints
-    # of the nominal model (read from it; sizes [limits] and [base] Ka, Kp, Ki)
+    nv: ReadFromModel = 6  # joints of the nominal model (they size [limits] and [base] Ka, Kp, Ki)
     _later = ("governor", "margin", "jerk_time")  # hashed only when not at their defaults (`_Hashed`)
 
     def controller(self, **overrides) -> ControllerConfig:
@@ -261,12 +258,13 @@ class _Hashed:
     left out of the hash at their defaults, so that a sweep or tuning run started before they existed resumes."""
 
     def to_dict(self) -> dict:
-        """The fields but `source`; a table's `_later` fields left out while at their defaults."""
-        d = {k: v for k, v in dataclasses.asdict(self).items() if k != "source"}
-        for t, obj in [(d, self), *((d[k], v) for k in d if dataclasses.is_dataclass(v := getattr(self, k)))]:
-            for key in getattr(obj, "_later", ()):
-                if t[key] == getattr(type(obj), key):
-                    t.pop(key)
+        """The fields but `source`, the tables as dicts; a table's `_later` fields left out at their defaults."""
+        d = dataclasses.asdict(self)
+        d.pop("source")
+        for table, fields in [(self, d)] + [(getattr(self, k), v) for k, v in d.items() if isinstance(v, dict)]:
+            for k in getattr(table, "_later", ()):
+                if fields[k] == getattr(type(table), k):
+                    del fields[k]
         return d
 
     def hash(self) -> str:
@@ -307,6 +305,5 @@ class TuneConfig(_Hashed):
 
 
 def config_hash(cfg: _Hashed, extra: str = "") -> str:
-    """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()` (the source path excluded; the
-    `_later` fields left out while at their defaults) and then `extra`."""
+    """16 hex digits of sha256 over the canonical JSON of `cfg.to_dict()`, then `extra`."""
     return hashlib.sha256((json.dumps(cfg.to_dict(), sort_keys=True, default=str) + extra).encode()).hexdigest()[:16]

@@ -1,9 +1,8 @@
 """Reading study configs (TOML or dicts) into the frozen dataclasses of `fdc_jax.studies.config`.
 
-pydantic validates each table against its dataclass's annotations; its first error becomes one line
-(`_message`): the key, the value and what is allowed (the bound and the field's `description`, the
-choices, or the field's `Say`). Then the rules that join fields and tables. Every error is a ValueError
-of one line, e.g. ``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
+pydantic validates each table against its dataclass; its first error becomes one line (`_message`), then the
+rules that join fields and tables. Every error is a one-line ValueError with the key, the value and what is
+allowed: ``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
 """
 
 from __future__ import annotations
@@ -41,9 +40,9 @@ _adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built on
 def _message(err: dict, raw, t) -> str:
     """One pydantic error on a value `raw` of field type `t`, as the rest of the line after the key."""
     meta, kind = [], err["type"]
-    while (origin := typing.get_origin(t)) in (Annotated, typing.Union, types.UnionType):  # to the base type
-        meta += t.__metadata__ if origin is Annotated else ()
-        t = t.__origin__ if origin is Annotated else next(a for a in typing.get_args(t) if a is not type(None))
+    while typing.get_origin(t) in (Annotated, typing.Union, types.UnionType):  # to the base type
+        t, *more = [a for a in typing.get_args(t) if a is not type(None)]  # Annotated[t, *more] or t | None
+        meta += more
     choices = tuple(m.value for m in t) if isinstance(t, type) and issubclass(t, enum.Enum) else (
         typing.get_args(t) if typing.get_origin(t) is Literal else None)
     say = next((m for m in meta if isinstance(m, Say)), None)
@@ -67,8 +66,9 @@ def _message(err: dict, raw, t) -> str:
 class _Vary:
     """A [vary.<gain>] table as written; read into an `Axis`."""
 
-    range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"), rule(lambda v: len(v) == 2, "must be [lo, hi], "
-                     "got {}"), rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
+    range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"),
+                     rule(lambda v: len(v) == 2, "must be [lo, hi], got {}"),
+                     rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
     scale: Scale = "linear"
     points: Points | None = None
 
@@ -99,7 +99,8 @@ class _Reader:
 
     def table(self, value, key: str, allowed) -> dict:
         """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
-        value, allowed = {} if value is None else value, getattr(allowed, "__dataclass_fields__", allowed)
+        value = {} if value is None else value
+        allowed = getattr(allowed, "__dataclass_fields__", allowed)
         self.fail(key, f"must be a table, got {type(value).__name__}", not isinstance(value, dict))
         for k in value:
             self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
@@ -148,8 +149,9 @@ class _Reader:
     def base(self, study: Study) -> BaseGains:
         t = self.table(self.data.get("base"), "base", BaseGains)
         self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
-        (ka, kp, ki), given = nric_defaults(study.nv), {"damping_ratio": None} if "D" in t else {}  # eq. (25) at nv 6
-        b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
+        ka, kp, ki = nric_defaults(study.nv)  # eq. (25) at nv 6
+        damping = {"damping_ratio": None} if "D" in t else {}  # D given: no default ratio
+        b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **damping)
         with host_device():  # a few operations: compiled for a GPU one by one, they took a second there
             self.call("base", "gives invalid gains: ", b.gains, study.dt, self.controller.impedance)
         return b
@@ -169,7 +171,8 @@ class _Reader:
         key = f"vary.{name}"
         self.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})", name not in VARIABLES)
         v = self.read(_Vary, t, key)
-        (lo, hi), zero = v.range, name in NONNEGATIVE and v.scale != "log"
+        lo, hi = v.range
+        zero = name in NONNEGATIVE and v.scale != "log"  # b0 may start at 0 on a linear scale
         self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}",
                   lo < 0 or lo == 0 and not zero)
         self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
@@ -219,7 +222,8 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     """
     if not isinstance(data, dict):
         raise ValueError(f"study config {source}: expected a table at top level")
-    r, is_tune = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd()), "tune" in data
+    r = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd())
+    is_tune = "tune" in data
     tables = ("study", "base", "limits") + (("tune", "train", "holdout") if is_tune else
                                             ("design", "vary", "trajectories", "models", "sweep"))
     r.fail("tune", "cannot be combined with [design]/[vary]: a file is either a sweep or a tuning study",
@@ -234,14 +238,12 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     if is_tune:
         return TuneConfig(study, base, limits, r.tune(study), r.trajectories("train", study.seed, study, payload=True),
                           r.trajectories("holdout", study.seed + 1, study, payload=True), source)
-    keys = ("batch_size", "vector_width", "unroll")
-    sweep = r.table(data.get("sweep"), "sweep", keys)
     design, traj = r.design(study), r.trajectories("trajectories", study.seed, study)
     models = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
     r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)",
            models.apply_to == "real" and not study.nric)
-    return r.read(SweepConfig, sweep, "sweep", keys, study=study, base=base, limits=limits,
-                  design=design, trajectories=traj, models=models, source=source)
+    return r.read(SweepConfig, data.get("sweep"), "sweep", ("batch_size", "vector_width", "unroll"), study=study,
+                  base=base, limits=limits, design=design, trajectories=traj, models=models, source=source)
 
 
 def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:
