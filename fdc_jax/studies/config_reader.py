@@ -51,8 +51,10 @@ def _message(err: dict, raw, t) -> str:
         return err["msg"]
     if kind == "missing":
         return "is required" + (f": {note}" if note else f": one of {', '.join(choices)}" if choices else "")
-    if say is not None or kind == "too_short":
-        return "must not be empty" if say is None else f"{say}, got {raw!r}"
+    if say is not None:
+        return f"{say}, got {raw!r}"
+    if kind == "too_short":
+        return "must not be empty"
     if kind in _BOUNDS:
         return f"must {_WORDS[kind].format(**err['ctx'])}{f' ({note})' if note else ''}, got {raw!r}"
     if kind in ("enum", "literal_error") and isinstance(raw, str) and choices:
