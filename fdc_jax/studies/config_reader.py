@@ -185,16 +185,16 @@ class _Reader:
     def design(self, study: Study) -> Design:
         d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(),
                       seed=study.seed)
-        vary, grid = self.data.get("vary", {}), d.kind == "grid"
+        vary = self.data.get("vary", {})
         self.fail("vary", "must be a non-empty table of [vary.<gain>] sections", not isinstance(vary, dict) or not vary)
         axes = tuple(self.axis(name, v, d.kind) for name, v in vary.items())
-        missing = [ax.name for ax in axes if ax.points is None and d.points is None]
-        self.fail("design.n", "does not apply to a grid (its size is the product of the points)",
-                  grid and d.n is not None)
-        self.fail("design.points", f"is required for the grid axes {missing} (or give vary.<gain>.points)",
-                  grid and bool(missing))
-        self.fail("design.n", f"is required for a {d.kind} design (number of gain sets)", not grid and d.n is None)
-        self.fail("design.points", f"applies only to kind = 'grid', not '{d.kind}'", not grid and d.points is not None)
+        grid, missing = d.kind == "grid", [ax.name for ax in axes if ax.points is None and d.points is None]
+        for when, key, msg in (
+                (grid and d.n is not None, "n", "does not apply to a grid (its size is the product of the points)"),
+                (grid and missing, "points", f"is required for the grid axes {missing} (or give vary.<gain>.points)"),
+                (not grid and d.n is None, "n", f"is required for a {d.kind} design (number of gain sets)"),
+                (not grid and d.points is not None, "points", f"applies only to kind = 'grid', not '{d.kind}'")):
+            self.fail(f"design.{key}", msg, when)
         return dataclasses.replace(d, axes=axes)
 
     def tune(self, study: Study) -> TuneSettings:
