@@ -24,8 +24,7 @@ from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import limits_beside, read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
 from fdc_jax.studies.config import (NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
-                                    Points, Real, Say, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig,
-                                    TuneSettings, rule)
+                                    Real, Say, Study, SweepConfig, TrajectorySpec, TuneConfig, TuneSettings, rule)
 
 _BOUNDS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
 _RANK = {"fdc": 1, **dict.fromkeys(_BOUNDS, 2), "too_short": 3}  # a field's type error first, then its rules
@@ -65,14 +64,12 @@ def _message(err: dict, raw, t) -> str:
 
 
 @dataclasses.dataclass(frozen=True)
-class _Vary:
-    """A [vary.<gain>] table as written; read into an `Axis`."""
+class _Range:
+    """The `range` of a [vary.<gain>] table, an `Axis`'s lo and hi (its other keys are the Axis's)."""
 
     range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"),
                      rule(lambda v: len(v) == 2, "must be [lo, hi], got {}"),
                      rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
-    scale: Scale = "linear"
-    points: Points | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,15 +169,16 @@ class _Reader:
     def axis(self, name: str, t, kind: str) -> Axis:
         key = f"vary.{name}"
         self.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})", name not in VARIABLES)
-        v = self.read(_Vary, t, key)
-        lo, hi = v.range
-        zero = name in NONNEGATIVE and v.scale != "log"  # b0 may start at 0 on a linear scale
-        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}",
+        t = dict(self.table(t, key, ("range", "scale", "points")))
+        lo, hi = self.read(_Range, {"range": t.pop("range")} if "range" in t else {}, key).range
+        ax = self.read(Axis, t, key, name=name, lo=lo, hi=hi)
+        zero = name in NONNEGATIVE and ax.scale != "log"  # b0 may start at 0 on a linear scale
+        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {[lo, hi]}",
                   lo < 0 or lo == 0 and not zero)
-        self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
+        self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {[lo, hi]}",
                   name == "damping_ratio" and self.controller.impedance == Impedance.SPD and lo <= 1)
-        self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", v.points and kind != "grid")
-        return Axis(name, lo, hi, v.scale, v.points)
+        self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", ax.points and kind != "grid")
+        return ax
 
     def design(self, study: Study) -> Design:
         d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(),
