@@ -108,11 +108,11 @@ class _Reader:
     def read(self, cls, value, key: str, allowed=None, **given):
         """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
         `cls`; `given`, fields not in the table or their defaults."""
-        t, fields = self.table(value, key, allowed or cls), list(cls.__dataclass_fields__)
-        data = {**given, **t}
+        data = {**given, **self.table(value, key, allowed or cls)}
         try:
             return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": self.nv})
         except ValidationError as exc:  # the first field's first error
+            fields = list(cls.__dataclass_fields__)
             err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
         name = err["loc"][0]
         hint = typing.get_type_hints(cls, include_extras=True)[name]
