@@ -1,9 +1,8 @@
 """Reading study configs (TOML or dicts) into the frozen dataclasses of `fdc_jax.studies.config`.
 
-pydantic validates each table against its dataclass's annotations; its first error becomes one line
-(`_message`): the key, the value and what is allowed (the bound and the field's `description`, the
-choices, or the field's `Say`). Then the rules that join fields and tables. Every error is a ValueError
-of one line, e.g. ``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
+pydantic validates each table against its dataclass; its first error becomes one line (`_message`), then the
+rules that join fields and tables. Every error is a one-line ValueError with the key, the value and what is
+allowed: ``study config frontier.toml: key 'vary.f_cut.range' must have lo < hi, got [200.0, 20.0]``.
 """
 
 from __future__ import annotations
@@ -25,8 +24,7 @@ from fdc_jax.control.gains import TASK_DIM, nric_defaults
 from fdc_jax.control.limits import limits_beside, read_limits_deg
 from fdc_jax.model.robot import NOMINAL_MODEL, chain_nv
 from fdc_jax.studies.config import (NONNEGATIVE, VARIABLES, Axis, BaseGains, Design, File, LimitSpec, ModelVariants,
-                                    Points, Real, Say, Scale, Study, SweepConfig, TrajectorySpec, TuneConfig,
-                                    TuneSettings, rule)
+                                    Real, Say, Study, SweepConfig, TrajectorySpec, TuneConfig, TuneSettings, rule)
 
 _BOUNDS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
 _RANK = {"fdc": 1, **dict.fromkeys(_BOUNDS, 2), "too_short": 3}  # a field's type error first, then its rules
@@ -41,9 +39,9 @@ _adapter = functools.cache(TypeAdapter)  # one validator per dataclass, built on
 def _message(err: dict, raw, t) -> str:
     """One pydantic error on a value `raw` of field type `t`, as the rest of the line after the key."""
     meta, kind = [], err["type"]
-    while (origin := typing.get_origin(t)) in (Annotated, typing.Union, types.UnionType):  # to the base type
-        meta += t.__metadata__ if origin is Annotated else ()
-        t = t.__origin__ if origin is Annotated else next(a for a in typing.get_args(t) if a is not type(None))
+    while typing.get_origin(t) in (Annotated, typing.Union, types.UnionType):  # to the base type
+        t, *more = [a for a in typing.get_args(t) if a is not type(None)]  # Annotated[t, *more] or t | None
+        meta += more
     choices = tuple(m.value for m in t) if isinstance(t, type) and issubclass(t, enum.Enum) else (
         typing.get_args(t) if typing.get_origin(t) is Literal else None)
     say = next((m for m in meta if isinstance(m, Say)), None)
@@ -52,8 +50,10 @@ def _message(err: dict, raw, t) -> str:
         return err["msg"]
     if kind == "missing":
         return "is required" + (f": {note}" if note else f": one of {', '.join(choices)}" if choices else "")
-    if say is not None or kind == "too_short":
-        return "must not be empty" if say is None else f"{say}, got {raw!r}"
+    if say is not None:
+        return f"{say}, got {raw!r}"
+    if kind == "too_short":
+        return "must not be empty"
     if kind in _BOUNDS:
         return f"must {_WORDS[kind].format(**err['ctx'])}{f' ({note})' if note else ''}, got {raw!r}"
     if kind in ("enum", "literal_error") and isinstance(raw, str) and choices:
@@ -64,13 +64,12 @@ def _message(err: dict, raw, t) -> str:
 
 
 @dataclasses.dataclass(frozen=True)
-class _Vary:
-    """A [vary.<gain>] table as written; read into an `Axis`."""
+class _Range:
+    """The `range` of a [vary.<gain>] table, an `Axis`'s lo and hi (its other keys are the Axis's)."""
 
-    range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"), rule(lambda v: len(v) == 2, "must be [lo, hi], "
-                     "got {}"), rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
-    scale: Scale = "linear"
-    points: Points | None = None
+    range: Annotated[tuple[Real, ...], Field(description="[lo, hi]"),
+                     rule(lambda v: len(v) == 2, "must be [lo, hi], got {}"),
+                     rule(lambda v: v[0] < v[1], "must have lo < hi, got {}")]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +98,8 @@ class _Reader:
 
     def table(self, value, key: str, allowed) -> dict:
         """`value` (None: empty) checked to be a table with keys in `allowed` (or a dataclass's fields)."""
-        value, allowed = {} if value is None else value, getattr(allowed, "__dataclass_fields__", allowed)
+        value = {} if value is None else value
+        allowed = getattr(allowed, "__dataclass_fields__", allowed)
         self.fail(key, f"must be a table, got {type(value).__name__}", not isinstance(value, dict))
         for k in value:
             self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
@@ -108,11 +108,11 @@ class _Reader:
     def read(self, cls, value, key: str, allowed=None, **given):
         """Table `value` at `key` (keys in `allowed`, by default `cls`'s fields) validated into dataclass
         `cls`; `given`, fields not in the table or their defaults."""
-        t, fields = self.table(value, key, allowed or cls), list(cls.__dataclass_fields__)
-        data = {**given, **t}
+        data = {**given, **self.table(value, key, allowed or cls)}
         try:
             return _adapter(cls).validate_python(data, context={"base_dir": self.base_dir, "nv": self.nv})
         except ValidationError as exc:  # the first field's first error
+            fields = list(cls.__dataclass_fields__)
             err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
         name = err["loc"][0]
         hint = typing.get_type_hints(cls, include_extras=True)[name]
@@ -148,8 +148,9 @@ class _Reader:
     def base(self, study: Study) -> BaseGains:
         t = self.table(self.data.get("base"), "base", BaseGains)
         self.fail("base.D", "and 'base.damping_ratio' are exclusive: give one", "D" in t and "damping_ratio" in t)
-        (ka, kp, ki), given = nric_defaults(study.nv), {"damping_ratio": None} if "D" in t else {}  # eq. (25) at nv 6
-        b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **given)
+        ka, kp, ki = nric_defaults(study.nv)  # eq. (25) at nv 6
+        damping = {"damping_ratio": None} if "D" in t else {}  # D given: no default ratio
+        b = self.read(BaseGains, t, "base", Ka=ka, Kp=kp, Ki=(ki,) * study.nv, **damping)
         with host_device():  # a few operations: compiled for a GPU one by one, they took a second there
             self.call("base", "gives invalid gains: ", b.gains, study.dt, self.controller.impedance)
         return b
@@ -168,28 +169,30 @@ class _Reader:
     def axis(self, name: str, t, kind: str) -> Axis:
         key = f"vary.{name}"
         self.fail(key, f"is not a gain that can vary (expected one of: {', '.join(VARIABLES)})", name not in VARIABLES)
-        v = self.read(_Vary, t, key)
-        (lo, hi), zero = v.range, name in NONNEGATIVE and v.scale != "log"
-        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {list(v.range)}",
+        t = dict(self.table(t, key, ("range", "scale", "points")))
+        lo, hi = self.read(_Range, {"range": t.pop("range")} if "range" in t else {}, key).range
+        ax = self.read(Axis, t, key, name=name, lo=lo, hi=hi)
+        zero = name in NONNEGATIVE and ax.scale != "log"  # b0 may start at 0 on a linear scale
+        self.fail(f"{key}.range", f"must be {'>= 0' if zero else '> 0'}, got {[lo, hi]}",
                   lo < 0 or lo == 0 and not zero)
-        self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {list(v.range)}",
+        self.fail(f"{key}.range", f"must have lo > 1 for the stable PD (D > dt K), got {[lo, hi]}",
                   name == "damping_ratio" and self.controller.impedance == Impedance.SPD and lo <= 1)
-        self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", v.points and kind != "grid")
-        return Axis(name, lo, hi, v.scale, v.points)
+        self.fail(f"{key}.points", f"applies only to design.kind = 'grid', not '{kind}'", ax.points and kind != "grid")
+        return ax
 
     def design(self, study: Study) -> Design:
         d = self.read(Design, self.data.get("design"), "design", ("kind", "n", "points", "seed"), axes=(),
                       seed=study.seed)
-        vary, grid = self.data.get("vary", {}), d.kind == "grid"
+        vary = self.data.get("vary", {})
         self.fail("vary", "must be a non-empty table of [vary.<gain>] sections", not isinstance(vary, dict) or not vary)
         axes = tuple(self.axis(name, v, d.kind) for name, v in vary.items())
-        missing = [ax.name for ax in axes if ax.points is None and d.points is None]
-        self.fail("design.n", "does not apply to a grid (its size is the product of the points)",
-                  grid and d.n is not None)
-        self.fail("design.points", f"is required for the grid axes {missing} (or give vary.<gain>.points)",
-                  grid and bool(missing))
-        self.fail("design.n", f"is required for a {d.kind} design (number of gain sets)", not grid and d.n is None)
-        self.fail("design.points", f"applies only to kind = 'grid', not '{d.kind}'", not grid and d.points is not None)
+        grid, missing = d.kind == "grid", [ax.name for ax in axes if ax.points is None and d.points is None]
+        for when, key, msg in (
+                (grid and d.n is not None, "n", "does not apply to a grid (its size is the product of the points)"),
+                (grid and missing, "points", f"is required for the grid axes {missing} (or give vary.<gain>.points)"),
+                (not grid and d.n is None, "n", f"is required for a {d.kind} design (number of gain sets)"),
+                (not grid and d.points is not None, "points", f"applies only to kind = 'grid', not '{d.kind}'")):
+            self.fail(f"design.{key}", msg, when)
         return dataclasses.replace(d, axes=axes)
 
     def tune(self, study: Study) -> TuneSettings:
@@ -219,7 +222,8 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     """
     if not isinstance(data, dict):
         raise ValueError(f"study config {source}: expected a table at top level")
-    r, is_tune = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd()), "tune" in data
+    r = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd())
+    is_tune = "tune" in data
     tables = ("study", "base", "limits") + (("tune", "train", "holdout") if is_tune else
                                             ("design", "vary", "trajectories", "models", "sweep"))
     r.fail("tune", "cannot be combined with [design]/[vary]: a file is either a sweep or a tuning study",
@@ -234,14 +238,12 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     if is_tune:
         return TuneConfig(study, base, limits, r.tune(study), r.trajectories("train", study.seed, study, payload=True),
                           r.trajectories("holdout", study.seed + 1, study, payload=True), source)
-    keys = ("batch_size", "vector_width", "unroll")
-    sweep = r.table(data.get("sweep"), "sweep", keys)
     design, traj = r.design(study), r.trajectories("trajectories", study.seed, study)
     models = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
     r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)",
            models.apply_to == "real" and not study.nric)
-    return r.read(SweepConfig, sweep, "sweep", keys, study=study, base=base, limits=limits,
-                  design=design, trajectories=traj, models=models, source=source)
+    return r.read(SweepConfig, data.get("sweep"), "sweep", ("batch_size", "vector_width", "unroll"), study=study,
+                  base=base, limits=limits, design=design, trajectories=traj, models=models, source=source)
 
 
 def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:
