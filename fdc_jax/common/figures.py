@@ -8,7 +8,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> str:
-    """Lay out a figure and write it without pyplot.
+    """Lay out a figure (tight, unless it has a layout engine of its own) and write it without pyplot.
 
     Args:
       fig: a `matplotlib.figure.Figure`.
@@ -19,6 +19,7 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> str:
       `path` as a string.
     """
     FigureCanvasAgg(fig)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a figure made with a layout engine (constrained) keeps it
+        fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=dpi)
     return os.fspath(path)
