@@ -32,6 +32,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+def _run_dtype(args) -> str:
+    """The precision the command computes in: a sweep's or tuning's config's study.dtype (read from the
+    TOML before JAX starts; a config that does not parse is reported later, by its reader), else --dtype."""
+    if args.command in ("sweep", "tune"):
+        import tomllib
+        try:
+            study = tomllib.loads(Path(args.config).read_text()).get("study", {})
+            return study.get("dtype", "float64") if isinstance(study, dict) else "float64"
+        except (OSError, ValueError, UnicodeDecodeError):
+            return "float64"
+    return args.dtype
+
+
 def _setup_jax(dtype: str) -> None:
     import jax
     jax.config.update("jax_enable_x64", dtype == "float64")
@@ -250,6 +263,9 @@ def main(argv=None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    if _run_dtype(args) == "float32":  # before JAX starts: XLA reads its flags once
+        from fdc_jax.common.devices import use_gpu_float32_flags
+        use_gpu_float32_flags()
     _setup_jax(args.dtype)
     try:
         cpu_devices = getattr(args, "cpu_devices", None) or os.environ.get(ENV_CPU_DEVICES)

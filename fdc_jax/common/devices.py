@@ -15,6 +15,9 @@ backend aborts the whole process when one device waits there more than its colle
 exceed. `set_cpu_devices` raises that timeout to `COLLECTIVE_TIMEOUT_S` when
 it makes several devices (tests/test_devices.py stalls one device for 70 s to check it).
 
+`use_gpu_float32_flags` (ours) adds the XLA flags that make float32 rollouts faster on a GPU, before
+JAX starts, as the CLI does for a float32 run.
+
 `batch_mesh` is the 1-D mesh a sweep shards its rows over; `vmap_sharded` vmaps a function of one
 member over a batch split across that mesh (the studies' judging of gain sets on paths).
 """
@@ -32,6 +35,8 @@ AUTO = "auto"
 ENV = "FDC_JAX_CPU_DEVICES"
 _XLA_FLAG = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
 COLLECTIVE_TIMEOUT_S = 1800  # [s] how long a device may wait in a collective before XLA aborts
+# ours: the small products of a float32 rollout as loops, not Triton GEMMs (`use_gpu_float32_flags`)
+GPU_FLOAT32_FLAGS = {"xla_gpu_enable_triton_gemm": "false", "xla_gpu_gemm_rewrite_size_threshold": 1_000_000_000}
 _TIMEOUT_FLAGS = {"xla_cpu_collective_call_terminate_timeout_seconds": COLLECTIVE_TIMEOUT_S,
                   "xla_cpu_collective_call_warn_stuck_timeout_seconds": 120}
 
@@ -118,6 +123,26 @@ def _xla_knows(flag: str) -> bool:
         except (OSError, ValueError):
             continue
     return False
+
+
+def use_gpu_float32_flags() -> list[str]:
+    """Add `GPU_FLOAT32_FLAGS` to XLA_FLAGS before JAX starts, for a float32 run (ours); return those added.
+
+    On a GPU, XLA emits the rollouts' many small matrix products as Triton GEMM kernels, one block
+    per rollout, that run at a fifth of the card's bandwidth; these flags have it emit every product
+    as a plain loop fused like the elementwise work instead. Float32 rollouts then ran 1.17-1.25x
+    faster (H200, H100) and the 10,240 x 32 frontier 0.88x as long, the rows agreeing with the
+    default's to float32 rounding; float64 ran 0.40x, so a float64 run never gets them
+    (benchmarks/RESULTS.md, "Nsight Compute" and "Sweeps"). The CPU ignores them. A flag the user's
+    XLA_FLAGS names, one this XLA does not know, or a JAX already started, leaves XLA_FLAGS as it is.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _started():
+        return []
+    add = [f"--{k}={v}" for k, v in GPU_FLOAT32_FLAGS.items() if k not in flags and _xla_knows(k)]
+    if add:
+        os.environ["XLA_FLAGS"] = " ".join([flags] + add).strip()
+    return add
 
 
 def host_device():
