@@ -6,6 +6,9 @@ our clip governor and our constraint saturation binding, against the same comman
 One child process per dtype runs every command (`fdc_jax.cli.main`), so the float32 process never
 enables x64 and each program is compiled once. Horizons are short (0.6 s, the paths traversed in
 that time); test_precision_cli.py holds the longer wrist-line run with NRIC, governor and constraint.
+
+In the slow job (`pytest -m slow`, `.ci/run-slow`): the main suite keeps test_precision_cli.py (x64 off, end
+to end, one case) and test_precision.py (every paper case in float32 against float64, in the library).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from fdc_jax.control.gains import make_gains, paper_fdc
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
@@ -95,6 +99,7 @@ def _run_all(d: Path, cases: dict, dtype: str) -> tuple[dict, dict, bool]:
     return metrics, q, x64
 
 
+@pytest.mark.slow
 def test_float32_without_x64_gives_the_float64_metrics_on_every_paper_case(tmp_path):
     cases = _cases(tmp_path)
     m64, q64, x64_on = _run_all(tmp_path, cases, "float64")

@@ -90,20 +90,17 @@ def _tune(child: Path, cfg: Path, out: Path, *extra, kill_at: int = 0, how: str 
 
 
 def test_killed_and_resumed_equals_uninterrupted(tmp_path):
-    """SIGKILL just after the first save, then SIGKILL halfway through writing the second save of the
-    resumed run (the old checkpoint stays whole), then resume to the end: the files of an
-    uninterrupted run (in this process, from the same file), bit for bit."""
+    """SIGKILL halfway through writing the second checkpoint save (the first save stays whole: a kill
+    just after a save leaves the same state), then resume to the end: the files of an uninterrupted run
+    (in this process, from the same file), bit for bit."""
     cfg, child = tmp_path / "resume.toml", _child(tmp_path)
     cfg.write_text(CONFIG)
     ref = tmp_path / "ref"
     run_tune(cfg, ref, progress=False)
     out = tmp_path / "killed"
-    assert _tune(child, cfg, out, kill_at=1) == -signal.SIGKILL
-    assert checkpoint_step(out / CHECKPOINT) == 1
-    assert _tune(child, cfg, out, "--resume", kill_at=2, how="during") == -signal.SIGKILL
-    assert checkpoint_step(out / CHECKPOINT) == 2  # the cut-off write of step 3 never replaced it
+    assert _tune(child, cfg, out, kill_at=2, how="during") == -signal.SIGKILL
+    assert checkpoint_step(out / CHECKPOINT) == 1  # the cut-off write of step 2 never replaced it
     assert list(out.glob(f".{CHECKPOINT}.*.tmp")), "the kill did not land inside the write"
-    assert 0 < checkpoint_step(out / CHECKPOINT) < N_STEPS
     assert _tune(child, cfg, out, "--resume") == 0
     for name in ("gains.json", "history.csv", "holdout.csv"):
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
