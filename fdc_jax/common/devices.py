@@ -100,10 +100,17 @@ def _raise_collective_timeout() -> None:
     XLA aborts on a flag it does not know, and the jax versions this package allows differ in
     these, so each flag is added only if its name is in the XLA library jaxlib loads.
     """
+    _add_xla_flags(_TIMEOUT_FLAGS)
+
+
+def _add_xla_flags(wanted: dict) -> list[str]:
+    """Append to XLA_FLAGS each `--name=value` of `wanted` whose name XLA_FLAGS does not mention and this XLA
+    knows (`_xla_knows`); return those appended."""
     flags = os.environ.get("XLA_FLAGS", "")
-    add = [f"--{k}={v}" for k, v in _TIMEOUT_FLAGS.items() if k not in flags and _xla_knows(k)]
+    add = [f"--{k}={v}" for k, v in wanted.items() if k not in flags and _xla_knows(k)]
     if add:
         os.environ["XLA_FLAGS"] = " ".join([flags] + add).strip()
+    return add
 
 
 def _xla_knows(flag: str) -> bool:
@@ -136,13 +143,7 @@ def use_gpu_float32_flags() -> list[str]:
     (benchmarks/RESULTS.md, "Nsight Compute" and "Sweeps"). The CPU ignores them. A flag the user's
     XLA_FLAGS names, one this XLA does not know, or a JAX already started, leaves XLA_FLAGS as it is.
     """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if _started():
-        return []
-    add = [f"--{k}={v}" for k, v in GPU_FLOAT32_FLAGS.items() if k not in flags and _xla_knows(k)]
-    if add:
-        os.environ["XLA_FLAGS"] = " ".join([flags] + add).strip()
-    return add
+    return [] if _started() else _add_xla_flags(GPU_FLOAT32_FLAGS)
 
 
 def host_device():
