@@ -207,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "around our rule's, fdc_jax.studies.sizing_refine; default on, --no-refine keeps the rule's)")
     g.add_argument("--no-check", action="store_true",
                    help="derived gains without the check on held-out paths of the arm (seconds instead of a minute)")
-    add_arm_options(g)
+    add_arm_options(g, real=True)
     g.set_defaults(fn=_cmd_gains)
 
     w = sub.add_parser("sweep", help="run a gain sweep from a TOML study config")

@@ -7,9 +7,10 @@
                         override the model's own (jnt_range, actuator force ranges);
                         default: <model>_limits.json beside the model if there is one, else eq. (24)
                         for a 6-DOF arm (the paper's Indy7 limits, with a warning for another arm)
-    --real-model FILE   real plant for --nric; default: for models/indy7.xml its hand-written
-                        models/indy7_real.xml, for any other arm a real plant derived from the
-                        nominal model (fdc_jax.model.real_plant)
+    --real-model FILE   real plant for --nric, and the plant whose joint inertia sizes derived NRIC
+                        gains; default: for models/indy7.xml its hand-written models/indy7_real.xml,
+                        for any other arm a real plant derived from the nominal model
+                        (fdc_jax.model.real_plant)
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ def add_arm_options(parser: argparse.ArgumentParser, limits: bool = True, real: 
                             "q_max_deg, tau_max over the model's own (default: <model>_limits.json beside "
                             "the model, else eq. (24) for 6 joints)")
     if real:
-        parser.add_argument("--real-model", help="real plant model for --nric (default: derived from --model "
-                            "by fdc_jax.model.real_plant's rules; models/indy7_real.xml for models/indy7.xml)")
+        parser.add_argument("--real-model", help="real plant model for --nric, whose joint inertia sizes derived "
+                            "NRIC gains (default: derived from --model by fdc_jax.model.real_plant's rules; "
+                            "models/indy7_real.xml for models/indy7.xml)")
 
 
 class Arm(NamedTuple):

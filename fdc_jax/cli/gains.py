@@ -22,11 +22,14 @@ GAINS_CACHE_ENV = "FDC_JAX_GAINS_CACHE"  # where refinements are kept (default ~
 
 
 def _cache_file(derivation: dict) -> Path:
-    """The refinement's cache file for one derivation (the rule, its inputs, the model's hash, the limits)."""
+    """The refinement's cache file for one derivation (the rule, its inputs, the model's hash, the limits),
+    the NRIC plant left out: the refinement runs on the nominal plant, which the NRIC gains do not touch."""
     import hashlib
     import json
     import os
-    key = hashlib.sha256(json.dumps(derivation, sort_keys=True, default=str).encode()).hexdigest()[:20]
+    nominal = {k: v for k, v in derivation.items() if k != "nric_plant"}
+    nominal["inputs"] = {k: v for k, v in derivation["inputs"].items() if k != "m_nric"}
+    key = hashlib.sha256(json.dumps(nominal, sort_keys=True, default=str).encode()).hexdigest()[:20]
     root = Path(os.environ.get(GAINS_CACHE_ENV) or Path.home() / ".cache" / "fdc_jax" / "gains")
     return root / f"refined-{key}.json"
 
@@ -102,8 +105,10 @@ def _derived(args, arm, t0) -> str:
     from fdc_jax.studies.gains_file import gains_to_json
     from fdc_jax.studies.recommended import recommendation
     from fdc_jax.studies.sizing_check import check_gains, check_paths
+    from fdc_jax.cli.arm import real_plant
     robot, limits = arm.nominal, arm.limits
-    rec = recommendation(limits, robot=robot)
+    real, real_info = real_plant(args, robot)  # the plant NRIC drives sizes Ka: --real-model, else derived
+    rec = recommendation(limits, robot=robot, real=real)
     err = sys.stderr
     print(f"{rec.note}", file=err)
     ctrl = (f"  controller: {rec.controller['mode']}, saturation {rec.config.saturation}, governor "
@@ -116,6 +121,8 @@ def _derived(args, arm, t0) -> str:
     print(f"arm {robot.path} (site {robot.site}, {robot.nv} joints), limits {arm.limits_source}", file=err)
     print(f"  inputs: diag Lambda(home) {_fmt(inp['lambda_home'])}, diag M(home) {_fmt(inp['m_home'])}, "
           f"|J| quantiles {_fmt(inp['measure_quantiles'])} at {inp['quantiles']}", file=err)
+    print(f"  NRIC sized to the plant it drives ({real_info['source']}): diag M(home) {_fmt(inp['m_nric'])}; "
+          f"--real-model sizes it to yours", file=err)
     print(f"  gains: K {_fmt(g.K)}, D {_fmt(g.D)}, a {float(g.a):.4g}, b0 {float(g.b0):.4g}, "
           f"f_cut {float(g.f_cut):.4g}, Ka {_fmt(g.Ka)}, Kp {float(g.Kp[0]):.4g}, Ki {float(g.Ki[0]):.4g}", file=err)
     print(ctrl, file=err)

@@ -70,7 +70,7 @@ def run_simulate(args) -> int:
             saved = controller_from_json(args.gains)  # the controller the gains were chosen for
         elif derives(args, limits_source):  # what `fdc-jax gains` recommends for this arm and limits
             from fdc_jax.studies.recommended import recommendation
-            rec = recommendation(limits, robot=nominal)
+            rec = recommendation(limits, robot=nominal, real=real)  # NRIC sized to the plant it drives
             saved = dict(rec.controller)
         name = args.mode or saved.get("mode", "JD+CFS")
         saved.pop("mode", None)  # the rest are ControllerConfig fields

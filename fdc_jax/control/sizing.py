@@ -29,7 +29,11 @@ qd_max, qdd_max the limits (min / max over joints):
   It follows the limits' ratio only: the same b0 at 0.5x the limits.
 - NRIC (eq. 6): the H-infinity-PID tuning rule of docs/paper.md's Table I section, one velocity-loop
   bandwidth w_n on every joint, Ka proportional to the joint inertia at home of the plant NRIC
-  drives (the real plant's M^real where a real-plant model is given, else the nominal M),
+  drives, M^real: a real-plant model where one is given, else the real plant derived from the
+  nominal model (`fdc_jax.model.real_plant`). Sized to the nominal M instead, a wrist whose real
+  inertia is several times the model's (a payload on a light flange) gets a loop bandwidth of a few
+  rad/s and the real plant leaves the limits; Ka dt / M_ii < 2 keeps the loop stable on any plant
+  down to 1 / 10 of M^real at the default w_n and 2 kHz,
   Ki = Kp^2 / 4 (critically damped, inside Kp^2 > 2 Ki).
 
 The constants (omega, r, c_a, p, c_f, c_b, w_n) are ours, fitted on studies of several arms
@@ -107,6 +111,12 @@ def _terms_at(robot: Robot, q: jax.Array):
 _terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
 
 
+def _joint_inertia(robot: Robot, q) -> np.ndarray:
+    """diag M(q) of `robot` by MuJoCo C (float64, rotor inertia included): no program to compile per plant."""
+    from fdc_jax.model.mujoco_reference import mujoco_terms
+    return np.diag(np.asarray(mujoco_terms(robot.mj_model(), q, np.zeros_like(q), robot.site).M[0], np.float64)).copy()
+
+
 def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,
                q_home=None, real: Robot | None = None) -> ArmSizing:
     """The rule's inputs for `robot` and `limits` (home posture: `fdc_jax.model.ik.home_posture`).
@@ -117,7 +127,8 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
       n_samples: postures drawn uniformly in the joint ranges for the quantiles of |J|.
       seed: of that draw.
       q_home: (nv,) home posture [rad] (default: the model's).
-      real: the real plant NRIC drives, for the NRIC gains (default: the nominal `robot`).
+      real: the plant NRIC drives, whose joint inertia at home sizes Ka (default: the nominal `robot`;
+        `fdc_jax.studies.recommended.recommendation` passes the real plant).
 
     Returns:
       The `ArmSizing`.
@@ -143,7 +154,7 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.nv))
     measure = np.abs(np.asarray(_terms_many(robot, jnp.asarray(Q, dtype=jnp.asarray(J).dtype))[2], dtype=np.float64))
     i = int(np.argmin(measure))
-    m_nric = np.diag(M) if real is None else np.diag(np.asarray(_terms_at(real, jnp.asarray(qh))[1], dtype=np.float64))
+    m_nric = np.diag(M) if real is None else _joint_inertia(real, qh)
     return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=m_nric.copy(),
                      accel_per_force=np.linalg.norm(G[:, :3], axis=1),
                      measure_quantiles=np.quantile(measure, QUANTILES), measure_min=float(measure[i]),

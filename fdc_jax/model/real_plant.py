@@ -28,8 +28,10 @@ joints, 0.2-0.5 on its wrist, 1e-3 on a light 7-DOF wrist). The result says whic
 applied (`RealPlant.rules`).
 
 NRIC's gain Ka of eq. (6) must suit the real plant: the inner loop is stable for Ka dt / M_ii < 2
-per joint, so eq. (25)'s Ka = 600 N m s/rad at 2 kHz needs M_ii > 0.15 kg m^2; on a lighter wrist
-size Ka to the arm's joint inertia.
+per joint, so eq. (25)'s Ka = 600 N m s/rad at 2 kHz needs M_ii > 0.15 kg m^2, and its bandwidth
+is Ka / M_ii. Derived gains (`fdc_jax.control.sizing`) size Ka to the joint inertia of this plant
+(or of the user's real model): rules 2 and 5 can make a light wrist's inertia many times the
+model's, and Ka sized to the model would leave that joint a loop of a few rad/s.
 """
 
 from __future__ import annotations

@@ -91,7 +91,9 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
     """The recommended gains and controller for `limits` (a `Limits` or {"qd_max_deg": [...],
     "qdd_max_deg": [...]}) on `robot` (default: the Indy7, with models/indy7_real.xml as the plant
     NRIC drives); the module docstring says which. `real`: the real plant whose joint inertia sizes
-    the NRIC gains (default: models/indy7_real.xml for models/indy7.xml, else the nominal arm).
+    the NRIC gains (default: models/indy7_real.xml for models/indy7.xml, else the real plant derived
+    from `robot`, `fdc_jax.model.real_plant`, the one `fdc-jax simulate --nric` drives; pass `robot`
+    itself to size them to the nominal model).
     `derive_indy7`: derive the Indy7's gains too (by default it keeps the paper's, module docstring).
 
     Raises:
@@ -101,7 +103,7 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
         nv = NV if robot is None else robot.nv  # the NRIC gains follow the arm (`nric_defaults`)
         return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=nv), mode(RECOMMENDED_MODE), None, None,
                               "the paper's gains, JD+CFS with f_cut = 300 N (no limits given)")
-    from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, load_robot
+    from fdc_jax.model.robot import NOMINAL_MODEL, load_robot
     robot = load_robot(NOMINAL_MODEL) if robot is None else robot
     lim = _as_limits(limits, robot.nv)
     if lim.nv != robot.nv:
@@ -112,13 +114,14 @@ def recommendation(limits=None, robot=None, constants: sizing.SizingConstants = 
     if robot.path == str(NOMINAL_MODEL.resolve()) and not derive_indy7:
         return Recommendation(paper(f_cut=F_CUT_DEFAULT, nv=robot.nv), config, lim, s,
                               f"{INDY7_NOTE}; limit scale {s:.3g} x eq. (24)")
-    if real is None and robot.path == str(NOMINAL_MODEL.resolve()):
-        real = load_robot(REAL_MODEL)  # the Indy7's hand-written real plant
+    if real is None:  # the plant NRIC drives: the Indy7's hand-written one, else the derived one
+        from fdc_jax.model.real_plant import real_plant_for
+        real = real_plant_for(robot)[0]
     inputs = sizing.arm_sizing(robot, lim, real=real)
     gains = sizing.sized_gains(inputs, constants)
     derivation = {"rule": sizing.RULE, "note": DERIVED_NOTE, "constants": constants._asdict(), "dt": DT,
                   "model": str(robot.path), "model_sha256": file_sha256(robot.path), "site": robot.site,
-                  "nric_plant": None if real is None else str(real.path),
+                  "nric_plant": str(real.path),
                   "limits_deg": {"qd_max_deg": np.rad2deg(np.asarray(lim.qd_max)).tolist(),
                                  "qdd_max_deg": np.rad2deg(np.asarray(lim.qdd_max)).tolist()},
                   "inputs": inputs.to_dict()}

@@ -42,6 +42,15 @@ def device_label() -> str:
     return f"{d.platform}:{getattr(d, 'device_kind', d.platform)} x{jax.device_count()}"
 
 
+def git_commit(cwd: str | Path | None = None) -> str:
+    """The checked-out commit that a study's results record ("" outside a git checkout)."""
+    import subprocess
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=cwd).stdout.strip()
+    except OSError:
+        return ""
+
+
 
 def start_run(config: str | Path, out: str | Path, cache_dir: str | None = None) -> Path:
     """A study driver's start: float64, XLA's persistent compilation cache in `cache_dir` (if

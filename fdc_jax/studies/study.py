@@ -276,10 +276,10 @@ def run_study(robot, limits, out_dir, settings: StudySettings | None = None, *, 
            "qd_max": np.asarray(lim.qd_max).tolist(), "qdd_max": np.asarray(lim.qdd_max).tolist()}
     stages = Stages(out, key, resume=resume)
     wall, t0 = {}, time.perf_counter()
-    rec = recommendation({"qd_max_deg": np.rad2deg(np.asarray(lim.qd_max)).tolist(),
-                          "qdd_max_deg": np.rad2deg(np.asarray(lim.qdd_max)).tolist()}, robot=robot)
-    config = dataclasses.replace(rec.config, margin=s.margin)
     real, real_info = real_plant_for(robot, real_model)
+    rec = recommendation({"qd_max_deg": np.rad2deg(np.asarray(lim.qd_max)).tolist(),
+                          "qdd_max_deg": np.rad2deg(np.asarray(lim.qdd_max)).tolist()}, robot=robot, real=real)
+    config = dataclasses.replace(rec.config, margin=s.margin)
     train_real = real if s.train_plant == "real" else None
     train_config = config if train_real is None else _with_nric(config)
     judge = Judge(robot, train_config, lim, train_real, base=rec.gains)

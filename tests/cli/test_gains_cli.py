@@ -36,6 +36,23 @@ def test_panda_and_ur5e_get_different_valid_gains(main, tmp_path):
     assert files["panda"]["derivation"]["model_sha256"] != files["ur5e"]["derivation"]["model_sha256"]
 
 
+def test_nric_gains_follow_the_real_model(main, tmp_path):
+    """Ka is sized to the plant NRIC drives: the derived real plant by default, --real-model where given."""
+    from fdc_jax.control.sizing import FITTED
+    derived, err = _gains(main, tmp_path / "derived.json", "--model", MODELS / "ur5e.xml")
+    assert "NRIC sized to the plant it drives (derived from the nominal model)" in err
+    given, err = _gains(main, tmp_path / "given.json", "--model", MODELS / "ur5e.xml", "--real-model",
+                        MODELS / "ur5e.xml")
+    assert f"NRIC sized to the plant it drives ({MODELS / 'ur5e.xml'})" in err
+    assert derived["derivation"]["nric_plant"].endswith("#derived-real")
+    assert given["derivation"]["nric_plant"] == str(MODELS / "ur5e.xml")
+    np.testing.assert_allclose(given["Ka"], FITTED.nric_bandwidth * np.asarray(given["derivation"]["inputs"]["m_home"]),
+                               rtol=1e-9)
+    assert all(d > g for d, g in zip(derived["Ka"], given["Ka"]))
+    assert (derived["f_cut"], derived["b0"], derived["a"], derived["K"]) == (given["f_cut"], given["b0"], given["a"],
+                                                                             given["K"])
+
+
 def test_limit_scale_matters(main, tmp_path):
     base = json.loads((MODELS / "ur5e_limits.json").read_text())
     objs = {}

@@ -105,3 +105,44 @@ def test_bad_limits_name_the_problem(indy7):
         recommendation({"qd_max": [1] * 6}, robot=indy7)
     with pytest.raises(ValueError, match="qdd_max"):
         recommendation({"qd_max_deg": [100] * 6, "qdd_max_deg": [-1] * 6}, robot=indy7)
+
+
+def _diag_m_home(robot, model):
+    """diag M at the nominal arm's home posture of a MuJoCo model, by mj_fullM (armature included)."""
+    import mujoco
+    from fdc_jax.model.ik import home_posture
+    d = mujoco.MjData(model)
+    d.qpos[:] = home_posture(robot)
+    mujoco.mj_forward(model, d)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d, M)
+    return np.diag(M)
+
+
+def test_nric_gains_are_sized_to_the_plant_nric_drives(ur5e):
+    """Another arm's Ka = w_n diag M(home) of its derived real plant (what `simulate --nric` drives) by
+    default, of the nominal model when that is passed as the plant; nothing else changes."""
+    from fdc_jax.model.real_plant import derive_real_plant
+    lim = _scaled(ur5e, "ur5e", 1.0)
+    derived, nominal = recommendation(lim, robot=ur5e), recommendation(lim, robot=ur5e, real=ur5e)
+    w_n = sizing.FITTED.nric_bandwidth
+    real = derive_real_plant(ur5e).robot
+    np.testing.assert_allclose(np.asarray(derived.gains.Ka), w_n * _diag_m_home(ur5e, real.mj_model()), rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(nominal.gains.Ka), w_n * _diag_m_home(ur5e, ur5e.mj_model()), rtol=1e-9)
+    assert np.all(np.asarray(derived.gains.Ka) > np.asarray(nominal.gains.Ka))  # heavier: rotor, payload, x1.3
+    assert derived.derivation["nric_plant"].endswith("#derived-real")
+    assert nominal.derivation["nric_plant"] == ur5e.path
+    for k in ("K", "D", "b0", "a", "f_cut", "Kp", "Ki"):  # the nominal's gains do not depend on the plant
+        np.testing.assert_array_equal(np.asarray(getattr(derived.gains, k)), np.asarray(getattr(nominal.gains, k)))
+    assert _equal(rederive(derived.derivation), derived.gains)  # the record keeps the plant's inertia
+
+
+def test_the_refinement_cache_ignores_the_nric_plant(ur5e):
+    """The refinement runs on the nominal plant: one cache entry whatever plant sizes Ka, another for
+    another nominal input."""
+    from fdc_jax.cli.gains import _cache_file
+    lim = _scaled(ur5e, "ur5e", 1.0)
+    a, b = recommendation(lim, robot=ur5e).derivation, recommendation(lim, robot=ur5e, real=ur5e).derivation
+    assert a["inputs"]["m_nric"] != b["inputs"]["m_nric"] and _cache_file(a) == _cache_file(b)
+    other = {**a, "inputs": {**a["inputs"], "m_home": [2 * m for m in a["inputs"]["m_home"]]}}
+    assert _cache_file(other) != _cache_file(a)
