@@ -1,0 +1,101 @@
+"""Which plant should size the NRIC gain Ka of derived gains: the nominal model, or the real plant NRIC drives?
+
+    python studies/nric_sizing.py --out studies/results/nric_sizing [--arm MODEL SITE LIMITS ...]
+
+For each arm (by default the repository's arms other than the Indy7) the derived gains of
+`fdc_jax.studies.recommended.recommendation` are judged on the arm's derived real plant
+(`fdc_jax.model.real_plant`) through NRIC (eq. 6), on held-out singular crossings of the arm drawn for this
+script, at three payloads: none, the derived plant's own and twice it. The two gain sets differ only in
+Ka = nric_bandwidth x diag M(home) (`fdc_jax.control.sizing`), M taken from the nominal model or from the
+real plant. Both the rule and the derived plant are ours, not the paper's. Writes `results.json` and
+prints one row per arm, sizing and payload.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+ARMS = [(f"models/{n}.xml", "tcp", f"models/{n}_limits.json") for n in ("ur5e", "ur10e", "panda", "iiwa14", "gen3")]
+SEED, N_PATHS, DURATION = 20261225, 6, 2.0  # the held-out crossings: drawn for this script only
+PAYLOAD_FACTORS = (0.0, 1.0, 2.0)  # x the derived plant's payload mass
+
+
+def judge_arm(model: str, site: str, limits_file: str) -> dict:
+    """Both sizings of one arm on its crossings at every payload: per-path metrics and the Ka used."""
+    import jax
+    import mujoco
+
+    from fdc_jax.control.limits import load_limits
+    from fdc_jax.model.robot import load_robot
+    from fdc_jax.model.real_plant import derive_real_plant
+    from fdc_jax.studies.arm_paths import singular_kinds, study_path_set
+    from fdc_jax.studies.judge import gains_judge
+    from fdc_jax.studies.recommended import recommendation
+    from fdc_jax.sim.metrics import within_limits
+
+    nominal = load_robot(model, site=site)
+    limits = load_limits(limits_file, nominal.nv)
+    real = derive_real_plant(nominal).robot
+    m = real.mj_model()
+    kg = float(m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")])
+    trajs, names = study_path_set(nominal, limits, N_PATHS, SEED, 1, DURATION, kinds=singular_kinds(nominal, SEED))
+    out = {"model": model, "site": site, "limits": limits_file, "payload_kg": kg, "paths": names, "runs": {}}
+    for sizing, plant in (("nominal", nominal), ("real", real)):
+        rec = recommendation(limits, robot=nominal, real=plant)
+        config = dataclasses.replace(rec.config, nric=True)
+        f = gains_judge(nominal, config, limits, real)
+        out.setdefault("Ka", {})[sizing] = np.asarray(rec.gains.Ka).tolist()
+        out.setdefault("m_nric", {})[sizing] = rec.derivation["inputs"]["m_nric"]
+        for factor in PAYLOAD_FACTORS:
+            met = jax.device_get(f(rec.gains, trajs, np.full(len(names), factor * kg)))
+            inside = np.asarray(within_limits(met.diverged, met.qd_ratio_max, met.qdd_ratio_max))
+            out["runs"][f"{sizing} x{factor:g}"] = {
+                "inside": inside.tolist(), "diverged": np.asarray(met.diverged).tolist(),
+                "peak": np.maximum(met.qd_ratio_max, met.qdd_ratio_max).tolist(),
+                "time_outside_s": np.asarray(met.time_outside_s).tolist(),
+                "pos_rms_mm": np.asarray(met.pos_err_rms_mm).tolist(),
+                "rot_rms_deg": np.asarray(met.rot_err_rms_deg).tolist()}
+    return out
+
+
+def summary_rows(result: dict) -> list[str]:
+    """One line per sizing and payload: paths inside, the worst peak ratio, the median errors."""
+    rows = []
+    for run, r in result["runs"].items():
+        pk = np.asarray(r["peak"], float)
+        rows.append(f"{Path(result['model']).stem:8s} Ka sized to {run:12s} inside {sum(r['inside'])}/{len(pk)}"
+                    f"  worst peak {np.nanmax(pk):6.2f} ({1e3 * np.nanmax(r['time_outside_s']):6.1f} ms outside)"
+                    f"  median pos {np.nanmedian(r['pos_rms_mm']):7.3f} mm"
+                    f"  rot {np.nanmedian(r['rot_rms_deg']):6.3f} deg" + ("  DIVERGED" if any(r["diverged"]) else ""))
+    return rows
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--arm", nargs=3, action="append", metavar=("MODEL", "SITE", "LIMITS"),
+                   help="an arm to judge (repeatable; default: the repository's arms other than the Indy7)")
+    args = p.parse_args(argv)
+    from fdc_jax.common.files import ensure_writable_dir, write_json
+    from fdc_jax.studies.results import device_label, git_commit
+    out = ensure_writable_dir(args.out, "--out")
+    done = out / "results.json"
+    results = json.loads(done.read_text())["arms"] if done.is_file() else {}  # resumes arm by arm
+    for model, site, lim in args.arm or ARMS:
+        if model in results:
+            continue
+        t0 = time.perf_counter()
+        results[model] = judge_arm(model, site, lim) | {"seconds": round(time.perf_counter() - t0, 1)}
+        write_json(done, {"arms": results, "seed": SEED, "duration_s": DURATION, "commit": git_commit(), "device": device_label()})
+        print("\n".join(summary_rows(results[model])), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
