@@ -7,8 +7,9 @@ For each arm (by default the repository's arms other than the Indy7) the derived
 (`fdc_jax.model.real_plant`) through NRIC (eq. 6), on held-out singular crossings of the arm drawn for this
 script, at three payloads: none, the derived plant's own and twice it. The two gain sets differ only in
 Ka = nric_bandwidth x diag M(home) (`fdc_jax.control.sizing`), M taken from the nominal model or from the
-real plant. Both the rule and the derived plant are ours, not the paper's. Writes `results.json` and
-prints one row per arm, sizing and payload.
+real plant; the real plant's set runs twice, from rest (the NRIC integral zero, the default) and from the
+held start (`fdc_jax.control.nric.held_integral`). The rule, the derived plant and the held start are ours,
+not the paper's. Writes `results.json` and prints one row per arm, sizing, start and payload.
 """
 
 from __future__ import annotations
@@ -46,9 +47,9 @@ def judge_arm(model: str, site: str, limits_file: str) -> dict:
     kg = float(m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")])
     trajs, names = study_path_set(nominal, limits, N_PATHS, SEED, 1, DURATION, kinds=singular_kinds(nominal, SEED))
     out = {"model": model, "site": site, "limits": limits_file, "payload_kg": kg, "paths": names, "runs": {}}
-    for sizing, plant in (("nominal", nominal), ("real", real)):
+    for sizing, plant, start in (("nominal", nominal, "rest"), ("real", real, "rest"), ("real held", real, "held")):
         rec = recommendation(limits, robot=nominal, real=plant)
-        config = dataclasses.replace(rec.config, nric=True)
+        config = dataclasses.replace(rec.config, nric=True, start=start)
         f = gains_judge(nominal, config, limits, real)
         out.setdefault("Ka", {})[sizing] = np.asarray(rec.gains.Ka).tolist()
         out.setdefault("m_nric", {})[sizing] = rec.derivation["inputs"]["m_nric"]
@@ -69,7 +70,7 @@ def summary_rows(result: dict) -> list[str]:
     rows = []
     for run, r in result["runs"].items():
         pk = np.asarray(r["peak"], float)
-        rows.append(f"{Path(result['model']).stem:8s} Ka sized to {run:12s} inside {sum(r['inside'])}/{len(pk)}"
+        rows.append(f"{Path(result['model']).stem:8s} Ka sized to {run:15s} inside {sum(r['inside'])}/{len(pk)}"
                     f"  worst peak {np.nanmax(pk):6.2f} ({1e3 * np.nanmax(r['time_outside_s']):6.1f} ms outside)"
                     f"  median pos {np.nanmedian(r['pos_rms_mm']):7.3f} mm"
                     f"  rot {np.nanmedian(r['rot_rms_deg']):6.3f} deg" + ("  DIVERGED" if any(r["diverged"]) else ""))
