@@ -17,6 +17,19 @@ from fdc_jax.control.gains import TASK_DIM
 from fdc_jax.sim.metrics import to_dict
 
 
+def _warn_beyond_range_torque(result: dict, hint: bool) -> None:
+    """One stderr line for each of the joint ranges and torque limits the run left (eq. (3) bounds neither)."""
+    margin, ratio = result.get("q_range_margin_deg"), result.get("tau_ratio_max")
+    fix = "; --governor-range-torque (ours) keeps the nominal robot inside them" if hint else ""
+    if margin is not None and min(margin) < 0:
+        worst = int(np.argmin(margin))
+        print(f"fdc-jax simulate: warning: joint {worst + 1} leaves its range by {-margin[worst]:.3g} deg "
+              f"(q_range_margin_deg){fix}", file=sys.stderr)
+    if ratio is not None and np.isfinite(ratio) and ratio > 1:
+        print(f"fdc-jax simulate: warning: the torque reaches {ratio:.3g} x tau_max (tau_ratio_max){fix}",
+              file=sys.stderr)
+
+
 def _simulate_qp_peer(name, nominal, traj, limits, real):
     """The limits-aware QP peers ("qp": JAX, "pink": Pink, "drake": Drake), keeping the judged limits;
     on a real plant followed through NRIC with FDC's NRIC gains for the arm (`fdc_jax.studies.peer_gains`)."""
@@ -129,6 +142,7 @@ def run_simulate(args) -> int:
               "initial_offset_m": offset[0], "initial_offset_rad": offset[1], **to_dict(metrics)}
     if real_info is not None:
         result["real_plant"] = real_info
+    _warn_beyond_range_torque(result, hint=args.controller == "fdc" and not config.governor_range_torque)
     text = json.dumps(result, indent=2, allow_nan=False)
     if args.out:
         Path(args.out).write_text(text + "\n")

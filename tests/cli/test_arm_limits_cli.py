@@ -26,6 +26,7 @@ def files(tmp_path_factory):
     q_max[4] = -85.0  # joint 5 moves from -90 deg toward -60 deg on this line
     (d / "range.json").write_text(json.dumps({**base, "q_max_deg": q_max, "tau_max": [_INF] * 6,
                                               "note": "joint 5 ends at -85 deg"}))
+    (d / "tau.json").write_text(json.dumps({**base, "tau_max": [1.0] * 6, "note": "far below gravity's torque"}))
     (d / "bad_range.json").write_text(json.dumps({**base, "q_min_deg": 10.0, "q_max_deg": 5.0}))
     (d / "bad_tau.json").write_text(json.dumps({**base, "tau_max": [10.0, 0.0, 1, 1, 1, 1]}))
     return d
@@ -36,16 +37,28 @@ def _simulate(files, main, name, *extra):
     rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "range.json",
                    "--governor", "clip", "--out", out, *extra)
     assert rc == 0, err
-    return json.loads(out.read_text())
+    return json.loads(out.read_text()) | {"stderr": err}
 
 
 def test_range_from_the_limits_file_is_reported_and_kept(files, main):
     off = _simulate(files, main, "off")
     on = _simulate(files, main, "on", "--governor-range-torque")
     assert off["q_range_margin_min_deg"] < -1.0 and on["q_range_margin_min_deg"] >= 0.0
+    warning = [line for line in off["stderr"].splitlines() if "leaves its range" in line]  # said, with the way out
+    assert warning == [f"fdc-jax simulate: warning: joint 5 leaves its range by {-off['q_range_margin_min_deg']:.3g} "
+                       f"deg (q_range_margin_deg); --governor-range-torque (ours) keeps the nominal robot inside them"]
+    assert "leaves its range" not in on["stderr"] and "x tau_max" not in on["stderr"] + off["stderr"]
     assert "ours" in on["controller"] and "ours" not in off["controller"]
     assert off["det_J_abs_min"] > 0 and off["tau_ratio_max"] > 0
     assert "real_plant" not in off  # the real plant was not used
+
+
+def test_a_torque_beyond_tau_max_is_said(files, main):
+    out = files / "tau_run.json"
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--limits", files / "tau.json", "--out", out)
+    ratio = json.loads(out.read_text())["tau_ratio_max"]
+    assert rc == 0 and ratio > 1, err
+    assert f"warning: the torque reaches {ratio:.3g} x tau_max (tau_ratio_max); --governor-range-torque" in err
 
 
 @pytest.mark.parametrize("name, words", [("bad_range", "'q_min_deg' >= 'q_max_deg'"),
