@@ -261,7 +261,8 @@ def robot_from_mj_model(m: mujoco.MjModel, key: str, site: str = "tcp", dtype=No
 
     Args:
       m: the compiled model; `Robot.mj_model()` returns it.
-      key: stands for the file name in messages and in `Robot.path`.
+      key: stands for the file name in messages and in `Robot.path`; not the path of a file, whose
+        robots would then all get `m` from `Robot.mj_model()` (a derived plant: "arm.xml#derived-real").
       site: end-effector site or body name.
       dtype: float dtype of the model fields (default: JAX's default float).
       nv: expected joint count, or None for any.
@@ -272,6 +273,9 @@ def robot_from_mj_model(m: mujoco.MjModel, key: str, site: str = "tcp", dtype=No
     Raises:
       ValueError: as `load_robot`.
     """
+    if Path(key).is_file():
+        raise ValueError(f"robot_from_mj_model: key {key!r} is a model file; a model built in memory needs a key "
+                         f"of its own (e.g. {key + '#variant'!r}), or it would stand for that file's model")
     robot = _robot(m, key, site, dtype, nv)
     _BUILT_MODELS[(key, site)] = m
     return robot
