@@ -28,7 +28,7 @@ def _cache_file(derivation: dict) -> Path:
     import json
     import os
     nominal = {k: v for k, v in derivation.items() if k != "nric_plant"}
-    nominal["inputs"] = {k: v for k, v in derivation["inputs"].items() if k != "m_nric"}
+    nominal["inputs"] = {k: v for k, v in derivation["inputs"].items() if k not in ("m_nric", "nric_coupling")}
     key = hashlib.sha256(json.dumps(nominal, sort_keys=True, default=str).encode()).hexdigest()[:20]
     root = Path(os.environ.get(GAINS_CACHE_ENV) or Path.home() / ".cache" / "fdc_jax" / "gains")
     return root / f"refined-{key}.json"

@@ -14,7 +14,9 @@ qd_max, qdd_max the limits (min / max over joints):
     f_{cut} = c_f\\, \\bar\\Lambda_{pos} \\min_i \\ddot q_{max,i}, \\qquad
     b_0 = c_b\\, \\max_i M_{ii}\\, \\frac{\\min_i \\ddot q_{max,i}}{\\min_i \\dot q_{max,i}}
 
-    K_a = w_n M^{real}_{ii}, \\quad K_p = w_n / 10, \\quad K_i = K_p^2 / 4
+    K_a = s\\, w_n M^{real}_{ii}, \\quad s = \\min\\Big(1, \\frac{\\rho}{w_n \\Delta t\\, \\kappa}\\Big), \\quad
+    \\kappa = \\max_q \\lambda_{max}\\big(M^{real}(q)^{-1} \\mathrm{diag}(M^{real}_{ii})\\big), \\quad
+    K_p = w_n / 10, \\quad K_i = K_p^2 / 4
 
 - K, D: a task-space bandwidth omega on the mean diagonal of Lambda's position and orientation
   blocks (a spring of natural frequency omega on the arm's own end-effector inertia); D = r dt K
@@ -32,8 +34,11 @@ qd_max, qdd_max the limits (min / max over joints):
   drives, M^real: a real-plant model where one is given, else the real plant derived from the
   nominal model (`fdc_jax.model.real_plant`). Sized to the nominal M instead, a wrist whose real
   inertia is several times the model's (a payload on a light flange) gets a loop bandwidth of a few
-  rad/s and the real plant leaves the limits; Ka dt / M_ii < 2 keeps the loop stable on any plant
-  down to 1 / 10 of M^real at the default w_n and 2 kHz,
+  rad/s and the real plant leaves the limits. The loop is explicit: the velocity error maps as
+  (I - dt A^-1 Ka) per period, A = M^real(q) plus the implicit friction slope (>= M), so it is
+  stable while dt lambda_max(M(q)^-1 Ka) < 2. With coupled joints that is not dt Ka_i / M_ii: the
+  scale s keeps it <= rho = `NRIC_LOOP_GAIN` (1.0) at every posture drawn for |J| and at home, on
+  the plant and on the plant with its payload body emptied (kappa, `ArmSizing.nric_coupling`).
   Ki = Kp^2 / 4 (critically damped, inside Kp^2 > 2 Ki).
 
 The constants (omega, r, c_a, p, c_f, c_b, w_n) are ours, fitted on studies of several arms
@@ -55,7 +60,8 @@ from fdc_jax.model.home import joint_ranges
 from fdc_jax.model.robot import Robot
 from fdc_jax.model.terms import robot_terms
 
-RULE = "fdc_jax.sizing/1"  # the rule's version, recorded in every gains file that uses it
+RULE = "fdc_jax.sizing/2"  # the rule's version, recorded in every gains file that uses it (2: Ka's loop bound)
+NRIC_LOOP_GAIN = 1.0  # rho: the largest dt lambda_max(M(q)^-1 Ka) allowed over the workspace (stable below 2)
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)  # quantiles of |J| the sizing records
 N_SAMPLES = 512  # postures drawn in the joint ranges
 SEED = 0  # of the posture draw
@@ -87,6 +93,7 @@ class ArmSizing(NamedTuple):
     lambda_home: np.ndarray  # (6,) diag of Lambda at home: [kg] x3, [kg m^2] x3
     m_home: np.ndarray  # (nv,) diag of M at home [kg m^2]
     m_nric: np.ndarray  # (nv,) diag of M at home of the plant NRIC drives (real if given) [kg m^2]
+    nric_coupling: float  # kappa: max over the postures of lambda_max(M(q)^-1 diag(m_nric)) of that plant
     accel_per_force: np.ndarray  # (nv,) |(M^-1 J^T)_{i,1:3}| at home [rad/s^2 / N] (recorded, unused in v1)
     measure_quantiles: np.ndarray  # (len(QUANTILES),) of |J| over the drawn postures
     measure_min: float  # smallest |J| drawn
@@ -111,10 +118,33 @@ def _terms_at(robot: Robot, q: jax.Array):
 _terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
 
 
-def _joint_inertia(robot: Robot, q) -> np.ndarray:
-    """diag M(q) of `robot` by MuJoCo C (float64, rotor inertia included): no program to compile per plant."""
-    from fdc_jax.model.mujoco_reference import mujoco_terms
-    return np.diag(np.asarray(mujoco_terms(robot.mj_model(), q, np.zeros_like(q), robot.site).M[0], np.float64)).copy()
+def _plant_inertias(robot: Robot, Q) -> np.ndarray:
+    """M(q) (len(Q), nv, nv) of `robot` at the rows of Q by MuJoCo C (float64, rotor inertia included; no
+    program to compile per plant), and again with its body "payload" emptied where it has one."""
+    import copy
+
+    import mujoco
+    models = [robot.mj_model()]
+    pid = mujoco.mj_name2id(models[0], mujoco.mjtObj.mjOBJ_BODY, "payload")
+    if pid >= 0:
+        models.append(copy.deepcopy(models[0]))
+        models[1].body_mass[pid], models[1].body_inertia[pid] = 0.0, 0.0
+    out = []
+    for m in models:
+        d = mujoco.MjData(m)
+        for q in np.atleast_2d(Q):
+            d.qpos[:] = q
+            mujoco.mj_forward(m, d)
+            M = np.zeros((m.nv, m.nv))
+            mujoco.mj_fullM(m, d, M)
+            out.append(M)
+    return np.asarray(out)
+
+
+def nric_coupling(M: np.ndarray, m_nric: np.ndarray) -> float:
+    """kappa = max over the inertias M (k, nv, nv) of lambda_max(M^-1 diag(m_nric)): 1 for a decoupled
+    plant at the inertia m_nric, more where the joints couple or the plant is lighter."""
+    return float(max(np.max(np.linalg.eigvals(np.linalg.solve(Mk, np.diag(m_nric))).real) for Mk in M))
 
 
 def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,
@@ -154,16 +184,19 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.nv))
     measure = np.abs(np.asarray(_terms_many(robot, jnp.asarray(Q, dtype=jnp.asarray(J).dtype))[2], dtype=np.float64))
     i = int(np.argmin(measure))
-    m_nric = np.diag(M) if real is None else _joint_inertia(real, qh)
-    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=m_nric.copy(),
+    plant = robot if real is None else real
+    M_plant = _plant_inertias(plant, np.vstack([qh, Q]))  # home first
+    m_nric = np.diag(M_plant[0]).copy()
+    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=m_nric,
+                     nric_coupling=nric_coupling(M_plant, m_nric),
                      accel_per_force=np.linalg.norm(G[:, :3], axis=1),
                      measure_quantiles=np.quantile(measure, QUANTILES), measure_min=float(measure[i]),
                      q_least=Q[i], qd_max=np.asarray(limits.qd_max, dtype=np.float64),
                      qdd_max=np.asarray(limits.qdd_max, dtype=np.float64), q_home=qh)
 
 
-def sized_values(s: ArmSizing, c: SizingConstants = FITTED) -> dict:
-    """The formulas of the module docstring on `s` (Python floats / lists, no validation)."""
+def sized_values(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> dict:
+    """The formulas of the module docstring on `s` at control period dt (Python floats / lists, no validation)."""
     p = list(QUANTILES).index(c.a_quantile) if c.a_quantile in QUANTILES else None
     q = s.measure_quantiles[p] if p is not None else None
     if q is None:
@@ -174,9 +207,10 @@ def sized_values(s: ArmSizing, c: SizingConstants = FITTED) -> dict:
     f_acc = lam_pos * float(np.min(s.qdd_max))  # [N] per m of lever
     b_rate = float(np.max(s.m_home)) * float(np.min(s.qdd_max)) / float(np.min(s.qd_max))
     kp = c.nric_bandwidth / 10.0
+    loop = min(1.0, NRIC_LOOP_GAIN / (c.nric_bandwidth * dt * float(s.nric_coupling)))  # Ka's stability bound
     return {"K": [k_pos] * 3 + [k_rot] * 3, "damping_ratio": c.damping_ratio, "a": c.a_scale * float(q),
             "f_cut": c.f_cut_scale * f_acc, "b0": c.b0_scale * b_rate,
-            "Ka": (c.nric_bandwidth * s.m_nric).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
+            "Ka": (loop * c.nric_bandwidth * s.m_nric).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
 
 
 def sized_gains(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> Gains:
@@ -193,7 +227,7 @@ def sized_gains(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> Ga
     Raises:
       ValueError: as `make_gains`, naming the field (e.g. r <= 1 makes D <= dt K).
     """
-    v = sized_values(s, c)
+    v = sized_values(s, c, dt)
     return make_gains(v["K"], damping_ratio=v["damping_ratio"], b0=v["b0"], a=v["a"], f_cut=v["f_cut"],
                       Ka=v["Ka"], Kp=v["Kp"], Ki=v["Ki"], dt=dt, nv=len(s.m_home))
 
@@ -211,5 +245,5 @@ def sizing_from_dict(d: dict) -> ArmSizing:
     missing = set(ArmSizing._fields) - set(d)
     if missing:
         raise ValueError(f"sizing inputs miss {sorted(missing)}")
-    return ArmSizing(**{k: (float(d[k]) if k == "measure_min" else np.asarray(d[k], dtype=np.float64))
+    return ArmSizing(**{k: (float(d[k]) if k in ("measure_min", "nric_coupling") else np.asarray(d[k], np.float64))
                         for k in ArmSizing._fields})

@@ -25,7 +25,7 @@ def test_panda_and_ur5e_get_different_valid_gains(main, tmp_path):
     for name, nv in (("panda", 7), ("ur5e", 6)):
         obj, err = _gains(main, tmp_path / f"{name}.json", "--model", MODELS / f"{name}.xml")
         assert "OUR sizing rule" in err and "not the paper's" in err
-        assert obj["derivation"]["rule"] == "fdc_jax.sizing/1" and "not the paper's" in obj["derivation"]["note"]
+        assert obj["derivation"]["rule"] == "fdc_jax.sizing/2" and "not the paper's" in obj["derivation"]["note"]
         assert obj["controller"]["governor"] == "clip"
         g = gains_from_json(tmp_path / f"{name}.json")  # valid: make_gains' checks
         assert g.nv == nv
@@ -38,7 +38,7 @@ def test_panda_and_ur5e_get_different_valid_gains(main, tmp_path):
 
 def test_nric_gains_follow_the_real_model(main, tmp_path):
     """Ka is sized to the plant NRIC drives: the derived real plant by default, --real-model where given."""
-    from fdc_jax.control.sizing import FITTED
+    from fdc_jax.control.sizing import FITTED, NRIC_LOOP_GAIN
     derived, err = _gains(main, tmp_path / "derived.json", "--model", MODELS / "ur5e.xml")
     assert "NRIC sized to the plant it drives (derived from the nominal model)" in err
     given, err = _gains(main, tmp_path / "given.json", "--model", MODELS / "ur5e.xml", "--real-model",
@@ -46,9 +46,13 @@ def test_nric_gains_follow_the_real_model(main, tmp_path):
     assert f"NRIC sized to the plant it drives ({MODELS / 'ur5e.xml'})" in err
     assert derived["derivation"]["nric_plant"].endswith("#derived-real")
     assert given["derivation"]["nric_plant"] == str(MODELS / "ur5e.xml")
-    np.testing.assert_allclose(given["Ka"], FITTED.nric_bandwidth * np.asarray(given["derivation"]["inputs"]["m_home"]),
-                               rtol=1e-9)
-    assert all(d > g for d, g in zip(derived["Ka"], given["Ka"]))
+    for obj in (derived, given):  # Ka = s w_n diag M(home) of that plant, s its loop bound (fdc_jax.control.sizing)
+        inp = obj["derivation"]["inputs"]
+        scale = min(1.0, NRIC_LOOP_GAIN / (FITTED.nric_bandwidth * obj["derivation"]["dt"] * inp["nric_coupling"]))
+        np.testing.assert_allclose(obj["Ka"], scale * FITTED.nric_bandwidth * np.asarray(inp["m_nric"]), rtol=1e-9)
+    np.testing.assert_allclose(given["derivation"]["inputs"]["m_nric"], given["derivation"]["inputs"]["m_home"],
+                               rtol=1e-7)  # the nominal model as the plant: its own inertia (MuJoCo C, chain terms)
+    assert derived["Ka"] != given["Ka"]
     assert (derived["f_cut"], derived["b0"], derived["a"], derived["K"]) == (given["f_cut"], given["b0"], given["a"],
                                                                              given["K"])
 

@@ -18,7 +18,7 @@ C = sizing.SizingConstants(bandwidth=100.0, damping_ratio=20.0, a_quantile=0.5, 
 
 def _synthetic(**kw):
     base = dict(lambda_home=np.array([2.0, 4.0, 6.0, 0.1, 0.2, 0.3]), m_home=np.array([1.0, 2.0, 0.5]),
-                m_nric=np.array([1.0, 2.0, 0.5]),
+                m_nric=np.array([1.0, 2.0, 0.5]), nric_coupling=1.0,
                 accel_per_force=np.array([0.5, 0.25, 2.0]),
                 measure_quantiles=np.array([0.001, 0.005, 0.02, 0.04, 0.06]), measure_min=1e-5,
                 q_least=np.zeros(3), qd_max=np.array([2.0, 2.0, 4.0]), qdd_max=np.array([10.0, 20.0, 40.0]),
@@ -36,6 +36,30 @@ def test_formulas_by_hand():
     g = sizing.sized_gains(_synthetic(), C)
     np.testing.assert_allclose(np.asarray(g.D), 20.0 * DT * np.asarray(g.K), rtol=_TOLERANCE)
     assert np.all(np.asarray(g.D) > DT * np.asarray(g.K))  # eq. (12)'s D > dt K
+
+
+def test_ka_keeps_the_loop_bound():
+    """Ka = s w_n m_nric with s = min(1, rho / (w_n dt kappa)): unchanged while the coupled loop gain stays
+    under rho, scaled down to it beyond (hand values: w_n = 200, dt = 5e-4)."""
+    assert sizing.NRIC_LOOP_GAIN == 1.0
+    assert sizing.sized_values(_synthetic(nric_coupling=9.0), C)["Ka"] == pytest.approx([200.0, 400.0, 100.0])
+    capped = sizing.sized_values(_synthetic(nric_coupling=50.0), C)["Ka"]  # 200 x 5e-4 x 50 = 5: s = 0.2
+    assert capped == pytest.approx([40.0, 80.0, 20.0])
+    assert sizing.sized_values(_synthetic(nric_coupling=50.0), C, dt=1e-4)["Ka"] == pytest.approx(
+        [200.0, 400.0, 100.0])  # 5 kHz: 200 x 1e-4 x 50 = 1, inside the bound
+
+
+def test_nric_coupling_by_hand_and_on_an_arm():
+    M = np.array([[[2.0, 1.0], [1.0, 2.0]], [[4.0, 0.0], [0.0, 1.0]]])  # eig(M^-1 2 I): 2, 2/3; then 1/2, 2
+    assert sizing.nric_coupling(M, np.array([2.0, 2.0])) == pytest.approx(2.0)
+    assert sizing.nric_coupling(M[1:], np.array([4.0, 1.0])) == pytest.approx(1.0)  # decoupled, at its own inertia
+    robot, lim = load_robot(f"{MODELS}/ur5e.xml"), load_limits(f"{MODELS}/ur5e_limits.json", 6)
+    s = sizing.arm_sizing(robot, lim, n_samples=64)
+    _, M_home, _ = _mujoco_reference(mujoco.MjModel.from_xml_path(f"{MODELS}/ur5e.xml"), s.q_home)
+    assert s.nric_coupling >= sizing.nric_coupling(M_home[None], np.diag(M_home)) >= 1.0 - 1e-12  # home among them
+    w = float(np.max(np.linalg.eigvals(DT * np.linalg.solve(M_home, np.asarray(sizing.sized_gains(s).Ka) * np.eye(6)))
+                     .real))
+    assert w <= sizing.NRIC_LOOP_GAIN + 1e-9  # the bound holds at home on the plant
 
 
 def test_heavier_arm_and_tighter_limits():
@@ -89,7 +113,9 @@ def test_inputs_against_mujoco_c_and_a_heavier_copy():
     m.body_mass[:] *= 2
     m.body_inertia[:] *= 2
     m.dof_armature[:] *= 2
-    heavy = sizing.arm_sizing(robot_from_mj_model(m, path, site="tcp"), lim, n_samples=64)
+    with pytest.raises(ValueError, match="is a model file"):  # it would stand for ur5e.xml in every later test
+        robot_from_mj_model(m, path, site="tcp")
+    heavy = sizing.arm_sizing(robot_from_mj_model(m, f"{path}#heavy", site="tcp"), lim, n_samples=64)
     np.testing.assert_allclose(heavy.lambda_home, 2 * s.lambda_home, rtol=1e-7)
     np.testing.assert_allclose(heavy.measure_quantiles, s.measure_quantiles, rtol=1e-9)
     g, gh = sizing.sized_gains(s), sizing.sized_gains(heavy)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fdc_jax.control import sizing
+from fdc_jax.control.config import DT
 from fdc_jax.control.gains import paper
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG, load_limits, make_limits
 from fdc_jax.model.robot import load_robot
@@ -125,11 +126,13 @@ def test_nric_gains_are_sized_to_the_plant_nric_drives(ur5e):
     from fdc_jax.model.real_plant import derive_real_plant
     lim = _scaled(ur5e, "ur5e", 1.0)
     derived, nominal = recommendation(lim, robot=ur5e), recommendation(lim, robot=ur5e, real=ur5e)
-    w_n = sizing.FITTED.nric_bandwidth
+    w_n, rho = sizing.FITTED.nric_bandwidth, sizing.NRIC_LOOP_GAIN
     real = derive_real_plant(ur5e).robot
-    np.testing.assert_allclose(np.asarray(derived.gains.Ka), w_n * _diag_m_home(ur5e, real.mj_model()), rtol=1e-9)
-    np.testing.assert_allclose(np.asarray(nominal.gains.Ka), w_n * _diag_m_home(ur5e, ur5e.mj_model()), rtol=1e-9)
-    assert np.all(np.asarray(derived.gains.Ka) > np.asarray(nominal.gains.Ka))  # heavier: rotor, payload, x1.3
+    for rec, plant in ((derived, real.mj_model()), (nominal, ur5e.mj_model())):
+        m = _diag_m_home(ur5e, plant)
+        scale = min(1.0, rho / (w_n * DT * rec.derivation["inputs"]["nric_coupling"]))  # the loop bound
+        np.testing.assert_allclose(np.asarray(rec.gains.Ka), scale * w_n * m, rtol=1e-9)
+    assert derived.derivation["inputs"]["nric_coupling"] != nominal.derivation["inputs"]["nric_coupling"]
     assert derived.derivation["nric_plant"].endswith("#derived-real")
     assert nominal.derivation["nric_plant"] == ur5e.path
     for k in ("K", "D", "b0", "a", "f_cut", "Kp", "Ki"):  # the nominal's gains do not depend on the plant
