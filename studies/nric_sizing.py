@@ -1,15 +1,20 @@
-"""Which plant should size the NRIC gain Ka of derived gains: the nominal model, or the real plant NRIC drives?
+"""How should derived gains size NRIC's Ka, and does the real plant then stay inside the limits?
 
     python studies/nric_sizing.py --out studies/results/nric_sizing [--arm MODEL SITE LIMITS ...]
 
 For each arm (by default the repository's arms other than the Indy7) the derived gains of
 `fdc_jax.studies.recommended.recommendation` are judged on the arm's derived real plant
-(`fdc_jax.model.real_plant`) through NRIC (eq. 6), on held-out singular crossings of the arm drawn for this
-script, at three payloads: none, the derived plant's own and twice it. The two gain sets differ only in
-Ka = nric_bandwidth x diag M(home) (`fdc_jax.control.sizing`), M taken from the nominal model or from the
-real plant; the real plant's set runs twice, from rest (the NRIC integral zero, the default) and from the
-held start (`fdc_jax.control.nric.held_integral`). The rule, the derived plant and the held start are ours,
-not the paper's. Writes `results.json` and prints one row per arm, sizing, start and payload.
+(`fdc_jax.model.real_plant`) through NRIC (eq. 6), on singular crossings of the arm drawn for this script,
+at three payloads: none, the derived plant's own and twice it. The gain sets differ only in Ka
+(`fdc_jax.control.sizing`):
+
+- "v1 nominal": w_n diag M(home) of the nominal model (rule v1's default for an arm without a real model);
+- "real, no bound": w_n diag M(home) of the real plant;
+- "v2": the same within the loop bound dt lambda_max(M(q)^-1 Ka) <= 1 (rule v2, the default now),
+  from rest (the NRIC integral zero) and from the held start (`fdc_jax.control.nric.held_integral`).
+
+The rule, the derived plant, the bound and the held start are ours, not the paper's. Writes
+`results.json` (resumed arm by arm) and prints one row per arm, gain set, start and payload.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ PAYLOAD_FACTORS = (0.0, 1.0, 2.0)  # x the derived plant's payload mass
 
 
 def judge_arm(model: str, site: str, limits_file: str) -> dict:
-    """Both sizings of one arm on its crossings at every payload: per-path metrics and the Ka used."""
+    """The gain sets of one arm on its crossings at every payload and start: per-path metrics and the Ka used."""
     import jax
     import mujoco
 
@@ -47,21 +52,27 @@ def judge_arm(model: str, site: str, limits_file: str) -> dict:
     kg = float(m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")])
     trajs, names = study_path_set(nominal, limits, N_PATHS, SEED, 1, DURATION, kinds=singular_kinds(nominal, SEED))
     out = {"model": model, "site": site, "limits": limits_file, "payload_kg": kg, "paths": names, "runs": {}}
-    for sizing, plant, start in (("nominal", nominal, "rest"), ("real", real, "rest"), ("real held", real, "held")):
-        rec = recommendation(limits, robot=nominal, real=plant)
-        config = dataclasses.replace(rec.config, nric=True, start=start)
-        f = gains_judge(nominal, config, limits, real)
-        out.setdefault("Ka", {})[sizing] = np.asarray(rec.gains.Ka).tolist()
-        out.setdefault("m_nric", {})[sizing] = rec.derivation["inputs"]["m_nric"]
-        for factor in PAYLOAD_FACTORS:
-            met = jax.device_get(f(rec.gains, trajs, np.full(len(names), factor * kg)))
-            inside = np.asarray(within_limits(met.diverged, met.qd_ratio_max, met.qdd_ratio_max))
-            out["runs"][f"{sizing} x{factor:g}"] = {
-                "inside": inside.tolist(), "diverged": np.asarray(met.diverged).tolist(),
-                "peak": np.maximum(met.qd_ratio_max, met.qdd_ratio_max).tolist(),
-                "time_outside_s": np.asarray(met.time_outside_s).tolist(),
-                "pos_rms_mm": np.asarray(met.pos_err_rms_mm).tolist(),
-                "rot_rms_deg": np.asarray(met.rot_err_rms_deg).tolist()}
+    rec = recommendation(limits, robot=nominal)  # v2: the derived real plant, within the loop bound
+    m_home = {k: np.asarray(recommendation(limits, robot=nominal, real=p).derivation["inputs"]["m_nric"])
+              for k, p in (("nominal", nominal), ("real", real))}
+    w_n = rec.derivation["constants"]["nric_bandwidth"]
+    sets = {"v1 nominal": w_n * m_home["nominal"], "real, no bound": w_n * m_home["real"],
+            "v2": np.asarray(rec.gains.Ka)}
+    out["Ka"], out["nric_coupling"] = {k: v.tolist() for k, v in sets.items()}, rec.derivation["inputs"]["nric_coupling"]
+    for start in ("rest", "held"):
+        f = gains_judge(nominal, dataclasses.replace(rec.config, nric=True, start=start), limits, real)
+        for name, ka in sets.items():
+            if start == "held" and name != "v2":
+                continue
+            for factor in PAYLOAD_FACTORS:
+                met = jax.device_get(f(rec.gains.replace(Ka=ka), trajs, np.full(len(names), factor * kg)))
+                inside = np.asarray(within_limits(met.diverged, met.qd_ratio_max, met.qdd_ratio_max))
+                out["runs"][f"{name} {start} x{factor:g}"] = {
+                    "inside": inside.tolist(), "diverged": np.asarray(met.diverged).tolist(),
+                    "peak": np.maximum(met.qd_ratio_max, met.qdd_ratio_max).tolist(),
+                    "time_outside_s": np.asarray(met.time_outside_s).tolist(),
+                    "pos_rms_mm": np.asarray(met.pos_err_rms_mm).tolist(),
+                    "rot_rms_deg": np.asarray(met.rot_err_rms_deg).tolist()}
     return out
 
 
@@ -70,7 +81,7 @@ def summary_rows(result: dict) -> list[str]:
     rows = []
     for run, r in result["runs"].items():
         pk = np.asarray(r["peak"], float)
-        rows.append(f"{Path(result['model']).stem:8s} Ka sized to {run:15s} inside {sum(r['inside'])}/{len(pk)}"
+        rows.append(f"{Path(result['model']).stem:8s} {run:22s} inside {sum(r['inside'])}/{len(pk)}"
                     f"  worst peak {np.nanmax(pk):6.2f} ({1e3 * np.nanmax(r['time_outside_s']):6.1f} ms outside)"
                     f"  median pos {np.nanmedian(r['pos_rms_mm']):7.3f} mm"
                     f"  rot {np.nanmedian(r['rot_rms_deg']):6.3f} deg" + ("  DIVERGED" if any(r["diverged"]) else ""))
