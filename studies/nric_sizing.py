@@ -94,6 +94,8 @@ def main(argv=None) -> int:
     p.add_argument("--arm", nargs=3, action="append", metavar=("MODEL", "SITE", "LIMITS"),
                    help="an arm to judge (repeatable; default: the repository's arms other than the Indy7)")
     args = p.parse_args(argv)
+    import jax
+    jax.config.update("jax_enable_x64", True)  # float64, as every validation against the real plant
     from fdc_jax.common.files import ensure_writable_dir, write_json
     from fdc_jax.studies.results import device_label, git_commit
     out = ensure_writable_dir(args.out, "--out")
@@ -104,7 +106,7 @@ def main(argv=None) -> int:
             continue
         t0 = time.perf_counter()
         results[model] = judge_arm(model, site, lim) | {"seconds": round(time.perf_counter() - t0, 1)}
-        write_json(done, {"arms": results, "seed": SEED, "duration_s": DURATION, "commit": git_commit(), "device": device_label()})
+        write_json(done, {"arms": results, "seed": SEED, "duration_s": DURATION, "commit": git_commit(), "device": device_label(), "dtype": "float64"})
         print("\n".join(summary_rows(results[model])), flush=True)
     return 0
 
