@@ -14,8 +14,9 @@ usual remedy, a joint-space posture torque projected so that it produces no task
 with N the dynamically consistent null-space projector (Khatib) of the inertia the stable-PD step
 solves with, M_bar of eq. (12). Then J M_bar^-1 tau_N = 0: the term changes no task-space
 acceleration of the step, and its task-space force J_bar^T tau_N is zero. Near a singularity
-J M_bar^-1 J^T loses rank; it is inverted with a relative Tikhonov floor `NULL_EPS`, so the
-projector stays bounded there and the identities hold to O(NULL_EPS / sigma_min^2).
+J M_bar^-1 J^T loses rank; it is inverted with a relative Tikhonov floor `NULL_EPS` (at least
+`NULL_EPS_ULPS` x the float's epsilon, so that it survives rounding in float32), so the projector
+stays bounded there, at an exact singularity too, and the identities hold to O(floor / sigma_min^2).
 
 For nv = 6 the null space is empty (N = 0 up to rounding) and the controller skips the term
 statically, so every 6-DOF result is unchanged bit for bit. The rest posture is the start posture
@@ -31,7 +32,8 @@ import jax.numpy as jnp
 
 from fdc_jax.model.terms import spd_solve
 
-NULL_EPS = 1e-12  # relative floor on J M^-1 J^T (times its mean diagonal) before inversion
+NULL_EPS = 1e-12  # relative floor on J M^-1 J^T (times its mean diagonal) before inversion, in float64
+NULL_EPS_ULPS = 16  # ... and never under 16 x the dtype's epsilon: in float32 a 1e-12 floor rounds away
 
 
 def posture_torque(q: jax.Array, qdot: jax.Array, q_rest: jax.Array, k, d) -> jax.Array:
@@ -65,7 +67,7 @@ def null_space_projector_T(J: jax.Array, M: jax.Array) -> jax.Array:
     """
     MinvJt = spd_solve(M, J.T)  # (nv, 6)
     A = J @ MinvJt  # (6, 6) inverse task-space inertia
-    floor = NULL_EPS * jnp.trace(A) / A.shape[0]
+    floor = max(NULL_EPS, NULL_EPS_ULPS * float(jnp.finfo(A.dtype).eps)) * jnp.trace(A) / A.shape[0]
     A = A + floor * jnp.eye(A.shape[0], dtype=A.dtype)
     Jbar = MinvJt @ jnp.linalg.solve(A, jnp.eye(A.shape[0], dtype=A.dtype))  # (nv, 6), A symmetric
     return jnp.eye(J.shape[1], dtype=J.dtype) - J.T @ Jbar.T

@@ -165,6 +165,24 @@ def test_null_space_term_is_bounded_at_a_singularity():
     assert float(jnp.linalg.norm(tau_n)) <= 1e3 * float(jnp.linalg.norm(tau0))
 
 
+@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
+def test_null_space_term_is_finite_at_an_exact_singularity(dtype):
+    """A Jacobian of rank 5 exactly: the floor must survive rounding (a 1e-12 floor vanished in float32,
+    and a 7-DOF float32 rollout through q4 = 0 of the iiwa14 turned NaN)."""
+    rng = np.random.default_rng(5)
+    U, V = np.linalg.qr(rng.normal(size=(6, 6)))[0], np.linalg.qr(rng.normal(size=(7, 7)))[0]
+    J = U @ np.hstack([np.diag([2.0, 1.5, 1.0, 0.5, 0.2, 0.0]), np.zeros((6, 1))]) @ V.T
+    B = rng.normal(size=(7, 7))
+    M = B @ B.T + 7 * np.eye(7)
+    NT = np.asarray(null_space_projector_T(jnp.asarray(J, dtype), jnp.asarray(M, dtype)))
+    assert NT.dtype == dtype and np.all(np.isfinite(NT)) and np.abs(NT).max() < 1e3
+    tau = rng.normal(size=7)
+    acc = np.linalg.norm(J @ np.linalg.solve(M, NT.astype(np.float64) @ tau))  # the task acceleration it leaks
+    # at rank 5 it is O(rounding / floor): 5e-5 in float64; 1e-4 to 2e-2 in float32 whatever the floor (16 to
+    # 65536 eps tried)
+    assert acc <= (5e-2 if dtype == jnp.float32 else 1e-3) * np.linalg.norm(J @ np.linalg.solve(M, tau))
+
+
 def test_six_dof_arm_skips_the_null_space_term_bit_for_bit(nominal, wrist_path):
     q0 = wrist_path.q0
     assert init_state(q0).q_rest is None
