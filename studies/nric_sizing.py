@@ -58,7 +58,8 @@ def judge_arm(model: str, site: str, limits_file: str) -> dict:
     w_n = rec.derivation["constants"]["nric_bandwidth"]
     sets = {"v1 nominal": w_n * m_home["nominal"], "real, no bound": w_n * m_home["real"],
             "v2": np.asarray(rec.gains.Ka)}
-    out["Ka"], out["nric_coupling"] = {k: v.tolist() for k, v in sets.items()}, rec.derivation["inputs"]["nric_coupling"]
+    out["Ka"] = {k: v.tolist() for k, v in sets.items()}
+    out["nric_coupling"] = rec.derivation["inputs"]["nric_coupling"]
     for start in ("rest", "held"):
         f = gains_judge(nominal, dataclasses.replace(rec.config, nric=True, start=start), limits, real)
         for name, ka in sets.items():
@@ -106,7 +107,8 @@ def main(argv=None) -> int:
             continue
         t0 = time.perf_counter()
         results[model] = judge_arm(model, site, lim) | {"seconds": round(time.perf_counter() - t0, 1)}
-        write_json(done, {"arms": results, "seed": SEED, "duration_s": DURATION, "commit": git_commit(), "device": device_label(), "dtype": "float64"})
+        write_json(done, {"arms": results, "seed": SEED, "duration_s": DURATION, "commit": git_commit(),
+                          "device": device_label(), "dtype": "float64"})
         print("\n".join(summary_rows(results[model])), flush=True)
     return 0
 

@@ -27,8 +27,9 @@ def _cache_file(derivation: dict) -> Path:
     import hashlib
     import json
     import os
+    from fdc_jax.control.sizing import NRIC_INPUTS
     nominal = {k: v for k, v in derivation.items() if k != "nric_plant"}
-    nominal["inputs"] = {k: v for k, v in derivation["inputs"].items() if k not in ("m_nric", "nric_coupling")}
+    nominal["inputs"] = {k: v for k, v in derivation["inputs"].items() if k not in NRIC_INPUTS}
     key = hashlib.sha256(json.dumps(nominal, sort_keys=True, default=str).encode()).hexdigest()[:20]
     root = Path(os.environ.get(GAINS_CACHE_ENV) or Path.home() / ".cache" / "fdc_jax" / "gains")
     return root / f"refined-{key}.json"

@@ -14,8 +14,13 @@ qd_max, qdd_max the limits (min / max over joints):
     f_{cut} = c_f\\, \\bar\\Lambda_{pos} \\min_i \\ddot q_{max,i}, \\qquad
     b_0 = c_b\\, \\max_i M_{ii}\\, \\frac{\\min_i \\ddot q_{max,i}}{\\min_i \\dot q_{max,i}}
 
-    K_a = s\\, w_n M^{real}_{ii}, \\quad s = \\min\\Big(1, \\frac{\\rho}{w_n \\Delta t\\, \\kappa}\\Big), \\quad
-    \\kappa = \\max_q \\lambda_{max}\\big(M^{real}(q)^{-1} \\mathrm{diag}(M^{real}_{ii})\\big), \\quad
+    K_{a,i} = s\\, g_i\\, \\frac{\\tilde m_i}{\\Delta t}, \\quad
+    g_i = \\min\\Big(w_n \\Delta t \\frac{M_{ii}(q_h)}{\\tilde m_i}, \\rho_j\\Big), \\quad
+    s = \\min\\Big(1, \\frac{\\rho}{\\kappa \\max_i g_i}\\Big), \\quad
+    \\tilde m_i = \\min_q \\frac{1}{(M(q)^{-1})_{ii}}, \\quad
+    \\kappa = \\max_q \\lambda_{max}\\big(D_q^{1/2} M(q)^{-1} D_q^{1/2}\\big), \\quad
+    D_q = \\mathrm{diag}\\big(1 / (M(q)^{-1})_{ii}\\big)
+
     K_p = w_n / 10, \\quad K_i = K_p^2 / 4
 
 - K, D: a task-space bandwidth omega on the mean diagonal of Lambda's position and orientation
@@ -30,15 +35,19 @@ qd_max, qdd_max the limits (min / max over joints):
   speed limit within the time qd_min / qdd_min the tightest acceleration limit allows, times c_b.
   It follows the limits' ratio only: the same b0 at 0.5x the limits.
 - NRIC (eq. 6): the H-infinity-PID tuning rule of docs/paper.md's Table I section, one velocity-loop
-  bandwidth w_n on every joint, Ka proportional to the joint inertia at home of the plant NRIC
-  drives, M^real: a real-plant model where one is given, else the real plant derived from the
-  nominal model (`fdc_jax.model.real_plant`). Sized to the nominal M instead, a wrist whose real
-  inertia is several times the model's (a payload on a light flange) gets a loop bandwidth of a few
-  rad/s and the real plant leaves the limits. The loop is explicit: the velocity error maps as
-  (I - dt A^-1 Ka) per period, A = M^real(q) plus the implicit friction slope (>= M), so it is
-  stable while dt lambda_max(M(q)^-1 Ka) < 2. With coupled joints that is not dt Ka_i / M_ii: the
-  scale s keeps it <= rho = `NRIC_LOOP_GAIN` (1.0) at every posture drawn for |J| and at home, on
-  the plant and on the plant with its payload body emptied (kappa, `ArmSizing.nric_coupling`).
+  bandwidth w_n on every joint, Ka = w_n M_ii(q_h) with M the inertia of the plant NRIC drives: a
+  real-plant model where one is given, else the real plant derived from the nominal model
+  (`fdc_jax.model.real_plant`). (Sized to the nominal M, a wrist whose real inertia is several
+  times the model's, a payload on a light flange, gets a loop of a few rad/s.) The loop is
+  explicit: per period the velocity error maps as I - dt A^-1 Ka, A = M(q) plus the implicit
+  friction slope (A >= M), so it is stable while dt lambda_max(M(q)^-1 Ka) < 2. Two bounds keep it
+  there, over the postures drawn for |J| and home, on the plant and on it with its payload body
+  emptied (m~ and kappa, `ArmSizing.m_eff` and `nric_coupling`): each joint's loop gain at its
+  lightest, dt Ka_i / m~_i, is at most rho_j = `NRIC_JOINT_GAIN` (0.5), so a joint whose
+  inertia the payload multiplies keeps a stable gain without it and the other joints keep theirs;
+  then a common scale s for the coupling. Guarantee: lambda_max(M^-1 Ka) = lambda_max(H N H) with
+  N = D^1/2 M^-1 D^1/2 and H^2 = diag(Ka_i (M^-1)_ii), so dt lambda_max(M(q)^-1 Ka) <= kappa
+  max_i dt Ka_i / m~_i <= rho = `NRIC_LOOP_GAIN` (1.0) at every drawn posture. Kp = w_n / 10,
   Ki = Kp^2 / 4 (critically damped, inside Kp^2 > 2 Ki).
 
 The constants (omega, r, c_a, p, c_f, c_b, w_n) are ours, fitted on studies of several arms
@@ -62,6 +71,8 @@ from fdc_jax.model.terms import robot_terms
 
 RULE = "fdc_jax.sizing/2"  # the rule's version, recorded in every gains file that uses it (2: Ka's loop bound)
 NRIC_LOOP_GAIN = 1.0  # rho: the largest dt lambda_max(M(q)^-1 Ka) allowed over the workspace (stable below 2)
+NRIC_JOINT_GAIN = 0.5  # rho_j: the largest dt Ka_i (M(q)^-1)_ii of one joint, at its lightest
+NRIC_INPUTS = ("m_nric", "m_eff", "nric_coupling")  # the `ArmSizing` fields of the plant NRIC drives (Ka only)
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)  # quantiles of |J| the sizing records
 N_SAMPLES = 512  # postures drawn in the joint ranges
 SEED = 0  # of the posture draw
@@ -93,7 +104,8 @@ class ArmSizing(NamedTuple):
     lambda_home: np.ndarray  # (6,) diag of Lambda at home: [kg] x3, [kg m^2] x3
     m_home: np.ndarray  # (nv,) diag of M at home [kg m^2]
     m_nric: np.ndarray  # (nv,) diag of M at home of the plant NRIC drives (real if given) [kg m^2]
-    nric_coupling: float  # kappa: max over the postures of lambda_max(M(q)^-1 diag(m_nric)) of that plant
+    m_eff: np.ndarray  # (nv,) that plant's least effective joint inertia, min over postures of 1 / (M(q)^-1)_ii
+    nric_coupling: float  # kappa: max over postures of lambda_max of M(q)^-1 scaled to a unit diagonal (1 to nv)
     accel_per_force: np.ndarray  # (nv,) |(M^-1 J^T)_{i,1:3}| at home [rad/s^2 / N] (recorded, unused in v1)
     measure_quantiles: np.ndarray  # (len(QUANTILES),) of |J| over the drawn postures
     measure_min: float  # smallest |J| drawn
@@ -141,10 +153,14 @@ def _plant_inertias(robot: Robot, Q) -> np.ndarray:
     return np.asarray(out)
 
 
-def nric_coupling(M: np.ndarray, m_nric: np.ndarray) -> float:
-    """kappa = max over the inertias M (k, nv, nv) of lambda_max(M^-1 diag(m_nric)): 1 for a decoupled
-    plant at the inertia m_nric, more where the joints couple or the plant is lighter."""
-    return float(max(np.max(np.linalg.eigvals(np.linalg.solve(Mk, np.diag(m_nric))).real) for Mk in M))
+def nric_loop_inputs(M: np.ndarray) -> tuple[np.ndarray, float]:
+    """(m_eff, kappa) of the inertias M (k, nv, nv): m_eff_i = min_k 1 / (M_k^-1)_ii, the least inertia
+    joint i presents with the others free; kappa = max_k lambda_max(D_k^1/2 M_k^-1 D_k^1/2), D_k =
+    diag(1 / (M_k^-1)_ii): M^-1 scaled to a unit diagonal, 1 for decoupled joints, at most nv."""
+    Minv = np.linalg.inv(M)
+    d = np.sqrt(np.einsum("kii->ki", Minv))
+    kappa = float(np.max(np.linalg.eigvalsh(Minv / (d[:, :, None] * d[:, None, :]))))
+    return 1.0 / np.max(d ** 2, axis=0), kappa
 
 
 def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: int = SEED,
@@ -186,9 +202,9 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     i = int(np.argmin(measure))
     plant = robot if real is None else real
     M_plant = _plant_inertias(plant, np.vstack([qh, Q]))  # home first
-    m_nric = np.diag(M_plant[0]).copy()
-    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=m_nric,
-                     nric_coupling=nric_coupling(M_plant, m_nric),
+    m_eff, kappa = nric_loop_inputs(M_plant)
+    return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=np.diag(M_plant[0]).copy(),
+                     m_eff=m_eff, nric_coupling=kappa,
                      accel_per_force=np.linalg.norm(G[:, :3], axis=1),
                      measure_quantiles=np.quantile(measure, QUANTILES), measure_min=float(measure[i]),
                      q_least=Q[i], qd_max=np.asarray(limits.qd_max, dtype=np.float64),
@@ -207,10 +223,11 @@ def sized_values(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> d
     f_acc = lam_pos * float(np.min(s.qdd_max))  # [N] per m of lever
     b_rate = float(np.max(s.m_home)) * float(np.min(s.qdd_max)) / float(np.min(s.qd_max))
     kp = c.nric_bandwidth / 10.0
-    loop = min(1.0, NRIC_LOOP_GAIN / (c.nric_bandwidth * dt * float(s.nric_coupling)))  # Ka's stability bound
+    g = np.minimum(c.nric_bandwidth * dt * s.m_nric / s.m_eff, NRIC_JOINT_GAIN)  # each joint's loop gain, lightest
+    ka = g * s.m_eff / dt * min(1.0, NRIC_LOOP_GAIN / (float(np.max(g)) * float(s.nric_coupling)))  # the coupling
     return {"K": [k_pos] * 3 + [k_rot] * 3, "damping_ratio": c.damping_ratio, "a": c.a_scale * float(q),
             "f_cut": c.f_cut_scale * f_acc, "b0": c.b0_scale * b_rate,
-            "Ka": (loop * c.nric_bandwidth * s.m_nric).tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
+            "Ka": ka.tolist(), "Kp": kp, "Ki": kp ** 2 / 4.0}
 
 
 def sized_gains(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> Gains:

@@ -38,7 +38,7 @@ def test_panda_and_ur5e_get_different_valid_gains(main, tmp_path):
 
 def test_nric_gains_follow_the_real_model(main, tmp_path):
     """Ka is sized to the plant NRIC drives: the derived real plant by default, --real-model where given."""
-    from fdc_jax.control.sizing import FITTED, NRIC_LOOP_GAIN
+    from fdc_jax.control.sizing import sized_values, sizing_from_dict
     derived, err = _gains(main, tmp_path / "derived.json", "--model", MODELS / "ur5e.xml")
     assert "NRIC sized to the plant it drives (derived from the nominal model)" in err
     given, err = _gains(main, tmp_path / "given.json", "--model", MODELS / "ur5e.xml", "--real-model",
@@ -46,10 +46,9 @@ def test_nric_gains_follow_the_real_model(main, tmp_path):
     assert f"NRIC sized to the plant it drives ({MODELS / 'ur5e.xml'})" in err
     assert derived["derivation"]["nric_plant"].endswith("#derived-real")
     assert given["derivation"]["nric_plant"] == str(MODELS / "ur5e.xml")
-    for obj in (derived, given):  # Ka = s w_n diag M(home) of that plant, s its loop bound (fdc_jax.control.sizing)
-        inp = obj["derivation"]["inputs"]
-        scale = min(1.0, NRIC_LOOP_GAIN / (FITTED.nric_bandwidth * obj["derivation"]["dt"] * inp["nric_coupling"]))
-        np.testing.assert_allclose(obj["Ka"], scale * FITTED.nric_bandwidth * np.asarray(inp["m_nric"]), rtol=1e-9)
+    for obj in (derived, given):  # the rule on the recorded inputs of that plant (fdc_jax.control.sizing)
+        np.testing.assert_allclose(obj["Ka"], sized_values(sizing_from_dict(obj["derivation"]["inputs"]))["Ka"],
+                                   rtol=1e-12)
     np.testing.assert_allclose(given["derivation"]["inputs"]["m_nric"], given["derivation"]["inputs"]["m_home"],
                                rtol=1e-7)  # the nominal model as the plant: its own inertia (MuJoCo C, chain terms)
     assert derived["Ka"] != given["Ka"]

@@ -18,7 +18,7 @@ C = sizing.SizingConstants(bandwidth=100.0, damping_ratio=20.0, a_quantile=0.5, 
 
 def _synthetic(**kw):
     base = dict(lambda_home=np.array([2.0, 4.0, 6.0, 0.1, 0.2, 0.3]), m_home=np.array([1.0, 2.0, 0.5]),
-                m_nric=np.array([1.0, 2.0, 0.5]), nric_coupling=1.0,
+                m_nric=np.array([1.0, 2.0, 0.5]), m_eff=np.array([1.0, 2.0, 0.5]), nric_coupling=1.0,
                 accel_per_force=np.array([0.5, 0.25, 2.0]),
                 measure_quantiles=np.array([0.001, 0.005, 0.02, 0.04, 0.06]), measure_min=1e-5,
                 q_least=np.zeros(3), qd_max=np.array([2.0, 2.0, 4.0]), qdd_max=np.array([10.0, 20.0, 40.0]),
@@ -38,28 +38,33 @@ def test_formulas_by_hand():
     assert np.all(np.asarray(g.D) > DT * np.asarray(g.K))  # eq. (12)'s D > dt K
 
 
-def test_ka_keeps_the_loop_bound():
-    """Ka = s w_n m_nric with s = min(1, rho / (w_n dt kappa)): unchanged while the coupled loop gain stays
-    under rho, scaled down to it beyond (hand values: w_n = 200, dt = 5e-4)."""
-    assert sizing.NRIC_LOOP_GAIN == 1.0
-    assert sizing.sized_values(_synthetic(nric_coupling=9.0), C)["Ka"] == pytest.approx([200.0, 400.0, 100.0])
-    capped = sizing.sized_values(_synthetic(nric_coupling=50.0), C)["Ka"]  # 200 x 5e-4 x 50 = 5: s = 0.2
-    assert capped == pytest.approx([40.0, 80.0, 20.0])
-    assert sizing.sized_values(_synthetic(nric_coupling=50.0), C, dt=1e-4)["Ka"] == pytest.approx(
-        [200.0, 400.0, 100.0])  # 5 kHz: 200 x 1e-4 x 50 = 1, inside the bound
+def test_ka_keeps_the_loop_bounds():
+    """Ka_i = s g_i m~_i / dt, g_i = min(w_n dt M_ii / m~_i, rho_j), s = min(1, rho / (kappa max g)) (hand values:
+    w_n = 200, dt = 5e-4, so w_n dt = 0.1)."""
+    assert (sizing.NRIC_JOINT_GAIN, sizing.NRIC_LOOP_GAIN) == (0.5, 1.0)
+    decoupled = sizing.sized_values(_synthetic(), C)["Ka"]  # m~ = M_ii, kappa 1: g = 0.1, Ka = w_n M_ii
+    assert decoupled == pytest.approx([200.0, 400.0, 100.0])
+    light = sizing.sized_values(_synthetic(m_eff=np.array([1.0, 0.2, 0.05])), C)["Ka"]  # g = 0.1, 1 -> 0.5, 1 -> 0.5
+    assert light == pytest.approx([200.0, 0.5 * 0.2 / 5e-4, 0.5 * 0.05 / 5e-4])
+    coupled = sizing.sized_values(_synthetic(nric_coupling=3.0), C)["Ka"]  # kappa 0.1 x 3 < 1: unchanged
+    assert coupled == pytest.approx(decoupled)
+    both = sizing.sized_values(_synthetic(m_eff=np.array([1.0, 0.2, 0.05]), nric_coupling=2.5), C)["Ka"]
+    assert both == pytest.approx(0.8 * np.asarray(light))  # s = 1 / (2.5 x 0.5)
 
 
-def test_nric_coupling_by_hand_and_on_an_arm():
-    M = np.array([[[2.0, 1.0], [1.0, 2.0]], [[4.0, 0.0], [0.0, 1.0]]])  # eig(M^-1 2 I): 2, 2/3; then 1/2, 2
-    assert sizing.nric_coupling(M, np.array([2.0, 2.0])) == pytest.approx(2.0)
-    assert sizing.nric_coupling(M[1:], np.array([4.0, 1.0])) == pytest.approx(1.0)  # decoupled, at its own inertia
-    robot, lim = load_robot(f"{MODELS}/ur5e.xml"), load_limits(f"{MODELS}/ur5e_limits.json", 6)
+def test_loop_inputs_by_hand_and_the_bound_on_an_arm():
+    M = np.array([[[2.0, 1.0], [1.0, 2.0]], [[4.0, 0.0], [0.0, 1.0]]])  # M^-1 of the first: [[2, -1], [-1, 2]] / 3
+    m_eff, kappa = sizing.nric_loop_inputs(M)
+    np.testing.assert_allclose(m_eff, [1.5, 1.0])  # min(1 / (2/3), 4) and min(1 / (2/3), 1)
+    assert kappa == pytest.approx(1.5)  # unit-diagonal [[1, -1/2], [-1/2, 1]]: 3/2; the diagonal one: 1
+    robot, lim = load_robot(f"{MODELS}/ur10e.xml"), load_limits(f"{MODELS}/ur10e_limits.json", 6)
     s = sizing.arm_sizing(robot, lim, n_samples=64)
-    _, M_home, _ = _mujoco_reference(mujoco.MjModel.from_xml_path(f"{MODELS}/ur5e.xml"), s.q_home)
-    assert s.nric_coupling >= sizing.nric_coupling(M_home[None], np.diag(M_home)) >= 1.0 - 1e-12  # home among them
-    w = float(np.max(np.linalg.eigvals(DT * np.linalg.solve(M_home, np.asarray(sizing.sized_gains(s).Ka) * np.eye(6)))
-                     .real))
-    assert w <= sizing.NRIC_LOOP_GAIN + 1e-9  # the bound holds at home on the plant
+    Ka = np.asarray(sizing.sized_gains(s).Ka)
+    m = mujoco.MjModel.from_xml_path(f"{MODELS}/ur10e.xml")
+    for q in np.vstack([s.q_home, s.q_least]):  # two of the postures the rule drew
+        _, Mq, _ = _mujoco_reference(m, q)
+        assert np.max(np.linalg.eigvals(DT * np.linalg.solve(Mq, np.diag(Ka))).real) <= sizing.NRIC_LOOP_GAIN + 1e-9
+    assert s.nric_coupling > 1.0 and np.all(s.m_eff <= s.m_nric * (1 + 1e-12))  # 1 / (M^-1)_ii <= M_ii
 
 
 def test_heavier_arm_and_tighter_limits():

@@ -108,8 +108,8 @@ def test_bad_limits_name_the_problem(indy7):
         recommendation({"qd_max_deg": [100] * 6, "qdd_max_deg": [-1] * 6}, robot=indy7)
 
 
-def _diag_m_home(robot, model):
-    """diag M at the nominal arm's home posture of a MuJoCo model, by mj_fullM (armature included)."""
+def _m_home(robot, model):
+    """M at the nominal arm's home posture of a MuJoCo model, by mj_fullM (armature included)."""
     import mujoco
     from fdc_jax.model.ik import home_posture
     d = mujoco.MjData(model)
@@ -117,22 +117,22 @@ def _diag_m_home(robot, model):
     mujoco.mj_forward(model, d)
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, d, M)
-    return np.diag(M)
+    return M
 
 
 def test_nric_gains_are_sized_to_the_plant_nric_drives(ur5e):
-    """Another arm's Ka = w_n diag M(home) of its derived real plant (what `simulate --nric` drives) by
-    default, of the nominal model when that is passed as the plant; nothing else changes."""
+    """Another arm's Ka is sized to its derived real plant (what `simulate --nric` drives) by default, to the
+    nominal model when that is passed as the plant, within the loop bound on that plant; nothing else changes."""
     from fdc_jax.model.real_plant import derive_real_plant
     lim = _scaled(ur5e, "ur5e", 1.0)
     derived, nominal = recommendation(lim, robot=ur5e), recommendation(lim, robot=ur5e, real=ur5e)
-    w_n, rho = sizing.FITTED.nric_bandwidth, sizing.NRIC_LOOP_GAIN
     real = derive_real_plant(ur5e).robot
     for rec, plant in ((derived, real.mj_model()), (nominal, ur5e.mj_model())):
-        m = _diag_m_home(ur5e, plant)
-        scale = min(1.0, rho / (w_n * DT * rec.derivation["inputs"]["nric_coupling"]))  # the loop bound
-        np.testing.assert_allclose(np.asarray(rec.gains.Ka), scale * w_n * m, rtol=1e-9)
-    assert derived.derivation["inputs"]["nric_coupling"] != nominal.derivation["inputs"]["nric_coupling"]
+        M = _m_home(ur5e, plant)
+        np.testing.assert_allclose(rec.derivation["inputs"]["m_nric"], np.diag(M), rtol=1e-9)
+        loop = np.max(np.linalg.eigvals(DT * np.linalg.solve(M, np.diag(np.asarray(rec.gains.Ka)))).real)
+        assert loop <= sizing.NRIC_LOOP_GAIN + 1e-9  # the bound, at home on the plant it was sized for
+    assert not np.allclose(np.asarray(derived.gains.Ka), np.asarray(nominal.gains.Ka))
     assert derived.derivation["nric_plant"].endswith("#derived-real")
     assert nominal.derivation["nric_plant"] == ur5e.path
     for k in ("K", "D", "b0", "a", "f_cut", "Kp", "Ki"):  # the nominal's gains do not depend on the plant
