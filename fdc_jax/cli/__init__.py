@@ -187,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ours: the governor also brakes before the joint ranges and keeps |tau| <= margin x tau_max "
                         "(the model's or the --limits file's; control.governor_limits)")
     s.add_argument("--nric", action="store_true", help="drive the arm's real plant (see --real-model) through NRIC")
+    s.add_argument("--start", default=None, choices=["rest", "held"],
+                   help="with --nric: the NRIC integral at t = 0, zero (rest, the default) or the value that holds "
+                        "the real plant at q0 against its own gravity and payload (held, ours: control.nric)")
     s.add_argument("--gains", help="GAINS.json (from `fdc-jax gains`); default: what `fdc-jax gains` recommends for the "
                    "arm and limits, its refinement included (computed once, then cached; the paper's gains for the "
                    "Indy7 at eq. (24))")

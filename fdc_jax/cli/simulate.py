@@ -87,8 +87,11 @@ def run_simulate(args) -> int:
             saved = dict(rec.controller)
         name = args.mode or saved.get("mode", "JD+CFS")
         saved.pop("mode", None)  # the rest are ControllerConfig fields
+        if args.start is not None and not args.nric:
+            raise ValueError("--start applies with --nric only (it sets the real plant's NRIC integral)")
         given = {"saturation": args.saturation, "governor": args.governor, "margin": args.margin,
-                 "jerk_time": args.jerk_time, "governor_range_torque": True if args.governor_range_torque else None}
+                 "jerk_time": args.jerk_time, "governor_range_torque": True if args.governor_range_torque else None,
+                 "start": args.start}
         overrides = {**saved, **{k: v for k, v in given.items() if v is not None}, "nric": bool(args.nric)}
         config = mode(name, **overrides)
         if args.gains:
@@ -110,14 +113,14 @@ def run_simulate(args) -> int:
         metrics, log = simulate_jit(nominal, gains, traj, config, limits, real=real if args.nric else None)
         label = f"fdc {name}" + (f" + governor {config.governor}" if config.governor != Governor.NONE else "") + \
             (" (ours) with joint ranges and torque limits" if config.governor_range_torque else "") + \
-            (" + NRIC" if args.nric else "")
+            (" + NRIC" if args.nric else "") + (", held start (ours)" if config.start == "held" else "")
     else:
         from fdc_jax.control import baselines
         from fdc_jax.sim.rollout import simulate_baseline_jit
         if args.gains:
             raise ValueError("--gains applies to --controller fdc only; baselines use their documented defaults")
         for flag, v in (("--governor", args.governor), ("--margin", args.margin), ("--mode", args.mode),
-                        ("--saturation", args.saturation), ("--jerk-time", args.jerk_time),
+                        ("--saturation", args.saturation), ("--jerk-time", args.jerk_time), ("--start", args.start),
                         ("--governor-range-torque", args.governor_range_torque or None)):
             if v is not None:
                 raise ValueError(f"{flag} applies to --controller fdc only")

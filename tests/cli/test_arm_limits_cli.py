@@ -8,6 +8,7 @@ import json
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from fdc_jax.control.limits import PAPER_QD_MAX_DEG, PAPER_QDD_MAX_DEG
@@ -59,6 +60,26 @@ def test_a_torque_beyond_tau_max_is_said(files, main):
     ratio = json.loads(out.read_text())["tau_ratio_max"]
     assert rc == 0 and ratio > 1, err
     assert f"warning: the torque reaches {ratio:.3g} x tau_max (tau_ratio_max); --governor-range-torque" in err
+
+
+def test_held_start_holds_the_real_plant_at_q0(files, main):
+    """--start held (ours): the real plant's NRIC integral starts where it holds q0 against the real gravity and
+    payload, so the step-0 release (the payload dropping) is gone; --start without --nric is refused."""
+    runs = {}
+    for start in ("rest", "held"):
+        out, trace = files / f"start_{start}.json", files / f"start_{start}.npz"
+        rc, err = main("simulate", "--trajectory", files / "line.npz", "--nric", "--start", start, "--out", out,
+                       "--trace", trace)
+        assert rc == 0, err
+        runs[start] = (json.loads(out.read_text()), np.load(trace))
+    assert "held start (ours)" in runs["held"][0]["controller"] and "held" not in runs["rest"][0]["controller"]
+    # the real plant's first acceleration on the joints the nominal robot keeps still (all but joint 5): the
+    # release from rest, the inertia mismatch alone when held
+    still = np.abs(runs["rest"][1]["qdd_n"][0]) < 0.1
+    rest, held = (np.abs(runs[k][1]["qdd"][0][still]).max() for k in ("rest", "held"))
+    assert still.sum() == 5 and rest > 1.0 and held < 0.05, (rest, held)
+    rc, err = main("simulate", "--trajectory", files / "line.npz", "--start", "held")
+    assert rc == 2 and "--start applies with --nric only" in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("name, words", [("bad_range", "'q_min_deg' >= 'q_max_deg'"),
