@@ -14,7 +14,8 @@ at three payloads: none, the derived plant's own and twice it. The gain sets dif
   from rest (the NRIC integral zero) and from the held start (`fdc_jax.control.nric.held_integral`).
 
 The rule, the derived plant, the bound and the held start are ours, not the paper's. Writes
-`results.json` (resumed arm by arm) and prints one row per arm, gain set, start and payload.
+`results.json` (resumed arm by arm) and prints one row per arm, gain set, start and payload; `--summary`
+prints the table of docs/studies.md (question 8) from it.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 ARMS = [(f"models/{n}.xml", "tcp", f"models/{n}_limits.json") for n in ("ur5e", "ur10e", "panda", "iiwa14", "gen3")]
 SEED, N_PATHS, DURATION = 20261225, 6, 2.0  # the held-out crossings: drawn for this script only
 PAYLOAD_FACTORS = (0.0, 1.0, 2.0)  # x the derived plant's payload mass
+N_POSTURES = 2048  # drawn uniformly in the joint ranges for the loop gain (another draw than the rule's)
 
 
 def judge_arm(model: str, site: str, limits_file: str) -> dict:
@@ -38,6 +40,8 @@ def judge_arm(model: str, site: str, limits_file: str) -> dict:
     import mujoco
 
     from fdc_jax.control.limits import load_limits
+    from fdc_jax.control.sizing import loop_gain, plant_inertias
+    from fdc_jax.model.home import joint_ranges
     from fdc_jax.model.robot import load_robot
     from fdc_jax.model.real_plant import derive_real_plant
     from fdc_jax.studies.arm_paths import singular_kinds, study_path_set
@@ -59,6 +63,9 @@ def judge_arm(model: str, site: str, limits_file: str) -> dict:
     sets = {"v1 nominal": w_n * m_home["nominal"], "real, no bound": w_n * m_home["real"],
             "v2": np.asarray(rec.gains.Ka)}
     out["Ka"] = {k: v.tolist() for k, v in sets.items()}
+    lo, hi = joint_ranges(nominal)  # dt lambda_max(M^-1 Ka) on the real plant, with and without its payload
+    M = plant_inertias(real, np.random.default_rng(SEED).uniform(lo, hi, (N_POSTURES, nominal.nv)))
+    out["loop_gain"] = {k: loop_gain(M, v, rec.config.dt) for k, v in sets.items()}
     out["nric_coupling"] = rec.derivation["inputs"]["nric_coupling"]
     for start in ("rest", "held"):
         f = gains_judge(nominal, dataclasses.replace(rec.config, nric=True, start=start), limits, real)
@@ -89,12 +96,34 @@ def summary_rows(result: dict) -> list[str]:
     return rows
 
 
+def summary_table(arms: dict) -> str:
+    """Markdown: per arm and gain set, the paths inside over the three payloads, the worst peak ratio, the
+    longest time outside (a diverged path counts as outside) and the set's loop gain dt lambda_max(M^-1 Ka)."""
+    sets = list(dict.fromkeys(k.rsplit(" x", 1)[0] for k in next(iter(arms.values()))["runs"]))
+    lines = ["| arm | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets)]
+    for model, a in arms.items():
+        cells = []
+        for name in sets:
+            rs = [r for k, r in a["runs"].items() if k.rsplit(" x", 1)[0] == name]
+            inside, n = sum(sum(r["inside"]) for r in rs), sum(len(r["inside"]) for r in rs)
+            peak = "diverged" if any(any(r["diverged"]) for r in rs) else \
+                f"{max(np.nanmax(np.asarray(r['peak'], float)) for r in rs):.2f}"
+            cells.append(f"{inside}/{n}, {peak}, {1e3 * max(max(r['time_outside_s']) for r in rs):.0f} ms, "
+                         f"loop {a['loop_gain'][name.rsplit(' ', 1)[0]]:.2f}")
+        lines.append(f"| {Path(model).stem} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="results folder")
     p.add_argument("--arm", nargs=3, action="append", metavar=("MODEL", "SITE", "LIMITS"),
                    help="an arm to judge (repeatable; default: the repository's arms other than the Indy7)")
+    p.add_argument("--summary", action="store_true", help="print the table of a finished --out and exit")
     args = p.parse_args(argv)
+    if args.summary:
+        print(summary_table(json.loads((Path(args.out) / "results.json").read_text())["arms"]))
+        return 0
     import jax
     jax.config.update("jax_enable_x64", True)  # float64, as every validation against the real plant
     from fdc_jax.common.files import ensure_writable_dir, write_json

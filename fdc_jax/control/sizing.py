@@ -130,7 +130,7 @@ def _terms_at(robot: Robot, q: jax.Array):
 _terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
 
 
-def _plant_inertias(robot: Robot, Q) -> np.ndarray:
+def plant_inertias(robot: Robot, Q) -> np.ndarray:
     """M(q) (len(Q), nv, nv) of `robot` at the rows of Q by MuJoCo C (float64, rotor inertia included; no
     program to compile per plant), and again with its body "payload" emptied where it has one."""
     import copy
@@ -151,6 +151,12 @@ def _plant_inertias(robot: Robot, Q) -> np.ndarray:
             mujoco.mj_fullM(m, d, M)
             out.append(M)
     return np.asarray(out)
+
+
+def loop_gain(M: np.ndarray, Ka, dt: float = DT) -> float:
+    """max over the inertias M (k, nv, nv) of dt lambda_max(M^-1 diag(Ka)): NRIC's explicit velocity loop is
+    stable below 2 (module docstring)."""
+    return float(np.max(np.linalg.eigvals(dt * np.linalg.solve(M, np.diag(np.asarray(Ka, np.float64)))).real))
 
 
 def nric_loop_inputs(M: np.ndarray) -> tuple[np.ndarray, float]:
@@ -201,7 +207,7 @@ def arm_sizing(robot: Robot, limits: Limits, n_samples: int = N_SAMPLES, seed: i
     measure = np.abs(np.asarray(_terms_many(robot, jnp.asarray(Q, dtype=jnp.asarray(J).dtype))[2], dtype=np.float64))
     i = int(np.argmin(measure))
     plant = robot if real is None else real
-    M_plant = _plant_inertias(plant, np.vstack([qh, Q]))  # home first
+    M_plant = plant_inertias(plant, np.vstack([qh, Q]))  # home first
     m_eff, kappa = nric_loop_inputs(M_plant)
     return ArmSizing(lambda_home=np.diag(lam).copy(), m_home=np.diag(M).copy(), m_nric=np.diag(M_plant[0]).copy(),
                      m_eff=m_eff, nric_coupling=kappa,

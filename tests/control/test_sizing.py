@@ -64,6 +64,8 @@ def test_loop_inputs_by_hand_and_the_bound_on_an_arm():
     for q in np.vstack([s.q_home, s.q_least]):  # two of the postures the rule drew
         _, Mq, _ = _mujoco_reference(m, q)
         assert np.max(np.linalg.eigvals(DT * np.linalg.solve(Mq, np.diag(Ka))).real) <= sizing.NRIC_LOOP_GAIN + 1e-9
+        assert sizing.loop_gain(Mq[None], Ka) == pytest.approx(
+            np.max(np.linalg.eigvals(DT * np.linalg.solve(Mq, np.diag(Ka))).real), rel=1e-12)
     assert s.nric_coupling > 1.0 and np.all(s.m_eff <= s.m_nric * (1 + 1e-12))  # 1 / (M^-1)_ii <= M_ii
 
 
