@@ -131,26 +131,21 @@ _terms_many = jax.jit(jax.vmap(_terms_at, in_axes=(None, 0)))
 
 
 def plant_inertias(robot: Robot, Q) -> np.ndarray:
-    """M(q) (len(Q), nv, nv) of `robot` at the rows of Q by MuJoCo C (float64, rotor inertia included; no
-    program to compile per plant), and again with its body "payload" emptied where it has one."""
+    """M(q) (len(Q), nv, nv) of `robot` at the rows of Q by MuJoCo C (`mujoco_terms`: float64, rotor
+    inertia included, no program to compile per plant), and again with its body "payload" emptied where it
+    has one."""
     import copy
 
     import mujoco
+
+    from fdc_jax.model.mujoco_reference import mujoco_terms
     models = [robot.mj_model()]
     pid = mujoco.mj_name2id(models[0], mujoco.mjtObj.mjOBJ_BODY, "payload")
     if pid >= 0:
         models.append(copy.deepcopy(models[0]))
         models[1].body_mass[pid], models[1].body_inertia[pid] = 0.0, 0.0
-    out = []
-    for m in models:
-        d = mujoco.MjData(m)
-        for q in np.atleast_2d(Q):
-            d.qpos[:] = q
-            mujoco.mj_forward(m, d)
-            M = np.zeros((m.nv, m.nv))
-            mujoco.mj_fullM(m, d, M)
-            out.append(M)
-    return np.asarray(out)
+    Q = np.atleast_2d(Q)
+    return np.concatenate([mujoco_terms(m, Q, np.zeros_like(Q), robot.site).M for m in models])
 
 
 def loop_gain(M: np.ndarray, Ka, dt: float = DT) -> float:

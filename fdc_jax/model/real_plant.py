@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 
 from fdc_jax.model.ik import home_posture
+from fdc_jax.model.mujoco_reference import mujoco_terms
 from fdc_jax.model.published import compile_arm
 from fdc_jax.model.robot import Robot, model_spec, robot_from_mj_model
 
@@ -67,13 +68,8 @@ class RealPlant(NamedTuple):
 
 
 def _home_inertia(nominal: Robot) -> np.ndarray:
-    m = nominal.mj_model()
-    d = mujoco.MjData(m)
-    d.qpos[:] = home_posture(nominal)
-    mujoco.mj_forward(m, d)
-    M = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, M)
-    return np.diag(M).copy()
+    q = home_posture(nominal)
+    return np.diag(mujoco_terms(nominal.mj_model(), q, np.zeros_like(q), nominal.site).M[0]).copy()
 
 
 def _fmt(x) -> str:
