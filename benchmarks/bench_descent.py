@@ -22,7 +22,8 @@ import jax.numpy as jnp  # noqa: E402
 from fdc_jax.common.benchmarking import machine, median_time, timed_compile  # noqa: E402
 from fdc_jax.sim.trajectories import random_singular  # noqa: E402
 from fdc_jax.studies.config_reader import parse_study_config  # noqa: E402
-from fdc_jax.studies.tune import _optimizer, make_problem, make_step  # noqa: E402
+from fdc_jax.studies.tune import _optimizer, make_problem  # noqa: E402
+from fdc_jax.studies.tune_step import make_step  # noqa: E402
 from fdc_jax.studies.tune_objective import initial_multipliers  # noqa: E402
 
 

@@ -15,7 +15,7 @@ best trial by training J. An evaluation is one gain set on the training paths.
 - "sobol": the paper's gains, then a scrambled Sobol sequence (`seed`) of the box.
 - "optuna_tpe", "optuna_cmaes": `fdc_jax.studies.samplers.run_optuna` in the same box, the
   paper's gains enqueued first (CMA-ES's x0).
-- "gradient": the step of `fdc-jax tune` (`fdc_jax.studies.tune.make_step`, constraint "penalty",
+- "gradient": the step of `fdc-jax tune` (`fdc_jax.studies.tune_step.make_step`, constraint "penalty",
   aggregate "mean": its L is J, through the smooth saturation), adam from the paper's gains on all
   training paths. A step is charged the evaluations its measured wall time buys (seconds / the
   measured seconds of one evaluation in a batched call), not a count of rollouts; a step is taken
@@ -44,7 +44,8 @@ from fdc_jax.studies.bootstrap import bootstrap_mean
 from fdc_jax.studies.config_reader import as_config
 from fdc_jax.studies.judge import PARAMS, path_terms
 from fdc_jax.studies.samplers import paper_gains, run_optuna, sobol_points, to_theta
-from fdc_jax.studies.tune import TuneProblem, make_problem, make_step
+from fdc_jax.studies.tune import TuneProblem, make_problem
+from fdc_jax.studies.tune_step import make_step
 from fdc_jax.studies.tune_objective import initial_multipliers
 
 CONTESTANTS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient")

@@ -81,6 +81,7 @@ ratios <= 1, time outside the limits). The tuned gains are the last iterate.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Mapping
 
 import jax
@@ -102,9 +103,25 @@ from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.tune_objective import Multipliers, combine_terms, common_direction
 
 
+_TRACED = ("nominal", "real", "base", "limits", "control_limits")  # TuneProblem's array fields
+
+
+def _register(cls):
+    """Register a TuneProblem class as a pytree: the models, gains and limits are its leaves (traced
+    arguments of the jitted step, never compiled-in constants), every other field static."""
+    meta = [f.name for f in dataclasses.fields(cls) if f.name not in _TRACED]
+    return jax.tree_util.register_dataclass(cls, data_fields=list(_TRACED), meta_fields=meta)
+
+
+@_register
 @dataclasses.dataclass(frozen=True)
 class TuneProblem:
-    """Models, base gains and static settings of one tuning problem; the parameters are traced."""
+    """Models, base gains and static settings of one tuning problem; the parameters are traced.
+
+    A pytree: the models, base gains and limits are leaves, the settings static, so every problem of
+    the same arm, settings and shapes shares one compiled step (`fdc_jax.studies.tune_step.make_step`). A subclass (a problem in
+    closed form, say) is registered on definition, with the fields of this class: it may not add any.
+    """
 
     nominal: Robot
     real: Robot | None
@@ -126,6 +143,10 @@ class TuneProblem:
     tail_target: float = 1.0  # the CVaR of the peak ratios it may reach without cost
     tail_weight: float = 0.0  # [1/s] w of the tail term
     descent: str = "joint"  # "common": steps down the tracking term and the tail together (`common_direction`)
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        _register(cls)
 
     def __post_init__(self):
         if self.descent not in DESCENTS:
@@ -243,56 +264,6 @@ def _per_path(f, trajs: Trajectory, payload: jax.Array | None, *more):
     return jax.vmap(f)(trajs, payload, *more)
 
 
-def make_step(problem: TuneProblem, optimizer: optax.GradientTransformation):
-    """The jitted update (theta, opt_state, mult, trajs, refs, payload=None, check=None) -> (theta,
-    opt_state, loss, aux, grads, ok); payload (n,) [kg] is the real plant's on each path of the batch.
-
-    loss, aux and grads are those at the incoming theta; aux.step_taken is the fraction of adam's
-    update u that the step applied. Without a line search it is 1; with `problem.line_search` k it
-    is the best of 1, 1/2, ..., 2^-(k-1) by the objective L on the same batch (same multipliers),
-    or 0 where none lowers L without a new diverged member (module docstring). With
-    `problem.line_search_paths` "next", `check` = (trajs, mult, payload) of other paths judges the
-    trials instead, against L and the diverged count of theta itself on them; with
-    `problem.line_search_keep_inside` a trial with more members outside `limits` than theta on the
-    judging paths is refused as well. A step whose loss or
-    gradient is not finite leaves theta and the optimiser state unchanged (ok = False, taken 0).
-    """
-    held = problem.checks_on_next
-
-    def step(theta, opt_state, mult, trajs, refs, payload=None, check=None):
-        if held and check is None:
-            raise ValueError('line_search_paths = "next" needs the check batch (trajs, mult, payload)')
-        (loss, aux), grads = problem.value_and_grad(theta, trajs, mult, refs, payload)
-        leaves = jax.tree_util.tree_leaves(grads)
-        ok = jnp.isfinite(loss) & jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
-        updates, new_state = optimizer.update(grads, opt_state, theta)
-        taken = jnp.ones((), loss.dtype)
-        if problem.line_search:
-            fracs = 0.5 ** jnp.arange(problem.line_search, dtype=loss.dtype)
-            if held:  # theta itself is judged on the check paths too: the first trial, at fraction 0
-                fracs = jnp.concatenate([jnp.zeros(1, fracs.dtype), fracs])
-            c_trajs, c_mult, c_kg = check if held else (trajs, mult, payload)
-            cands = jax.vmap(lambda c: jax.tree_util.tree_map(lambda x, u: x + c * u, theta, updates))(fracs)
-            trial, trial_aux = jax.vmap(lambda th: problem.objective(th, c_trajs, c_mult, refs, c_kg))(cands)
-            ref, ref_div = (trial[0], trial_aux.n_diverged[0]) if held else (loss, aux.n_diverged)
-            fair = jnp.isfinite(trial) & (trial_aux.n_diverged <= ref_div)
-            if problem.descent == "common":  # the tail on the judging paths no worse than theta's there
-                fair &= trial_aux.tail <= (trial_aux.tail[0] if held else aux.tail)
-            if problem.line_search_keep_inside:  # members outside the (training) limits: no more than theta's
-                n_out = lambda a: jnp.sum(jnp.any(a.member_violation > 0, axis=-1), axis=-1)
-                fair &= n_out(trial_aux) <= (n_out(trial_aux)[0] if held else n_out(aux))
-            trial = jnp.where(fair, trial, jnp.inf)
-            best = jnp.argmin(trial)
-            taken = jnp.where(trial[best] < ref, fracs[best], 0.0)
-        taken = jnp.where(ok, taken, 0.0)
-        new_theta = jax.tree_util.tree_map(lambda x, u: (x + taken * u).astype(x.dtype), theta, updates)
-        keep = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(ok, x, y), a, b)  # 0 x NaN is NaN
-        return keep(new_theta, theta), keep(new_state, opt_state), loss, aux._replace(step_taken=taken), grads, ok
-
-    return jax.jit(step)
-
-
-
 # The saturation gradients flow through: a smooth counterpart of each (hard ones have flat pieces).
 _GRADIENT_SATURATION = {"none": "none", "paper": "smooth", "continuous": "smooth", "smooth": "smooth",
                         "constraint": "constraint_smooth", "constraint_smooth": "constraint_smooth"}
@@ -336,7 +307,8 @@ WARMUP_FRACTION = 0.1  # of the run's steps, over which "warmup_cosine" raises t
 
 
 def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformation:
-    """adam on the log-parameters, its step size by tune.schedule over the run's n_steps.
+    """adam on the log-parameters, its step size by tune.schedule over the run's n_steps; the same
+    object for the same settings (`_optimizer_of`), so that runs of one process share their step.
 
     "constant": tune.learning_rate throughout. "cosine": decays from it to 0, so the last iterate
     settles. "warmup_cosine": rises linearly from 0 over the first WARMUP_FRACTION of the steps,
@@ -350,7 +322,13 @@ def _optimizer(cfg: TuneConfig, n_steps: int = 1) -> optax.GradientTransformatio
     then keeps that step's direction for the rest of a short run. Clipped, it counts as a few
     ordinary steps.
     """
-    ts, n = cfg.tune, max(n_steps, 1)
+    ts = cfg.tune
+    return _optimizer_of(ts, max(n_steps, 1) if ts.schedule != "constant" else 1)
+
+
+@functools.lru_cache(maxsize=64)
+def _optimizer_of(ts, n: int) -> optax.GradientTransformation:
+    """`_optimizer` of tune settings `ts` over n steps (n = 1 for a constant step size)."""
     # descent "common": plain steps along `common_direction`, whose signs and length carry the two
     # objectives' agreement; adam would rescale each coordinate and could lose the common descent
     method = optax.sgd if ts.descent == "common" else optax.adam

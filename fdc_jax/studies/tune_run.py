@@ -27,7 +27,8 @@ from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
 from fdc_jax.studies.designs import trajectory_digest
 from fdc_jax.model.robot import with_payload
-from fdc_jax.studies.tune import _per_path, _trajectories, TuneProblem, _optimizer, make_problem, make_step
+from fdc_jax.studies.tune import _per_path, _trajectories, TuneProblem, _optimizer, make_problem
+from fdc_jax.studies.tune_step import make_step
 from fdc_jax.studies.tune_objective import Multipliers, initial_multipliers
 from fdc_jax.studies.tune_checkpoint import CHECKPOINT, RunState, load_checkpoint, save_checkpoint
 

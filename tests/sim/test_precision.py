@@ -19,7 +19,8 @@ from fdc_jax.sim.rollout import simulate
 from fdc_jax.studies.config_reader import parse_study_config
 from fdc_jax.studies.recommended import recommended_gains
 from fdc_jax.studies.sweep import run_sweep, stack_trajectories
-from fdc_jax.studies.tune import make_problem, make_step
+from fdc_jax.studies.tune import make_problem
+from fdc_jax.studies.tune_step import make_step
 from fdc_jax.studies.tune_objective import initial_multipliers
 from test_sweep import SWEEP, trajectories as sweep_paths
 from test_tune import TUNE, train_set

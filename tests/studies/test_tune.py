@@ -20,8 +20,9 @@ from fdc_jax.studies.config_reader import parse_study_config
 from fdc_jax.studies.sweep import stack_trajectories
 from fdc_jax.control.targets import Trajectory
 from fdc_jax.studies.gains_file import gains_from_json, gains_to_json
-from fdc_jax.studies.tune import make_problem, make_step, TuneProblem
-from fdc_jax.studies.tune_objective import Multipliers, StepAux, common_direction, initial_multipliers
+from fdc_jax.studies.tune import make_problem, TuneProblem
+from fdc_jax.studies.tune_step import _jitted_step, make_step
+from fdc_jax.studies.tune_objective import Multipliers, StepAux, combine_terms, common_direction, initial_multipliers
 from fdc_jax.studies.tune import WARMUP_FRACTION, _optimizer
 from fdc_jax.studies.config import config_hash
 from fdc_jax.studies.tune_run import data_order, gradient_step_cost, run_tune
@@ -62,7 +63,7 @@ def test_steps_reduce_loss_with_finite_gradients(setup):
     problem, opt, step, trajs, mult, refs = setup
     theta = problem.theta0()
     state = opt.init(theta)
-    losses = []
+    losses, programs = [], _jitted_step._cache_size()
     for _ in range(4):
         theta, state, loss, aux, grads, ok = step(theta, state, mult, trajs, refs)
         assert bool(ok) and all(np.isfinite(float(g)) for g in grads.values())
@@ -70,7 +71,7 @@ def test_steps_reduce_loss_with_finite_gradients(setup):
         losses.append(float(loss))
     assert losses[-1] < losses[0], losses
     assert float(aux.violation.sum()) > 0  # the constraint term is active
-    assert step._cache_size() == 1  # multipliers and parameters are traced: no recompile
+    assert _jitted_step._cache_size() <= programs + 1  # multipliers and parameters are traced: no recompile
 
 
 def test_gradient_matches_central_differences(setup):
@@ -79,6 +80,7 @@ def test_gradient_matches_central_differences(setup):
     theta = problem.theta0()
     state = opt.init(theta)
     _, _, _, _, grads, _ = step(theta, state, mult, trajs, refs)
+    programs = _jitted_step._cache_size()
     scale = max(abs(float(g)) for g in grads.values())
     for k in theta:
         def loss_at(dx):
@@ -87,7 +89,7 @@ def test_gradient_matches_central_differences(setup):
         fd = (loss_at(_FD_STEP) - loss_at(-_FD_STEP)) / (2 * _FD_STEP)
         assert abs(float(grads[k])) > 1e-5, k  # each parameter matters on this path
         np.testing.assert_allclose(float(grads[k]), fd, rtol=_FD_TOLERANCE, atol=1e-5 * scale, err_msg=k)
-    assert step._cache_size() == 1
+    assert _jitted_step._cache_size() == programs
 
 
 class _FakeProblem(TuneProblem):
@@ -497,10 +499,14 @@ def test_run_tune_judges_each_step_on_the_next_steps_paths(tmp_path, monkeypatch
         cfg.train, train, cfg.study, np.float64)[1])) for epoch in data_order(cfg, 3, 1) for idx in epoch]
 
 
-def test_run_tune_reruns_are_bit_identical(tuned_dir, tmp_path):
+def test_run_tune_reruns_are_bit_identical(tuned_dir, tmp_path, monkeypatch):
     """The same config, paths and seed twice: the same gains file, history and held-out rows, bit for bit
-    (timing columns aside)."""
+    (timing columns aside); the second run reuses the first's traced step (`make_step`)."""
+    traces = []
+    value_and_grad = TuneProblem.value_and_grad  # called only while the step is traced
+    monkeypatch.setattr(TuneProblem, "value_and_grad", lambda self, *a: traces.append(1) or value_and_grad(self, *a))
     run_tune(TUNE, tmp_path, progress=False, train=train_set(), holdout={"h": wrist_line(q5_end_deg=-70.0)})
+    assert traces == []
     a, b = tuned_dir, tmp_path
     assert (a / "gains.json").read_text() == (b / "gains.json").read_text()
     for name in ("history.csv", "holdout.csv"):
@@ -673,10 +679,11 @@ def test_common_descent_through_real_rollouts_and_the_config(setup):
     joint = dataclasses.replace(problem, descent="joint", tail_weight=0.0)  # L alone, as "common" has it
 
     @jax.jit
-    def both(th):
-        g_f = jax.grad(lambda t: joint.objective(t, trajs, mult, refs)[0])(th)
-        r = lambda t: _per_path(lambda tr, kg: problem.member_terms(t, tr, refs, kg), trajs, None)[0][:, 3]
-        return g_f, jax.grad(lambda t: cvar(r(t), 0.5))(th)
+    def both(th):  # jax.jacrev of (L, CVaR): one forward pass through the rollouts, a backward pass for each
+        def f(t):
+            terms, ok = _per_path(lambda tr, kg: problem.member_terms(t, tr, refs, kg), trajs, None)
+            return combine_terms(terms, ok, mult, joint.aggregate, joint.temperature, joint.tail)[0], cvar(terms[:, 3], 0.5)
+        return jax.jacrev(f)(th)
 
     g_f, g_t = both(theta)
     want = common_direction(g_f, g_t)
