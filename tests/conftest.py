@@ -50,18 +50,20 @@ import pytest  # noqa: E402
 
 from fdc_jax.model.robot import NOMINAL_MODEL, REAL_MODEL, Robot, load_robot  # noqa: E402
 
-# Seconds each of the longest test files took in one process from a clean clone (`.ci/run` with
-# `PYTEST_ADDOPTS=--durations=80`, empty compilation cache, 2-core CPU); files changed since are
-# scaled by their CPU seconds before and after (`-p cputime`, tests/cputime.py), new or split ones
-# estimated the same way. `.ci/run` deals work units to the xdist workers in collection order
+# CPU seconds each of the longest test files takes with the compilation cache warm, as `.ci/run` keeps it
+# (`.ci/run`'s pytest line with `PYTEST_ADDOPTS="-p cputime"`, tests/cputime.py, 2-core CPU, commit 73faa41;
+# files of 10 s and more). `.ci/run` deals work units to the xdist workers in collection order
 # (`--dist loadgroup --no-loadscope-reorder`), so the longest go first: a long unit dealt last
 # would run alone while the other worker sits idle. Units not listed keep their order after these.
 LONGEST_FILES = {
-    "paper/test_reproduce.py": 600, "sim/test_precision.py": 329, "test_notebooks.py": 312,
-    "studies/test_tune_checkpoint.py": 290, "control/test_constraint.py": 277, "cli/test_cli.py": 214,
-    "model/test_arms.py": 191, "control/test_governor.py": 177, "paper/test_fig8_jd_cfs.py": 60,
-    "paper/test_fig8_simple.py": 60, "sim/test_precision_cli.py": 60, "control/test_nric_mujoco.py": 40,
-    "sim/test_precision_paper_cli.py": 120, "studies/test_sweep_peer_killed.py": 60,  # estimated: 16 and 3 CLI programs
+    "paper/test_reproduce.py": 78, "studies/test_tune.py": 76, "studies/test_tune_checkpoint.py": 63,
+    "sim/test_precision.py": 59, "test_notebooks.py": 50, "cli/test_cli.py": 45, "model/test_robot.py": 35,
+    "model/test_arms.py": 33, "control/test_constraint.py": 33, "studies/test_compare_tuners.py": 32,
+    "test_devices.py": 32, "studies/test_sweep.py": 32, "studies/test_sweep_peer_killed.py": 31,
+    "studies/test_sweep_distributed.py": 24, "studies/test_holdout.py": 23, "control/test_governor.py": 22,
+    "control/test_fdc.py": 20, "control/test_baselines.py": 18, "cli/test_gains_cli.py": 18,
+    "studies/test_sizing_refine.py": 15, "test_reliability.py": 14, "sim/test_precision_cli.py": 13,
+    "sim/test_unroll.py": 13, "studies/test_batch_memory.py": 12,
 }
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
