@@ -103,7 +103,7 @@ _SECTION_KEYS = {
     "vary": list(VARIABLES),
     "trajectories": _TRAJ_KEYS, "train": _TRAJ_KEYS, "holdout": _TRAJ_KEYS,
     "models": ["apply_to", "payload_kg", "inertia_scale"],
-    "sweep": ["batch_size", "vector_width", "unroll"],
+    "sweep": ["batch_size", "vector_width", "unroll", "scalar"],
     "tune": [f.name for f in dataclasses.fields(TuneSettings)],
 }
 _WORDS = st.sampled_from(["wrist", "elbow", "knee", "grid", "sobol", "uniform", "log", "linear", "JD+CFS", "FDC",
@@ -387,6 +387,7 @@ def test_rows_record_version_config_seed_device_dtype(seeded):
         assert fields["study"].pop(key) == default  # added later: left out at its default (config_hash)
     assert fields["trajectories"].pop("payload_kg") is None  # likewise
     assert fields.pop("unroll") == 1  # likewise (sweep.unroll)
+    assert fields.pop("scalar") is False  # likewise (sweep.scalar)
     expected_hash = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
     d = jax.devices()[0]
     expected = {"fdc_jax_version": project["version"], "config_hash": expected_hash, "seed": 11,

@@ -16,6 +16,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
+from fdc_jax.common.scalarize import scalarize
 from fdc_jax.control.baselines import BaselineConfig, controller as baseline_controller
 from fdc_jax.control.controller import Controller, StepLog
 from fdc_jax.control.fdc import fdc
@@ -31,7 +32,7 @@ from fdc_jax.control.targets import Trajectory
 @full_precision
 def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
             decimation: int = 1, checkpoint: bool = False, unroll: int = 1,
-            path: jax.Array | None = None) -> tuple[Metrics, StepLog]:
+            path: jax.Array | None = None, scalar: bool = False) -> tuple[Metrics, StepLog]:
     """Scan `step` over `traj`; return (metrics over every step, the logs of steps 0, d, 2d, ...).
 
     Any length T works: the last chunk is padded with the final target and the padded steps
@@ -54,6 +55,9 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
         stack inside the loop, so a vmap over `path` shares one copy of the stack instead of
         gathering a whole trajectory per batch member. The targets, and so the results, are the
         same.
+      scalar: trace `step` entry by entry (`fdc_jax.common.scalarize`): the same values up to the order of
+        sums, as one fused program a step under vmap, several times faster on a GPU and slower on a CPU
+        (benchmarks/RESULTS.md). Forward only: not for rollouts that are differentiated.
 
     Returns:
       (`Metrics`, `StepLog` with leading axis ceil(T / d)).
@@ -66,6 +70,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
         raise ValueError(f"decimation must be a positive integer, got {decimation}")
     if isinstance(unroll, bool) or not isinstance(unroll, int) or unroll < 1:
         raise ValueError(f"unroll must be a positive integer, got {unroll!r}")
+    step = scalarize(step) if scalar else step
     n_chunks = -(-T // decimation)
     pad = n_chunks * decimation - T
 
@@ -105,7 +110,7 @@ def rollout(step: Callable, state0, traj: Trajectory, limits: Limits, dt: float,
 
 
 def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: int = 1,
-             checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None,
+             checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None, scalar: bool = False,
              **kwargs) -> tuple[Metrics, StepLog]:
     """Run one controller over one trajectory; vmap over gains or trajectories to batch.
 
@@ -125,29 +130,31 @@ def simulate(controller, traj: Trajectory, limits: Limits, *args, decimation: in
       checkpoint: rematerialise each chunk of `decimation` steps in the backward pass.
       unroll: steps per compiled loop iteration (`rollout`); static.
       path: None, or the index of the trajectory to follow in a stack `traj` (`rollout`).
+      scalar: trace the step entry by entry (`rollout`); static, forward only.
 
     Returns:
       (`Metrics` over every step, `StepLog` of steps 0, d, 2d, ...).
     """
     if not isinstance(controller, Controller):
         return _simulate_fdc(controller, traj, limits, *args, decimation=decimation, checkpoint=checkpoint,
-                             unroll=unroll, path=path, **kwargs)
+                             unroll=unroll, path=path, scalar=scalar, **kwargs)
     if args or kwargs:
-        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=..., unroll=..., path=...) "
-                        "takes no other arguments")
+        raise TypeError("simulate(controller, traj, limits, decimation=..., checkpoint=..., unroll=..., path=..., "
+                        "scalar=...) takes no other arguments")
     q0 = traj.q0 if path is None else traj.q0[path]
     return rollout(controller.step, controller.init(q0), traj, limits, controller.dt, decimation, checkpoint,
-                   unroll, path)
+                   unroll, path, scalar)
 
 
 def _simulate_fdc(nominal: Robot, gains: Gains, traj: Trajectory, config: ControllerConfig,
                   limits: Limits, real: Robot | None = None, decimation: int = 1,
-                  checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None) -> tuple[Metrics, StepLog]:
+                  checkpoint: bool = False, unroll: int = 1, path: jax.Array | None = None,
+                  scalar: bool = False) -> tuple[Metrics, StepLog]:
     return simulate(fdc(nominal, real, gains, config, limits), traj, limits, decimation=decimation,
-                    checkpoint=checkpoint, unroll=unroll, path=path)
+                    checkpoint=checkpoint, unroll=unroll, path=path, scalar=scalar)
 
 
-simulate_jit = jax.jit(_simulate_fdc, static_argnames=("config", "decimation", "checkpoint", "unroll"))
+simulate_jit = jax.jit(_simulate_fdc, static_argnames=("config", "decimation", "checkpoint", "unroll", "scalar"))
 simulate_jit.__doc__ = """`simulate(nominal, gains, traj, config, limits, real=None, ...)` (FDC), jitted."""
 
 

@@ -284,9 +284,10 @@ class SweepConfig(_Hashed):
     batch_size: Annotated[PositiveInt | None, Auto] = None  # rows per batch and part file; None: the most that fit
     vector_width: PositiveInt | None = None  # rows vmapped together per device; None: the device's share
     unroll: PositiveInt = 1  # steps per compiled loop iteration (`rollout`): fewer kernel launches on a GPU
+    scalar: Flag = False  # the step traced entry by entry (`rollout`): fused on a GPU, slow on a CPU; chain only
     source: str = "<dict>"
 
-    kind, _later = "sweep", ("unroll",)
+    kind, _later = "sweep", ("unroll", "scalar")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -242,8 +242,11 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     models = r.read(ModelVariants, data.get("models"), "models", apply_to="real" if study.nric else "nominal")
     r.fail("models.apply_to", "= 'real' needs study.nric = true (without NRIC the real plant is not simulated)",
            models.apply_to == "real" and not study.nric)
-    return r.read(SweepConfig, data.get("sweep"), "sweep", ("batch_size", "vector_width", "unroll"), study=study,
-                  base=base, limits=limits, design=design, trajectories=traj, models=models, source=source)
+    cfg = r.read(SweepConfig, data.get("sweep"), "sweep", ("batch_size", "vector_width", "unroll", "scalar"),
+                 study=study, base=base, limits=limits, design=design, trajectories=traj, models=models, source=source)
+    r.fail("sweep.scalar", f"needs study.backend = 'chain' (MJX's stages loop), got '{study.backend}'",
+           cfg.scalar and study.backend != "chain")
+    return cfg
 
 
 def load_study_config(path: str | Path) -> SweepConfig | TuneConfig:

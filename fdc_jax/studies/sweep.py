@@ -62,20 +62,24 @@ class RowBatch(NamedTuple):
 
 
 def row_metrics(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, gains: Gains, traj, payload,
-                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool, unroll: int = 1):
+                inertia_scale, *, config, apply_to: str, set_payload: bool, scale: bool, unroll: int = 1,
+                scalar: bool = False):
     """Metrics of one row: one gain set on path `traj` of `trajs` (read step by step, not copied), one variant."""
     T = trajs.t.shape[1]
     if apply_to == "nominal":
         nominal = model_variant(nominal, payload, inertia_scale, set_payload, scale)
     else:
         real = model_variant(real, payload, inertia_scale, set_payload, scale)
-    metrics, _ = simulate(nominal, gains, trajs, config, limits, real=real, decimation=T, path=traj, unroll=unroll)
+    metrics, _ = simulate(nominal, gains, trajs, config, limits, real=real, decimation=T, path=traj, unroll=unroll,
+                          scalar=scalar)
     return metrics
 
 
-@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh", "unroll"))
+@functools.partial(jax.jit, static_argnames=("config", "apply_to", "set_payload", "scale", "width", "mesh", "unroll",
+                                             "scalar"))
 def sweep_batch(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, rows: RowBatch, *,
-                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh, unroll: int = 1):
+                config, apply_to: str, set_payload: bool, scale: bool, width: int, mesh, unroll: int = 1,
+                scalar: bool = False):
     """Metrics of every row of a batch, the rows split evenly over the devices of `mesh`.
 
     Each device runs its rows `width` at a time (`lax.map` over `vmap`s of `row_metrics`), so the
@@ -83,7 +87,7 @@ def sweep_batch(nominal: Robot, real: Robot | None, trajs: Trajectory, limits, r
     on 1 or n devices when each device's share is a multiple of `width`.
     """
     one = functools.partial(row_metrics, config=config, apply_to=apply_to, set_payload=set_payload, scale=scale,
-                            unroll=unroll)
+                            unroll=unroll, scalar=scalar)
 
     def local(nominal, real, trajs, limits, rows):
         n = rows.traj.shape[0]
@@ -288,7 +292,8 @@ def _run(cfg: SweepConfig, out: Path, old, progress, trajectories, variants, lea
         return ids, g, t, v, jax.tree_util.tree_map(lambda x: _to_global(x, row_sh), batch)
 
     kw = dict(config=control, apply_to=cfg.models.apply_to, set_payload=set_payload,
-              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll)
+              scale=bool(cfg.models.inertia_scale), width=width, mesh=mesh, unroll=cfg.unroll,
+              scalar=cfg.scalar)
     todo = [b for b in range(n_batches) if not done[b]]
     timing = {**clock, "paths_s": t_paths, "paths_cached": cached, "compile_s": 0.0, "run_s": 0.0, "write_s": 0.0,
               "rows_run": 0}
