@@ -9,7 +9,7 @@
 # ($FDC_JAX_CACHE_DIR/fdc_paths, fdc_jax.studies.path_cache) before the 2nd and 3rd sweep: a warm
 # compilation cache with the paths built. CODES="DIR1 DIR2 ..." runs the i-th sweep with the package in
 # DIR_i (default: this checkout), e.g. an earlier commit's `git archive REV fdc_jax models | tar -x -C DIR`,
-# for a baseline on the same card.
+# for a baseline on the same card. SCALAR=1 adds sweep.scalar = true (the step traced entry by entry).
 set -uo pipefail
 S=$(date +%s); DT=$1; BE=$2; W=$3; END=$((S + $4))
 OUT=${OUT:-/tmp/out}; R=/tmp/fr_$S; mkdir -p "$OUT" "$R"
@@ -27,8 +27,8 @@ for name in ${NAMES:-frontier_10k frontier_10k_constraint}; do
   case " ${CLEAR_PATHS:-} " in *" $i "*) rm -rf "$FDC_JAX_CACHE_DIR/fdc_paths"; echo "run $i: path cache emptied";; esac
   cfg=$R/${name}_gpu.toml
   sed -e "s/^dtype = .*/dtype = \"$DT\"/" -e "s/^backend = .*/backend = \"$BE\"/" \
-      -e "s/^vector_width = .*/vector_width = $W/" studies/configs/$name.toml > $cfg
-  grep -n "^dtype\|^backend\|^vector_width\|^saturation\|^n = \|^duration\|^random" $cfg | tee -a $R/$name.txt
+      -e "s/^vector_width = .*/vector_width = $W${SCALAR:+\\nscalar = true}/" studies/configs/$name.toml > $cfg
+  grep -n "^dtype\|^backend\|^vector_width\|^scalar\|^saturation\|^n = \|^duration\|^random" $cfg | tee -a $R/$name.txt
   left=$((END - $(date +%s)))
   [ $left -lt 60 ] && { echo "$name: skipped, $left s left" | tee -a $R/$name.txt; continue; }
   t0=$(date +%s.%N); code=${codes[$((i - 1))]:-$PWD}

@@ -7,7 +7,9 @@ Same program as benchmarks/bench_rollout.py (`fdc_jax.sim.benchmark_problem`: ci
 vmapped over f_cut), with
 steps = clip(target / batch, 256, 4096) a power of two and decimation 128 (no padded steps).
 `--unroll` lists the scan unroll factors to time (`fdc_jax.sim.rollout.rollout`): each factor's metrics
-are compared with unroll 1's (max relative difference printed). Every program is compiled first, in
+are compared with unroll 1's (max relative difference printed). Backend "chain-scalar" is the chain backend
+with the step traced entry by entry (`rollout(..., scalar=True)`, `fdc_jax.common.scalarize`); its
+metrics are compared with "chain"'s when both run. Every program is compiled first, in
 parallel threads; the timed runs hold the GPU lock. `--save DIR` writes each program's metrics to
 DIR/<backend>_<variant>_<dtype>_<batch>_<unroll>.npz, so that runs under other XLA flags can be compared:
 
@@ -65,20 +67,20 @@ for be, var, B, u in order:
     if steps not in trajs:
         trajs[steps] = circle(nom, steps)
     traj = trajs[steps]
-    cfg = mode("JD+CFS", nric=(var == "nric"), backend=be)
-    f = jax.jit(jax.vmap(lambda g, traj=traj, cfg=cfg, u=u: simulate(nom, g, traj, cfg, lim, real=real, decimation=128,
-                                                                   unroll=u)[0]))
+    cfg = mode("JD+CFS", nric=(var == "nric"), backend=be.removesuffix("-scalar"))
+    f = jax.jit(jax.vmap(lambda g, traj=traj, cfg=cfg, u=u, s=be.endswith("-scalar"): simulate(
+        nom, g, traj, cfg, lim, real=real, decimation=128, unroll=u, scalar=s)[0]))
     gb = batch_gains(paper(), B, dt_)
     builders[(be, var, B, u)] = (lambda f=f, gb=gb: f.lower(gb))
     meta[(be, var, B, u)] = (steps, gb)
 rows = []
-print(f"{'backend':7s} {'variant':8s} {'dtype':8s} {'batch':>7s} {'steps':>5s} {'unroll':>6s} {'compile_s*':>10s} "
+print(f"{'backend':12s} {'variant':8s} {'dtype':8s} {'batch':>7s} {'steps':>5s} {'unroll':>6s} {'compile_s*':>10s} "
       f"{'median_s':>9s} {'steps/s':>14s}  runs", flush=True)
 first = {}  # (backend, variant, batch) -> metrics of the first unroll factor timed
 for key, c, csec in compile_iter(builders, workers=a.workers):
     be, var, B, u = key
     steps, gb = meta[key]
-    head = f"{be:7s} {var:8s} {a.dtype:8s} {B:7d} {steps:5d} {u:6d}"
+    head = f"{be:12s} {var:8s} {a.dtype:8s} {B:7d} {steps:5d} {u:6d}"
     if c is None:
         print(f"{head}  not compiled", flush=True)
         continue
@@ -94,12 +96,14 @@ for key, c, csec in compile_iter(builders, workers=a.workers):
             med, ts = median_time(lambda c=c, gb=gb: jax.block_until_ready(c(gb)), n)
         sps = B * steps / med
         div = int(jnp.sum(out.diverged))
-        ref = first.setdefault((be, var, B), out)
+        ref = first.get(("chain", var, B), first.setdefault((be, var, B), out)) if be == "chain-scalar" else \
+            first.setdefault((be, var, B), out)
         rel = max(float(jnp.max(jnp.abs(x - y) / jnp.maximum(jnp.abs(y), 1e-30)))
                   for x, y in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref))
                   if jnp.issubdtype(jnp.asarray(y).dtype, jnp.floating))
         print(f"{head} {csec:10.1f} {med:9.4f} {sps:14,.0f}  {[round(t, 4) for t in ts]} warm {warm:.3f} "
-              f"diverged {div} rel_diff_vs_first_unroll {rel:.1e}", flush=True)
+              f"diverged {div} rel_diff_vs_{'chain' if ref is not out and be == 'chain-scalar' else 'first_unroll'} "
+              f"{rel:.1e}", flush=True)
         rows.append((be, var, a.dtype, B, sps, u))
         if a.save:
             Path(a.save).mkdir(parents=True, exist_ok=True)
@@ -113,5 +117,5 @@ for be in a.backend:
         r = [x for x in rows if x[0] == be and x[1] == var]
         if r:
             b = max(r, key=lambda x: x[4])
-            print(f"  {be:7s} {var:8s} {a.dtype}: {b[4]:,.0f} steps/s at batch {b[3]}, unroll {b[5]}")
+            print(f"  {be:12s} {var:8s} {a.dtype}: {b[4]:,.0f} steps/s at batch {b[3]}, unroll {b[5]}")
 print("* compile_s: wall seconds to lower and compile one program, while others did the same in parallel threads")
