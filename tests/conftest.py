@@ -63,7 +63,7 @@ LONGEST_FILES = {
     "studies/test_sweep_distributed.py": 24, "studies/test_holdout.py": 23, "control/test_governor.py": 22,
     "control/test_fdc.py": 20, "control/test_baselines.py": 18, "cli/test_gains_cli.py": 18,
     "studies/test_sizing_refine.py": 15, "test_reliability.py": 14, "sim/test_precision_cli.py": 13,
-    "sim/test_unroll.py": 13, "studies/test_batch_memory.py": 12,
+    "sim/test_unroll.py": 13, "common/test_scalarize.py": 13, "studies/test_batch_memory.py": 12,
 }
 # Files whose tests share session fixtures run as one xdist work unit (one process computes them
 # once): the hard paths of tests/control/hard_cases.py.
