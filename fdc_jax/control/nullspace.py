@@ -69,7 +69,7 @@ def null_space_projector_T(J: jax.Array, M: jax.Array) -> jax.Array:
     A = J @ MinvJt  # (6, 6) inverse task-space inertia
     floor = max(NULL_EPS, NULL_EPS_ULPS * float(jnp.finfo(A.dtype).eps)) * jnp.trace(A) / A.shape[0]
     A = A + floor * jnp.eye(A.shape[0], dtype=A.dtype)
-    Jbar = MinvJt @ jnp.linalg.solve(A, jnp.eye(A.shape[0], dtype=A.dtype))  # (nv, 6), A symmetric
+    Jbar = MinvJt @ spd_solve(A, jnp.eye(A.shape[0], dtype=A.dtype))  # (nv, 6): A is SPD (plus the floor)
     return jnp.eye(J.shape[1], dtype=J.dtype) - J.T @ Jbar.T
 
 

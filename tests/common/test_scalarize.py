@@ -98,13 +98,13 @@ def test_fdc_step_keeps_its_values(case):
         _close(scalarize(ctrl.step)(state, target), ctrl.step(state, target))
 
 
-def test_a_redundant_arm_is_refused_by_name():
-    """The null-space term of a 7-DOF arm solves with LU (`control.nullspace`), which is not scalarised."""
+def test_a_redundant_arm_keeps_its_values():
+    """A 7-DOF arm: the null-space posture term of `control.nullspace` too."""
     with jax.enable_x64(True):
         arm = load_robot(REPO / "models" / "iiwa14.xml", dtype=jnp.float64)
         limits = make_limits(np.full(7, 85.0), np.full(7, 300.0))
         ctrl = fdc(arm, None, paper(nv=7), mode("JD+CFS", backend="chain"), limits)
         q0 = jnp.array([0.1, 0.5, -0.2, -1.2, 0.3, 0.8, 0.0])
-        state = ctrl.init(q0)._replace(qd=jnp.linspace(-0.2, 0.2, 7))
-        with pytest.raises(NotImplementedError, match="primitive 'lu' is not supported"):
-            scalarize(ctrl.step)(state, _target(arm, jnp.float64))
+        state = ctrl.init(q0)._replace(qd=jnp.linspace(-0.2, 0.2, 7), q_rest=q0 + 0.1)
+        target = _target(arm, jnp.float64)
+        _close(scalarize(ctrl.step)(state, target), ctrl.step(state, target))
