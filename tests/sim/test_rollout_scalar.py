@@ -18,9 +18,7 @@ from fdc_jax.sim.trajectories import random_singular
 TOL = 1e-10  # of each field's largest magnitude (or 1): only the order of sums differs
 
 
-def _rows(scalar):
-    robot, gains, limits = load_robot(dtype=jnp.float64), paper(), paper_limits()
-    trajs = jax.tree_util.tree_map(jnp.asarray, random_singular(5, 2, duration=0.1))  # 201 samples, 5 chunks
+def _rows(scalar, robot, gains, limits, trajs):
     one = lambda f_cut, path: simulate(robot, gains.replace(f_cut=f_cut), trajs, mode("JD+CFS", backend="chain"),  # noqa: E731
                                        limits, decimation=50, path=path, scalar=scalar)
     return jax.vmap(one)(jnp.array([30.0, 3000.0]), jnp.array([1, 0]))
@@ -29,7 +27,9 @@ def _rows(scalar):
 @pytest.mark.slow  # the scalar program takes about a minute to compile on two cores
 def test_scalar_rollout_matches_the_array_rollout():
     with jax.enable_x64(True):  # the models closed over, as constants: folded while tracing
-        ref, got = jax.jit(lambda: _rows(False))(), jax.jit(lambda: _rows(True))()
+        problem = (load_robot(dtype=jnp.float64), paper(), paper_limits(),
+                   jax.tree_util.tree_map(jnp.asarray, random_singular(5, 2, duration=0.1)))  # 201 samples, 5 chunks
+        ref, got = jax.jit(lambda: _rows(False, *problem))(), jax.jit(lambda: _rows(True, *problem))()
         assert not np.any(ref[0].diverged)
         _same(got, ref)
 
