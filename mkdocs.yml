@@ -16,6 +16,7 @@ nav:
   - Testing: testing.md
   - Command line: cli.md
   - API reference:
+      - fdc_jax.common.scalarize: api/common.md
       - fdc_jax.model: api/model.md
       - fdc_jax.control: api/control.md
       - fdc_jax.sim: api/sim.md
