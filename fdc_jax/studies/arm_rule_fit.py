@@ -28,8 +28,8 @@ from fdc_jax.model.terms import robot_terms
 from fdc_jax.studies.sizing_check import lines_through, run_batch
 
 ARMS = ("indy7", "ur5e", "panda", "iiwa14")  # the fit's: models/<name>.xml, <name>_limits.json (indy7: eq. (24))
-HELDOUT = ("gen3", "ur10e", "crx5ia", "m1013", "xarm7")  # arms the fit never saw: models/<name>.xml with
-# models/<name>_limits.json
+# arms the fit never saw: models/<name>.xml with models/<name>_limits.json
+HELDOUT = ("gen3", "ur10e", "crx5ia", "m1013", "xarm7", "lite6", "z1", "sawyer")
 SCALES = (1.0, 0.5)
 A_REL = (0.0625, 0.125, 0.25, 0.5, 1.0)  # x median |J|
 B0 = (0.5, 2.0, 8.0, 32.0, 128.0)  # [N m s/rad]

@@ -1,7 +1,7 @@
-"""The arms held out of the gain-sizing fit (models/gen3.xml, models/ur10e.xml, written from
-mujoco_menagerie's numbers): each loads with its limits file as its source states them, its flange sits
+"""The arms held out of the gain-sizing fit (models/<name>.xml of HELDOUT, written from mujoco_menagerie's
+numbers): each loads with its limits file as its source states them, its flange sits
 where the file's link offsets put it (MuJoCo C against the sum of the offsets), its home keyframe is
-away from the singular sets, and neither arm is among those the rule was fitted on."""
+away from the singular sets, and none is among those the rule was fitted on."""
 
 import mujoco
 import numpy as np
@@ -24,8 +24,13 @@ ARM_DATA = {
     "m1013": (6, [120.0, 120.0, 180.0, 225.0, 225.0, 225.0], [2000.0, 1500.0, 2000.0, 2000.0, 2000.0, 2000.0],
               [None, None, 0.1525 + 0.62 + 0.559 + 0.121]),  # upright (its quaternions are rounded: 5e-8 off)
     "xarm7": (7, [180.0] * 7, [2000.0] * 7, [0.0525 + 0.0775 + 0.076, 0.0, 0.12 + 0.267 + 0.293 - 0.3425 - 0.097]),
+    "lite6": (6, [180.0] * 6, [2000.0] * 6, [0.087, 0.0, 0.2435 + 0.2002 - 0.22761 - 0.0625]),  # folded over itself
+    "z1": (6, [180.0] * 6, [2000.0] * 6, [-0.35 + 0.218 + 0.07 + 0.0492, 0.0, 0.0585 + 0.045 + 0.057]),  # folded
+    "sawyer": (7, [120.0] * 4 + [180.0] * 3, [1000.0, 600.0, 1700.0, 1100.0, 300.0, 400.0, 500.0],
+               [None, None, 0.08 + 0.237]),  # stretched level with the shoulder
 }
-_FLANGE_TOL = {"m1013": 1e-7}  # [m] where the file's link rotations are rounded
+_FLANGE_TOL = {"m1013": 1e-7, "lite6": 1e-5, "sawyer": 1e-6}  # [m] where the file's link rotations are rounded
+_REGULAR_AT_ZERO = ("ur10e", "z1")  # zero postures that are no singular set's member
 
 
 def test_held_out_arms_are_not_fitted_arms():
@@ -51,5 +56,5 @@ def test_flange_at_the_offsets(name):
     s, p = sigma_min_and_tcp(m, np.zeros(nv))
     given = [i for i, x in enumerate(flange) if x is not None]
     np.testing.assert_allclose(p[given], [flange[i] for i in given], atol=_FLANGE_TOL.get(name, _TOL))
-    if name != "ur10e":  # the UR10e's zero posture is regular; the others are stretched or folded there
+    if name not in _REGULAR_AT_ZERO:  # the others are stretched or folded there
         assert s < 1e-9
