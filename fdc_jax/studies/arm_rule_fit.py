@@ -44,8 +44,10 @@ def arm(name):
     return robot, paper_limits() if name == "indy7" else load_limits(f"models/{name}_limits.json", robot.nv)
 
 
-def wrist_posture(robot, seed=0, n=64, steps=300):
-    """sigma_min(J) < 1e-4 reached by moving only the last 3 (6-DOF) or 4 joints, nearest home."""
+def wrist_posture(robot, seed=0, n=64, steps=300, rounds=10):
+    """sigma_min(J) < 1e-4 reached by moving only the last 3 (6-DOF) or 4 joints, nearest home. The descent
+    runs in rounds of `steps` until one start gets there: its steps shrink with |J|, which is small on a
+    small arm (the Lite 6's 0.010 at home against the UR5e's 0.082)."""
     free, (lo, hi) = jnp.arange(robot.nv) >= robot.nv - (3 if robot.nv == 6 else 4), sizing.joint_ranges(robot)
     m2 = lambda q: singularity_measure(robot_terms(robot, q, jnp.zeros_like(q), backend="chain").J) ** 2
 
@@ -55,12 +57,15 @@ def wrist_posture(robot, seed=0, n=64, steps=300):
         return jnp.clip(q, lo + 0.05, hi - 0.05)  # inside the joint ranges
     step, q = jax.jit(jax.vmap(descend)), jnp.asarray(np.clip(home_posture(robot) + np.random.default_rng(
         seed).normal(0, 0.4, (n, robot.nv)), lo + 0.05, hi - 0.05))
-    for _ in range(steps):
-        q = step(q)
-    smin = np.asarray(jax.jit(jax.vmap(lambda x: jnp.linalg.svd(
-        robot_terms(robot, x, 0 * x, backend="chain").J, compute_uv=False)[-1]))(q))
-    ok = np.flatnonzero(smin < 1e-4)
-    return np.asarray(q[ok[np.argmin(np.linalg.norm(np.asarray(q)[ok] - home_posture(robot), axis=1))]])
+    sigma_min = jax.jit(jax.vmap(lambda x: jnp.linalg.svd(robot_terms(robot, x, 0 * x, backend="chain").J,
+                                                          compute_uv=False)[-1]))
+    for _ in range(rounds):
+        for _ in range(steps):
+            q = step(q)
+        ok = np.flatnonzero(np.asarray(sigma_min(q)) < 1e-4)
+        if len(ok):
+            return np.asarray(q[ok[np.argmin(np.linalg.norm(np.asarray(q)[ok] - home_posture(robot), axis=1))]])
+    raise ValueError(f"no wrist posture with sigma_min(J) < 1e-4 within {rounds * steps} steps of the last joints")
 
 
 def paths(robot, seed=0):
