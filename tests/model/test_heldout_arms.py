@@ -58,3 +58,12 @@ def test_flange_at_the_offsets(name):
     np.testing.assert_allclose(p[given], [flange[i] for i in given], atol=_FLANGE_TOL.get(name, _TOL))
     if name not in _REGULAR_AT_ZERO:  # the others are stretched or folded there
         assert s < 1e-9
+
+
+def test_wrist_posture_says_when_it_finds_none():
+    """The hidden paths' wrist posture: where no start reaches sigma_min(J) < 1e-4 in its rounds of steps, one
+    line says so (the Lite 6 needs a second round of 300 steps; one step reaches nothing on any arm)."""
+    from fdc_jax.studies.arm_rule_fit import arm, wrist_posture
+    robot, _ = arm("lite6")
+    with pytest.raises(ValueError, match="no wrist posture with sigma_min"):
+        wrist_posture(robot, n=4, steps=1, rounds=2)
