@@ -11,6 +11,7 @@ the JSON records the rule, its inputs, the model's hash, the limits and the chec
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -69,6 +70,14 @@ def _fmt(x) -> str:
 
 def _mm(x) -> str:
     return "diverged" if x is None else f"{x:.3g} mm"
+
+
+def _ratio(derived, constants) -> float:
+    """Geometric-mean error of the derived gains over the Indy7's constants' (None: diverged): inf where only
+    the derived diverged, 0 where only the constants did, nan where both did."""
+    if derived is None or constants is None:
+        return float("nan") if derived is None and constants is None else float("inf") if derived is None else 0.0
+    return derived / constants
 
 
 def run_gains(args) -> int:
@@ -158,8 +167,12 @@ def _derived(args, arm, t0) -> str:
                          + (", DIVERGED" if v["diverged"] else "") for p, v in r["paths"].items())
         gm = "diverged" if r["gm_err_mm"] is None else f"{r['gm_err_mm']:.3g} mm"
         print(f"  check, {name}: geometric mean {gm} ({rows})", file=err)
+    ratio = _ratio(res["derived"]["gm_err_mm"], res["indy7_constants"]["gm_err_mm"])
+    print(f"  check: derived / indy7_constants = {ratio:.3g}" + (
+        " (the Indy7's constants track these paths better: `fdc-jax study` searches this arm's gains further)"
+        if ratio > 1 else ""), file=err)
     check = {"paths": list(paths.names), "paths_info": paths.info, "controller": rec.controller,
-             "results": res, "seconds": round(time.perf_counter() - t0, 1),
+             "results": res, "derived_over_indy7_constants": ratio if math.isfinite(ratio) else None, "seconds": round(time.perf_counter() - t0, 1),
              "note": "held-out paths of the arm built from its model (fdc_jax.studies.sizing_check), not used by "
                      "the rule; indy7_constants: the paper's gains of eq. (23)-(25) with the same governor"}
     print(f"  ({check['seconds']} s)", file=err)

@@ -81,6 +81,9 @@ def test_the_check_on_held_out_paths(main, tmp_path):
     rc, err = main("gains", "--model", MODELS / "ur5e.xml", "--out", tmp_path / "c.json")
     obj = json.loads((tmp_path / "c.json").read_text())
     assert rc == 0 and "check, derived" in err
+    gm = {k: v["gm_err_mm"] for k, v in obj["check"]["results"].items()}
+    assert obj["check"]["derived_over_indy7_constants"] == pytest.approx(gm["derived"] / gm["indy7_constants"])
+    assert f"derived / indy7_constants = {gm['derived'] / gm['indy7_constants']:.3g}" in err
     res = obj["check"]["results"]["derived"]
     assert len(res["paths"]) == len(obj["check"]["paths"]) >= 1
     assert all(not r["diverged"] and r["peak_ratio"] <= obj["controller"]["margin"] + 1e-9 for r in res["paths"].values())
@@ -133,3 +136,10 @@ def test_simulate_defaults_to_what_gains_recommends(main, tmp_path):
         assert (refined["a"], refined["b0"], refined["f_cut"]) != (rule["a"], rule["b0"], rule["f_cut"])
     for default, file in (("default", "refined"), ("no_refine", "rule")):
         assert runs[default]["pos_err_mean_mm"] == pytest.approx(runs[file]["pos_err_mean_mm"], rel=1e-12)
+
+
+def test_the_checks_ratio_says_which_set_diverged():
+    import math
+    from fdc_jax.cli.gains import _ratio
+    assert _ratio(2.0, 4.0) == 0.5
+    assert _ratio(None, 4.0) == math.inf and _ratio(2.0, None) == 0.0 and math.isnan(_ratio(None, None))
