@@ -2,7 +2,7 @@
 
     python studies/nric_sizing.py --out studies/results/nric_sizing [--arm MODEL SITE LIMITS ...]
 
-For each arm (by default the repository's arms other than the Indy7) the derived gains of
+For each arm (by default the UR5e, UR10e, Panda, iiwa14 and Gen3 of `models/`) the derived gains of
 `fdc_jax.studies.recommended.recommendation` are judged on the arm's derived real plant
 (`fdc_jax.model.real_plant`) through NRIC (eq. 6), on singular crossings of the arm drawn for this script,
 at three payloads: none, the derived plant's own and twice it. The gain sets differ only in Ka
@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="results folder")
     p.add_argument("--arm", nargs=3, action="append", metavar=("MODEL", "SITE", "LIMITS"),
-                   help="an arm to judge (repeatable; default: the repository's arms other than the Indy7)")
+                   help="an arm to judge (repeatable; default: the UR5e, UR10e, Panda, iiwa14 and Gen3)")
     p.add_argument("--summary", action="store_true", help="print the table of a finished --out and exit")
     args = p.parse_args(argv)
     if args.summary:
