@@ -1,6 +1,7 @@
 """Gradient tuning against a Sobol sweep, Optuna TPE and Optuna CMA-ES at equal rollout-step budget.
 
     python studies/compare_tuners.py [--config studies/configs/compare_tuners_small.toml] [--out DIR]
+                                     [--set KEY=VALUE ...]
 
 The study, its objective J, budgets and outputs (DIR/results.csv, results.md, picks.json, trials.csv;
 judge.json with --judge-only) are described in `fdc_jax.studies.compare_run`; this driver reads the

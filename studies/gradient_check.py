@@ -32,7 +32,10 @@ def main(argv=None):
                     help=f"which AD slopes to compute, of: {'; '.join(VARIANTS)}")
     ap.add_argument("--resume", action="store_true", help="after a kill: keep what --out/stages/ recorded")
     args = ap.parse_args(argv)
-    cfg = load_config(Path(args.config))
+    try:
+        cfg = load_config(Path(args.config))
+    except ValueError as e:
+        ap.error(str(e))
     from fdc_jax.common.devices import set_cpu_devices
     set_cpu_devices()
     import jax

@@ -27,7 +27,10 @@ def main(argv=None):
     ap.add_argument("--out", default="out/holdout")
     ap.add_argument("--resume", action="store_true", help="keep the rows of candidates already judged")
     args = ap.parse_args(argv)
-    cfg = load_config(Path(args.config))
+    try:
+        cfg = load_config(Path(args.config))
+    except ValueError as e:
+        ap.error(str(e))
     from fdc_jax.common.devices import set_cpu_devices
     set_cpu_devices()  # one XLA device per core; the paths are split over them
     import jax

@@ -54,7 +54,10 @@ def main(argv=None) -> int:
     kinds = () if training_only else tuple(k.strip() for k in args.kinds.split(",") if k.strip())
     if (not kinds and not training_only) or set(kinds) - set(HOLDOUT_KINDS):
         ap.error(f"--kinds must name some of {list(HOLDOUT_KINDS)}, got {args.kinds!r}")
-    cfg = load_config(Path(args.config))
+    try:
+        cfg = load_config(Path(args.config))
+    except ValueError as e:
+        ap.error(str(e))
     missing = [str(p) for _, p in args.picks if not p.is_file()]
     if missing:
         ap.error(f"--picks: no such file {missing[0]}")

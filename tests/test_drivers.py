@@ -112,3 +112,13 @@ def test_the_checker_sees_a_script_that_is_no_driver(tmp_path):
     good = tmp_path / "y.py"
     good.write_text("import sys\nfrom fdc_jax.studies.compare_run import run\nsys.exit(0)\n")
     assert problems(good, {"compare_tuners"}) == []
+
+
+@pytest.mark.parametrize("name, extra", [("holdout", []), ("gradient_check", []),
+                                         ("peak_tails", ["--picks", "p.json"])])
+def test_a_missing_config_is_one_line_and_exit_2(name, extra, tmp_path, capsys):
+    from testlib import load_study
+    with pytest.raises(SystemExit) as e:
+        load_study(name).main(["--config", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"), *extra])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "Traceback" not in err and "none.toml" in err.splitlines()[-1]

@@ -9,6 +9,8 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+from fdc_jax.studies.overrides import parse_overrides
+
 METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
 # keys only the gradient tuner reads: runs that differ in them share the samplers' rows (and `methods`
 # and `tuner_seed` pick what runs and which draws, not the study)
@@ -19,8 +21,17 @@ GRADIENT_ONLY_KEYS = {"methods", "grad_batch", "gradient_paths", "line_search", 
                       "warm_start_schedule", "warm_start_learning_rate", "tuner_seed"}
 
 
-def load_config(path: Path) -> dict:
-    cfg = tomllib.loads(Path(path).read_text())
+def load_config(path: Path, sets=()) -> dict:
+    """The config of the TOML file `path`, the KEY=VALUE items `sets` (`--set`, TOML values) changing keys it gives.
+
+    Raises:
+      ValueError: one line naming the file: unreadable or not TOML, a bad `--set` item, a missing or bad key.
+    """
+    try:
+        cfg = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"compare config {path}: {' '.join(str(e).split())}") from None
+    cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items()}, f"compare config {path}: --set"))
     need = {"duration", "n_train", "holdout_per_kind", "n_trials", "batch", "scales", "margin", "mu",
             "grad_batch", "learning_rate", "seed"}
     missing = need - set(cfg)

@@ -108,8 +108,7 @@ def parser(description: str, default_config: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--config", default=default_config)
     ap.add_argument("--out", default="out/compare_tuners")
-    ap.add_argument("--judge-only", action="store_true",
-                    help="judge the picks of an earlier run in --out (its results.csv) again, without tuning")
+    ap.add_argument("--judge-only", action="store_true", help="judge the picks of --out's results.csv again")
     ap.add_argument("--resume", action="store_true",
                     help="after a kill: skip the stages finished in --out (each method's pick, each judged row:"
                          " --out/stages) and continue the gradient tuners from their checkpoints")
@@ -120,18 +119,22 @@ def parser(description: str, default_config: str) -> argparse.ArgumentParser:
                          " evaluation runs longer than S seconds; continue with --resume")
     ap.add_argument("--tuner-seed", type=int, metavar="N",
                     help="the tuners' own seed, replacing the config's `tuner_seed` (the paths keep `seed`)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a key the config gives")
     return ap
 
 
 def config_of(ap: argparse.ArgumentParser, args) -> dict:
-    """The study's config from the command line: --config with --tuner-seed and --methods applied (bad ones ->
-    `ap.error`, exit 2); also arms the --watchdog."""
+    """The study's config from the command line: --config with --set, --tuner-seed and --methods applied (bad
+    ones -> `ap.error`, exit 2); also arms the --watchdog."""
     if args.tuner_seed is not None and args.tuner_seed < 0:
         ap.error(f"--tuner-seed must be >= 0, got {args.tuner_seed}")
     if args.watchdog is not None and not args.watchdog > 0:
         ap.error(f"--watchdog must be > 0 seconds, got {args.watchdog}")
     set_watchdog(args.watchdog)
-    cfg = load_config(Path(args.config))
+    try:
+        cfg = load_config(Path(args.config), args.set)
+    except ValueError as e:
+        ap.error(str(e))
     if args.tuner_seed is not None:
         cfg["tuner_seed"] = args.tuner_seed
     if args.methods:

@@ -47,7 +47,10 @@ def picks_candidates(path: Path) -> list[dict]:
 def load_config(path: Path) -> dict:
     """The config, with `picks = "PICKS.json"` or a list of them (relative to the config) added as candidates."""
     path = Path(path)
-    cfg = tomllib.loads(path.read_text())
+    try:
+        cfg = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"holdout config {path}: {' '.join(str(e).split())}") from None
     files = cfg.get("picks", [])
     for f in [files] if isinstance(files, str) else files:
         picks = path.parent / f

@@ -316,3 +316,29 @@ def test_watchdog_ends_a_stalled_evaluation(tmp_path):
     r = subprocess.run([sys.executable, "studies/compare_tuners.py", "--watchdog", "0", "--out", str(tmp_path / "o")],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--watchdog must be > 0" in r.stderr and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("text, says", [
+    (None, "No such file"),  # no file at the path
+    ("seed = [\n", "compare config"),  # not TOML
+    ("seed = 0\n", "missing keys"),
+])
+def test_a_bad_config_is_one_line_and_exit_2(ct, tmp_path, capsys, text, says):
+    path = tmp_path / "c.toml"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(SystemExit) as e:
+        ct.main(["--config", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "Traceback" not in err and says in err.splitlines()[-1]
+
+
+def test_set_changes_a_key_the_config_gives(ct, tmp_path, capsys):
+    from testlib import REPO
+    small = REPO / "studies" / "configs" / "compare_tuners_small.toml"
+    cfg = ct.load_config(small, ["n_trials=4", "scales=[0.5]"])
+    assert cfg["n_trials"] == 4 and cfg["scales"] == [0.5] and ct.load_config(small)["n_trials"] != 4
+    for item, says in [("n_trials=1.5", "is not a whole number"), ("nope=1", "expected NAME=VALUE")]:
+        with pytest.raises(SystemExit) as e:
+            ct.main(["--config", str(small), "--set", item, "--out", str(tmp_path / "out")])
+        assert e.value.code == 2 and says in capsys.readouterr().err
