@@ -23,6 +23,9 @@ def main(argv=None):
     ap.add_argument("--margin", type=float, default=0.98)
     ap.add_argument("--out", default="out/constraint_saturation")
     args = ap.parse_args(argv)
+    if not (args.duration > 0 and 0 < args.scale and 0 < args.margin <= 1):
+        ap.error(f"need --duration > 0, --scale > 0, 0 < --margin <= 1; got {args.duration}, {args.scale}, "
+                 f"{args.margin}")
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp

@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     ap.add_argument("--title", default="")
     ap.add_argument("--run", help="the sweep's manifest.json: its device, sizes and timings are recorded")
     args = ap.parse_args(argv)
+    if not Path(args.summary).is_file():
+        ap.error(f"no such file: {args.summary}")
     import numpy as np
     import pandas as pd
     from fdc_jax.common.figures import save_figure

@@ -121,6 +121,8 @@ def main(argv=None) -> int:
                    help="an arm to judge (repeatable; default: the UR5e, UR10e, Panda, iiwa14 and Gen3)")
     p.add_argument("--summary", action="store_true", help="print the table of a finished --out and exit")
     args = p.parse_args(argv)
+    if missing := [f for model, _, lim in args.arm or () for f in (model, lim) if not Path(f).is_file()]:
+        p.error(f"--arm: no such file {missing[0]}")
     if args.summary:
         print(summary_table(json.loads((Path(args.out) / "results.json").read_text())["arms"]))
         return 0

@@ -41,6 +41,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     d = Path(a.dir)
     files = sorted(d.rglob("rows.json"), key=lambda f: (len(f.parts), str(f)))  # the top run first
+    if not files:
+        ap.error(f"--dir {d}: no rows.json under it (a studies/peers_compare.py output folder)")
     df = pd.DataFrame([r for f in files for r in json.loads(f.read_text())])
     df.insert(0, "paths_of", df["kind"].map(lambda k: "away" if k == "none" else "crossings"))
     df["plant"] = df["plant"].fillna("nominal") if "plant" in df else "nominal"  # rows before --plant: nominal

@@ -118,4 +118,6 @@ if __name__ == "__main__":
     p.add_argument("--fold", choices=["without", "all"], default="without")
     a = p.parse_args()
     a.arms = a.arms or ",".join(HELDOUT if a.cmd == "heldout" else ARMS)
+    if missing := [n for n in a.arms.split(",") if not Path(f"models/{n}.xml").is_file()]:
+        p.error(f"--arms: no model models/{missing[0]}.xml (arms: {', '.join(ARMS + HELDOUT)})")
     {"grid": cmd_grid, "fit": cmd_fit, "refine": cmd_refine, "heldout": cmd_heldout}[a.cmd](a)

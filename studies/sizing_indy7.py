@@ -77,4 +77,7 @@ if __name__ == "__main__":
     p.add_argument("--seed", type=int, default=20261215)  # studies/configs/holdout.toml's held-out seeds
     p.add_argument("--per-kind", type=int, default=3)
     p.add_argument("--constants", help="fit.json of studies/sizing_fit.py (default: sizing.FITTED)")
-    cmd_indy7(p.parse_args())
+    args = p.parse_args()
+    if args.per_kind < 1 or (args.constants and not Path(args.constants).is_file()):
+        p.error(f"need --per-kind >= 1 and an existing --constants file; got {args.per_kind}, {args.constants!r}")
+    cmd_indy7(args)

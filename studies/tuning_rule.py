@@ -41,8 +41,11 @@ def main(argv=None):
     from fdc_jax.studies.sweep import run_sweep
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cfg = parse_study_config(sweep_config(args.n, args.train, args.duration, args.dtype, args.batch, args.seed),
-                             "<tuning_rule>")
+    try:
+        cfg = parse_study_config(sweep_config(args.n, args.train, args.duration, args.dtype, args.batch, args.seed),
+                                 "<tuning_rule>")
+    except ValueError as e:
+        ap.error(str(e))
     path = run_sweep(cfg, out / "sweep", resume=args.resume, overwrite=not args.resume)
     df = pd.read_parquet(path)
     best, agg = best_per_scale(df)

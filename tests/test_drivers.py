@@ -122,3 +122,37 @@ def test_a_missing_config_is_one_line_and_exit_2(name, extra, tmp_path, capsys):
         load_study(name).main(["--config", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"), *extra])
     err = capsys.readouterr().err
     assert e.value.code == 2 and "Traceback" not in err and "none.toml" in err.splitlines()[-1]
+
+
+BAD_INPUT = [  # (script, arguments, words of the one line it ends in)
+    ("compare_fronts", ["{tmp}/none.toml"], "No such file"),
+    ("frontier_summary", ["{tmp}/none.parquet", "--out", "{tmp}/o"], "no such file"),
+    ("peers_summary", ["--dir", "{tmp}"], "no rows.json"),
+    ("peers_compare", ["--arms", "nope", "--out", "{tmp}/o"], "no model for 'nope'"),
+    ("peers_compare", ["--kinds", "knee", "--out", "{tmp}/o"], "--kinds among"),
+    ("constraint_saturation", ["--duration", "-1"], "--duration > 0"),
+    ("tuning_rule", ["--n", "0", "--out", "{tmp}/o"], "'design.n' must be > 0"),
+    ("nric_sizing", ["--arm", "{tmp}/none.xml", "tcp", "{tmp}/none.json", "--out", "{tmp}/o"], "no such file"),
+]
+
+
+@pytest.mark.parametrize("name, args, says", BAD_INPUT, ids=[f"{n} {a[0]}" for n, a, _ in BAD_INPUT])
+def test_bad_input_is_one_line_and_exit_2(name, args, says, tmp_path, capsys):
+    from testlib import load_study
+    argv = [a.format(tmp=tmp_path) for a in args]
+    try:
+        code = load_study(name).main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and says in err.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("name, args, says", [
+    ("sizing_fit", ["heldout", "--arms", "nope"], "no model models/nope.xml"),
+    ("sizing_indy7", ["--per-kind", "0"], "--per-kind >= 1")])
+def test_bad_arguments_of_a_script_without_main(name, args, says):
+    import subprocess
+    r = subprocess.run([sys.executable, str(STUDIES / f"{name}.py"), *args], capture_output=True, text=True,
+                       cwd=REPO, timeout=300)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and says in r.stderr

@@ -131,11 +131,14 @@ def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, d
     each of its contestants.
 
     Raises:
-      ValueError: one line: an unknown key or a bad value in `sets`, a batch or population that is not a
+      ValueError: one line: a file that is missing or not TOML, an unknown key or a bad value in `sets`, a batch or population that is not a
         whole number >= 1, an unknown or repeated contestant,
         a bad [ours] setting, no contestant of ours, seeds that are not whole numbers.
     """
-    cfg = tomllib.loads(Path(path).read_text())
+    try:
+        cfg = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"config {path}: {' '.join(str(e).split())}") from None
     if "batch" in cfg:  # the samplers' population and call: ours' call size unless given
         cfg.setdefault("population", cfg["batch"])
     cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items() if not isinstance(v, dict)}))
