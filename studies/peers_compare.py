@@ -26,7 +26,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 from fdc_jax.control import baselines as B  # noqa: E402
 from fdc_jax.sim.trajectories import KINDS  # noqa: E402
-from fdc_jax.studies.peers_study import run_arm  # noqa: E402
+from fdc_jax.studies.peers_study import arm_model, run_arm  # noqa: E402
 from fdc_jax.studies.stages import Stages  # noqa: E402
 
 
@@ -43,8 +43,7 @@ def main(argv=None):
         ap.error(f"--plant must be one of {', '.join(B.PLANTS)}, got {a.plant!r}")
     if a.paths < 1 or set(a.kinds.split(",")) - {"none", *KINDS}:
         ap.error(f"need --paths >= 1 and --kinds among none, {', '.join(KINDS)}; got {a.paths}, {a.kinds!r}")
-    model = lambda m: Path(m if m.endswith((".xml", ".urdf")) else f"models/{m}.xml")  # noqa: E731 (run_arm's rule)
-    if lost := [m for m in a.arms.split(",") if not model(m).is_file()]:
+    if lost := [m for m in a.arms.split(",") if not arm_model(m).is_file()]:
         ap.error(f"--arms: no model for {lost[0]!r} (a name of models/ or an MJCF / URDF path)")
     (out := Path(a.out)).mkdir(parents=True, exist_ok=True)
     stages, rows = Stages(out, {k: v for k, v in vars(a).items() if k not in ("out", "resume")}, a.resume), []

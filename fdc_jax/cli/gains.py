@@ -172,7 +172,8 @@ def _derived(args, arm, t0) -> str:
         " (the Indy7's constants track these paths better: `fdc-jax study` searches this arm's gains further)"
         if ratio > 1 else ""), file=err)
     check = {"paths": list(paths.names), "paths_info": paths.info, "controller": rec.controller,
-             "results": res, "derived_over_indy7_constants": ratio if math.isfinite(ratio) else None, "seconds": round(time.perf_counter() - t0, 1),
+             "results": res, "derived_over_indy7_constants": ratio if math.isfinite(ratio) else None,
+             "seconds": round(time.perf_counter() - t0, 1),
              "note": "held-out paths of the arm built from its model (fdc_jax.studies.sizing_check), not used by "
                      "the rule; indy7_constants: the paper's gains of eq. (23)-(25) with the same governor"}
     print(f"  ({check['seconds']} s)", file=err)

@@ -1,4 +1,4 @@
-"""Output folders and files: the one check of a writable destination, atomic writes, strict JSON."""
+"""Output folders and files: the one check of a writable destination, atomic writes, strict JSON; reading TOML."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import contextlib
 import json
 import os
 import shutil
+import tomllib
 from pathlib import Path
 
 
@@ -127,3 +128,15 @@ def markdown_table(df, digits: int = 3) -> str:
     lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
     return "\n".join(lines) + "\n"
+
+
+def read_toml(path: str | os.PathLike, what: str = "config") -> dict:
+    """The TOML file `path` as a dict.
+
+    Raises:
+      ValueError: one line, ``<what> <path>: <why>``, for a file that cannot be read or is not TOML.
+    """
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"{what} {path}: {' '.join(str(e).split())}") from None

@@ -246,7 +246,7 @@ def sized_values(s: ArmSizing, c: SizingConstants = FITTED, dt: float = DT) -> d
         raise ValueError(f"a_quantile must be one of {QUANTILES}, got {c.a_quantile}")
     home = np.mean(s.lambda_home[:3]), np.mean(s.lambda_home[3:])  # capped at the typical inertia
     k_pos, k_rot = (c.bandwidth ** 2 * float(min(h, t)) for h, t in zip(home, s.lambda_typical))  # [N/m], [N m/rad]
-    lam_pos = float(np.mean(s.lambda_home[:3]))
+    lam_pos = float(home[0])
     f_acc = lam_pos * float(np.min(s.qdd_max))  # [N] per m of lever
     b_rate = float(np.max(s.m_home)) * float(np.min(s.qdd_max)) / float(np.min(s.qd_max))
     kp = c.nric_bandwidth / 10.0

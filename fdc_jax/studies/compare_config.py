@@ -6,9 +6,9 @@ keys carry the `[tune]` names of `fdc_jax.studies.config` where they share a mea
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
+from fdc_jax.common.files import read_toml
 from fdc_jax.studies.overrides import parse_overrides
 
 METHODS = ("sobol", "optuna_tpe", "optuna_cmaes", "gradient", "sobol+gradient")  # "methods" picks some
@@ -27,10 +27,7 @@ def load_config(path: Path, sets=()) -> dict:
     Raises:
       ValueError: one line naming the file: unreadable or not TOML, a bad `--set` item, a missing or bad key.
     """
-    try:
-        cfg = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ValueError(f"compare config {path}: {' '.join(str(e).split())}") from None
+    cfg = read_toml(path, "compare config")
     cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items()}, f"compare config {path}: --set"))
     need = {"duration", "n_train", "holdout_per_kind", "n_trials", "batch", "scales", "margin", "mu",
             "grad_batch", "learning_rate", "seed"}

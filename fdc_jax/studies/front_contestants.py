@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import inspect
 import time
-import tomllib
 from pathlib import Path
 from typing import get_type_hints
 
 import numpy as np
 
+from fdc_jax.common.files import read_toml
 from fdc_jax.studies import compare_fronts as cf
 from fdc_jax.studies.front_refine import check_settings, run_sweep_local
 from fdc_jax.studies.overrides import parse_overrides, typed
@@ -131,14 +131,11 @@ def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, d
     each of its contestants.
 
     Raises:
-      ValueError: one line: a file that is missing or not TOML, an unknown key or a bad value in `sets`, a batch or population that is not a
-        whole number >= 1, an unknown or repeated contestant,
-        a bad [ours] setting, no contestant of ours, seeds that are not whole numbers.
+      ValueError: one line: a file that is missing or not TOML, an unknown key or a bad value in `sets`, a
+        batch or population that is not a whole number >= 1, an unknown or repeated contestant, a bad [ours]
+        setting, no contestant of ours, seeds that are not whole numbers.
     """
-    try:
-        cfg = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ValueError(f"config {path}: {' '.join(str(e).split())}") from None
+    cfg = read_toml(path)
     if "batch" in cfg:  # the samplers' population and call: ours' call size unless given
         cfg.setdefault("population", cfg["batch"])
     cfg.update(parse_overrides(sets, {k: type(v) for k, v in cfg.items() if not isinstance(v, dict)}))

@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import json
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
+
+from fdc_jax.common.files import read_toml
 
 METRICS = ("pos_err_rms_mm", "rot_err_rms_deg", "qd_ratio_max", "qdd_ratio_max", "governed_time_s")  # kept per row
 CANDIDATE_KEYS = {"name", "mode", "saturation", "governor", "margin", "jerk_time", "start", "f_cut", "b0", "a",
@@ -47,10 +48,7 @@ def picks_candidates(path: Path) -> list[dict]:
 def load_config(path: Path) -> dict:
     """The config, with `picks = "PICKS.json"` or a list of them (relative to the config) added as candidates."""
     path = Path(path)
-    try:
-        cfg = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ValueError(f"holdout config {path}: {' '.join(str(e).split())}") from None
+    cfg = read_toml(path, "holdout config")
     files = cfg.get("picks", [])
     for f in [files] if isinstance(files, str) else files:
         picks = path.parent / f

@@ -97,11 +97,16 @@ def own_arm_crossings(robot, limits, n, seed):
                                   families=("crossing",))]
 
 
+def arm_model(arm: str) -> Path:
+    """The model file of `arm`: an MJCF or URDF path as given, else the name of a model in `models/`."""
+    return Path(arm) if arm.endswith((".xml", ".urdf")) else MODELS_DIR / f"{arm}.xml"
+
+
 def run_arm(arm, n, rng, names, kinds, plant="nominal"):
     """One arm's rows: `arm` a name of `POSTURES` or "indy7" (the written-out crossings), or the path of
     any arm's MJCF or URDF with `<model>_limits.json` beside it (`own_arm_crossings`)."""
     own = arm.endswith((".xml", ".urdf"))
-    robot = load_robot(arm if own else MODELS_DIR / f"{arm}.xml")
+    robot = load_robot(arm_model(arm))
     real = real_plant_for(robot)[0] if plant == "real" else None
     base = paper_limits() if arm == "indy7" else load_limits(limits_beside(robot.path), nv=robot.nv)
     if own:
