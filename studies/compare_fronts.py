@@ -63,7 +63,8 @@ def main(argv=None) -> int:
     paths = lambda seed, n: jax.tree_util.tree_map(jnp.asarray, random_singular(seed, n, duration=cfg["duration"]))
     train, held = paths(cfg["train_seed"], cfg["n_train"]), paths(cfg["heldout_seed"], cfg["n_heldout"])
     t = time.perf_counter()  # compile both programs before any clock runs
-    for size in {bench.batch, bench.pop}:  # ours' call and the samplers' call
+    sizes = {bench.batch, bench.pop} | {kw["batch"] for k, kw in plans.values() if k == "ours" and kw.get("batch")}
+    for size in sizes:  # ours' calls and the samplers' call
         bench.objectives(cf.sobol_with_paper(bench, 2, 0), train, size)
     if any(kw.get("grad_every") for _, kw in plans.values()):  # the batched gradient step, at its one shape
         B = cfg["batch"]

@@ -3,7 +3,7 @@
 Every trial is one gain set x = (k_scale, f_cut, b0, a) as a point u of the unit cube of log gains
 (`fdc_jax.studies.compare_fronts.FrontBench`), evaluated `batch` at a time in one vmapped call. After
 `n_sweep` scrambled Sobol trials (the paper's gains first), each round fills one call of `batch` trials
-in one of two ways:
+(the bench's call size unless the run gives its own) in one of two ways:
 
 - **Local resampling** (sampling, no gradient; `local_children`). The parents are the training front's
   points with peak <= 1 - margin, spread evenly along it by error (while none is, the trials of least
@@ -11,6 +11,10 @@ in one of two ways:
   clipped to the cube. The radius shrinks geometrically over the planned rounds k = 0 .. K - 1:
 
       r_k = r0 (r1 / r0)^(k / (K - 1)).
+
+  With ``operator = "front"`` the second half of a round's children are drawn along the front instead
+  (`front_children`): between two parents adjacent in error, p_i + t (p_{i+1} - p_i) with t ~ U(0, 1), plus a
+  Gaussian step of radius r_k / 2, so that the gaps of the front are filled where its points lie.
 
 - **Batched gradient step** (every `grad_every`-th round; 0: never; `gradient_step`). Up to `batch` points
   of the training front, sorted by error, point i with its own weight w_i spread from 0.9 to 0.1 along it,
@@ -75,6 +79,22 @@ def local_children(u_par: np.ndarray, n: int, radius: float, rng: np.random.Gene
     return np.clip(base + radius * rng.standard_normal(base.shape), 0.0, 1.0)
 
 
+def front_children(u_par: np.ndarray, n: int, radius: float, rng: np.random.Generator) -> np.ndarray:
+    """n children along the parents u_par (m, d), sorted by error: half `local_children`, half drawn between
+    neighbours, p_i + t (p_{i+1} - p_i) + N(0, (radius / 2)^2 I), t ~ U(0, 1), clipped to the cube (module
+    docstring); all `local_children` when m < 2."""
+    if len(u_par) < 2:
+        return local_children(u_par, n, radius, rng)
+    n_line = n // 2
+    i = rng.integers(0, len(u_par) - 1, n_line)
+    t = rng.uniform(size=(n_line, 1))
+    line = u_par[i] + t * (u_par[i + 1] - u_par[i]) + 0.5 * radius * rng.standard_normal((n_line, u_par.shape[1]))
+    return np.vstack([local_children(u_par, n - n_line, radius, rng), np.clip(line, 0.0, 1.0)])
+
+
+OPERATORS = {"gauss": local_children, "front": front_children}  # a local round's children (module docstring)
+
+
 def gradient_step(bench: FrontBench, u: np.ndarray, F: np.ndarray, radius: float, rho: float, trajs) -> np.ndarray:
     """One batched step of the penalised scalarisation (module docstring) from the front points u (m, 4)
     with training values F (m, 2), all m in one vmapped forward-mode call; returns the new points (m, 4)."""
@@ -90,16 +110,20 @@ def gradient_step(bench: FrontBench, u: np.ndarray, F: np.ndarray, radius: float
 
 
 def check_settings(budget: int, n_sweep: int, r0: float, r1: float, margin: float = 0.0, grad_every: int = 0,
-                   rho: float = 10.0) -> None:
+                   rho: float = 10.0, batch: int = 0, operator: str = "gauss") -> None:
     """Raise one ValueError line unless the settings of `run_sweep_local` can run within `budget`."""
-    if not (0 < n_sweep <= budget and 0 < r1 <= r0 and 0 <= margin < 1 and grad_every >= 0 and rho >= 0):
-        raise ValueError(f"need 0 < n_sweep <= budget, 0 < r1 <= r0, 0 <= margin < 1, grad_every >= 0, rho >= 0; "
-                         f"got n_sweep={n_sweep}, budget={budget}, r0={r0}, r1={r1}, margin={margin}, "
-                         f"grad_every={grad_every}, rho={rho}")
+    if operator not in OPERATORS:
+        raise ValueError(f"operator must be one of {', '.join(OPERATORS)}, got {operator!r}")
+    if not (0 < n_sweep <= budget and 0 < r1 <= r0 and 0 <= margin < 1 and grad_every >= 0 and rho >= 0
+            and batch >= 0 and not (grad_every and batch)):
+        raise ValueError(f"need 0 < n_sweep <= budget, 0 < r1 <= r0, 0 <= margin < 1, grad_every >= 0, rho >= 0, "
+                         f"batch >= 0 (0 with grad_every); got n_sweep={n_sweep}, budget={budget}, r0={r0}, "
+                         f"r1={r1}, margin={margin}, grad_every={grad_every}, rho={rho}, batch={batch}")
 
 
 def run_sweep_local(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: int, r0: float, r1: float,
-                    margin: float = 0.0, grad_every: int = 0, rho: float = 10.0) -> Trace:
+                    margin: float = 0.0, grad_every: int = 0, rho: float = 10.0, batch: int = 0,
+                    operator: str = "gauss") -> Trace:
     """Our contestant (module docstring): n_sweep Sobol trials, then rounds of `batch` trials until `budget`.
 
     Args:
@@ -112,12 +136,15 @@ def run_sweep_local(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: i
       margin: parents are the front's points with peak <= 1 - margin.
       grad_every: every this many rounds one batched gradient step (0: none).
       rho: the penalty weight of the gradient's scalarisation.
+      batch: trials per call (0: the bench's `batch`; another size needs no gradient step, whose program
+        has the bench's shape).
+      operator: how a local round draws its children, "gauss" or "front" (module docstring).
     """
-    check_settings(budget, n_sweep, r0, r1, margin, grad_every, rho)
-    clock, rng, B = Clock(), np.random.default_rng(seed), bench.batch
+    check_settings(budget, n_sweep, r0, r1, margin, grad_every, rho, batch, operator)
+    clock, rng, B = Clock(), np.random.default_rng(seed), batch or bench.batch
     u = sobol_with_paper(bench, n_sweep, seed)
     for c in np.array_split(u, -(-n_sweep // B)):  # a batch at a time, each stamped when it ends
-        clock.record(c, bench.objectives(c, trajs))
+        clock.record(c, bench.objectives(c, trajs, B))
     per_eval = clock.rows[-1][3] / n_sweep  # measured seconds of one evaluation
     plan = radii(r0, r1, max(1, -(-(budget - n_sweep) // B)))
     k, cost = 0, 0.0
@@ -137,6 +164,6 @@ def run_sweep_local(bench: FrontBench, trajs, budget: int, seed: int, n_sweep: i
             new = np.unique(new, axis=0)  # the step's points, evaluated even where its price ran past budget
             clock.record(new, bench.objectives(new, trajs))
             continue
-        kids = local_children(U[parents(F, B, margin)], min(B, left), r, rng)
-        clock.record(kids, bench.objectives(kids, trajs))
+        kids = OPERATORS[operator](U[parents(F, B, margin)], min(B, left), r, rng)
+        clock.record(kids, bench.objectives(kids, trajs, B))
     return clock.trace()

@@ -41,7 +41,7 @@ def typed(v, kind: type, shown: str | None = None):
     ok = (isinstance(v, (int, float)) and not isinstance(v, bool)) if kind is float else (
         isinstance(v, kind) and not (kind is int and isinstance(v, bool)))
     if not ok:
-        raise ValueError(f"{shown or repr(v)} is not {_WORDS[kind]}")
+        raise ValueError(f"{shown or repr(v)} is not {_WORDS.get(kind, 'text')}")
     return float(v) if kind is float else v
 
 

@@ -19,7 +19,7 @@ from fdc_jax.studies import compare_fronts as cf
 from fdc_jax.studies import front_refine as fr
 from fdc_jax.studies.pareto import dominates
 
-from test_compare_fronts import PATHS, _bench, _fake_scalar
+from test_compare_fronts import PATHS, _bench, _fake_eval as _eval, _fake_scalar
 
 
 def _scalar(b, u, w, ideal, span, rho):
@@ -69,6 +69,29 @@ def test_sweep_local_starts_at_the_paper_keeps_the_budget_and_samples_near_the_f
         kids = tr.u[s:s + 8]
         near = np.abs(kids[:, None] - P[None]).max(-1).min(-1)
         assert np.all(near <= 5 * r[k] + 1e-12)
+
+
+def test_front_children_fill_between_neighbours_and_a_run_takes_its_own_call_size():
+    rng = np.random.default_rng(0)
+    P = np.array([[0.1, 0.1, 0.5, 0.5], [0.3, 0.2, 0.5, 0.5], [0.6, 0.4, 0.5, 0.5]])
+    kids = fr.front_children(P, 2001, 1e-6, rng)
+    assert kids.shape == (2001, 4) and np.all((kids >= 0) & (kids <= 1))
+    gauss, line = kids[:1001], kids[1001:]  # half around the parents, half between neighbours
+    assert np.abs(gauss[:, None] - P[None]).max(-1).min(-1).max() < 1e-5
+    seg = [(P[i], P[i + 1]) for i in range(2)]
+    dist = lambda x, a, b: np.linalg.norm(a + np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1) * (b - a) - x)
+    assert max(min(dist(x, a, b) for a, b in seg) for x in line) < 1e-5  # on the segments, not off them
+    assert np.abs(line[:, None] - P[None]).max(-1).min(-1).max() > 0.05  # and inside them, away from the ends
+    np.testing.assert_allclose(fr.front_children(P[:1], 5, 0.0, rng), np.repeat(P[:1], 5, 0))  # one parent: gauss
+    b = _bench(batch=8)
+    sizes = []
+    b = dataclasses.replace(b, _eval=lambda th, tr: sizes.append(len(th["f_cut"])) or _eval(th, tr))
+    tr = fr.run_sweep_local(b, PATHS, 40, 0, 8, r0=0.1, r1=0.02, batch=4, operator="front")
+    assert len(tr.u) == 40 and set(sizes) == {4}  # every call of 4 trials, not the bench's 8
+    with pytest.raises(ValueError, match="operator"):
+        fr.run_sweep_local(b, PATHS, 40, 0, 8, r0=0.1, r1=0.02, operator="nsga")
+    with pytest.raises(ValueError, match="batch"):
+        fr.run_sweep_local(b, PATHS, 40, 0, 8, r0=0.1, r1=0.02, batch=4, grad_every=2)
 
 
 def test_parents_spread_along_the_feasible_front_or_least_peak():
