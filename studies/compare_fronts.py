@@ -15,8 +15,12 @@ stays inside the limits of eq. (3) on paths it never saw. Every ratio is also gi
 dense Sobol trials' own feasible front (hv_ratio_dense, target_dense), at the same point. Writes
 DIR/results.json, curves.csv, summary_evals.csv, summary_seconds.csv, fronts.png and the config;
 `--set KEY=VALUE` changes a top-level key of the config (a TOML value); `--from-curves` redoes the
-summaries, chart and figures from DIR/curves.csv. Every run is recorded in DIR/stages/ as it ends:
-`--resume` after a kill keeps the recorded runs of the same config and machine.
+summaries, chart and figures from DIR/curves.csv. Every run is recorded in DIR/runs/ as it ends, keyed by
+what it depends on (`front_contestants.run_settings`: not the held-out paths): `--resume` after a kill keeps
+the recorded runs of the same settings and machine, `--runs-from DEV` judges the runs recorded in DEV on this
+config's held-out paths, and `--pick-from DEV` also takes the variant of ours that DEV's curves pick
+(`front_contestants.pick`, a rule fixed before any run) and the config's samplers: ours'
+settings chosen on one held-out set, judged on another.
 """
 
 from __future__ import annotations
@@ -36,11 +40,24 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/compare_fronts")
     ap.add_argument("--from-curves", action="store_true", help="re-read DIR/curves.csv: summaries, chart, figures")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a top-level config key")
-    ap.add_argument("--resume", action="store_true", help="after a kill: keep the runs recorded in DIR/stages/")
+    ap.add_argument("--resume", action="store_true", help="after a kill: keep the runs recorded in DIR/runs/")
+    ap.add_argument("--runs-from", metavar="DEV", help="judge the runs recorded in DEV/runs/ (the same run settings)")
+    ap.add_argument("--pick-from", metavar="DEV", help="ours: the variant DEV's curves pick; DEV's runs")
     args = ap.parse_args(argv)
-    from fdc_jax.studies.front_contestants import dense_sweep, load_config, run_all
+    from fdc_jax.studies import front_contestants as fc
     try:
-        cfg, plans = load_config(args.config, args.set)
+        cfg, plans = fc.load_config(args.config, args.set)
+        if args.pick_from:
+            import pandas as pd
+            dev = Path(args.pick_from) / "curves.csv"
+            if not dev.is_file():
+                raise ValueError(f"--pick-from: no {dev}")
+            picked = fc.pick(pd.read_csv(dev))
+            cfg["contestants"] = [picked] + [c for c in cfg["contestants"] if plans[c][0] != "ours"]
+            plans = {n: plans.get(n) or fc.plan(n, cfg["ours"], cfg["budget"]) for n in cfg["contestants"]}
+        runs_from = args.runs_from or args.pick_from
+        if runs_from and not (Path(runs_from) / "runs").is_dir():
+            raise ValueError(f"--runs-from: no recorded runs in {Path(runs_from) / 'runs'}")
     except ValueError as e:
         print(f"compare_fronts: {e}", file=sys.stderr)
         return 2
@@ -58,6 +75,12 @@ def main(argv=None) -> int:
     out = start_run(args.config, args.out, os.environ.get("FDC_JAX_CACHE_DIR"))  # float64, the compile cache
     with open(out / "config.toml", "a") as f:  # the copy names the keys this run changed
         f.write("".join(f"# this run: --set {s} (replaces the key above)\n" for s in args.set))
+        f.write(f"# this run: --pick-from {args.pick_from}: contestants = {cfg['contestants']}\n"
+                * bool(args.pick_from))
+    if runs_from and Path(runs_from).resolve() != out.resolve():
+        import shutil
+        shutil.rmtree(out / "runs", ignore_errors=True)
+        shutil.copytree(Path(runs_from) / "runs", out / "runs")
     t_start = time.perf_counter()
     bench = cf.make_bench(cfg["duration"], cfg["dt"], cfg["batch"], population=cfg["population"])
     paths = lambda seed, n: jax.tree_util.tree_map(jnp.asarray, random_singular(seed, n, duration=cfg["duration"]))
@@ -72,18 +95,24 @@ def main(argv=None) -> int:
         jax.block_until_ready(bench._grad(bench.theta(np.full((B, 4), 0.5)), w, jnp.zeros(2), jnp.ones(2),
                                           jnp.asarray(1.0), train))
     compile_s = time.perf_counter() - t
-    stages = Stages(out, {"config": cfg, "device": jax.devices()[0].device_kind, "cpus": os.cpu_count()}, args.resume)
-    runs = run_all(bench, train, cfg, plans, stages)
+    machine = {"device": jax.devices()[0].device_kind, "cpus": os.cpu_count()}
+    try:
+        runs = fc.run_all(bench, train, cfg, plans, Stages(out, {"runs": fc.run_settings(cfg), **machine},
+                                                           args.resume or bool(runs_from), folder="runs"))
+    except ValueError as e:  # recorded runs of other settings or another machine
+        sys.exit(f"compare_fronts: {e}")
     judge = cf.Judge(bench, held)
-    dense, dense_s = dense_sweep(judge, cfg["dense_n"], cfg["dense_seed"], stages)
+    dense, dense_s = fc.dense_sweep(judge, cfg["dense_n"], cfg["dense_seed"], Stages(out, {"config": cfg, **machine},
+                                                                                      args.resume))
     try:
         rows, reference = cf.judge_runs(runs, judge, dense, cfg["judge_every"])
     except ValueError as e:
         sys.exit(f"compare_fronts: {e}")
     (curves := pd.DataFrame(rows)).to_csv(out / "curves.csv", index=False)
-    figs = summarize(cfg, curves, out, reference["dense_front"]["hv_ratio"])
+    figs = fc.summarize(cfg, curves, out, reference["dense_front"]["hv_ratio"])
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    result = {"config": cfg, "set": args.set, "ours_settings": {n: kw for n, (k, kw) in plans.items() if k == "ours"},
+    result = {"config": cfg, "set": args.set, "picked_from": args.pick_from, "runs_from": runs_from,
+              "ours_settings": {n: kw for n, (k, kw) in plans.items() if k == "ours"},
               "commit": commit, "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count(),
               "sizes": {"train_paths": cfg["n_train"], "heldout_paths": cfg["n_heldout"], "path_s": cfg["duration"],
                         "samples_per_path": int(train.t.shape[1]), "evaluations_per_run": cfg["budget"],
@@ -103,43 +132,14 @@ def resummarize(cfg, out: Path) -> int:
     import pandas as pd
     from fdc_jax.common.files import write_json
     from fdc_jax.studies import compare_fronts as cf
+    from fdc_jax.studies.front_contestants import summarize
     result = json.loads((out / "results.json").read_text())
+    cfg = {**cfg, "contestants": result["config"]["contestants"]}  # as run (--pick-from)
     figs = summarize(cfg, pd.read_csv(out / "curves.csv"), out, result["dense_front"]["hv_ratio"])
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     write_json(out / "results.json", cf.finite_or_none({**result, **figs, "summarized_at_commit": commit}))
     print(json.dumps(figs, indent=1, default=str))
     return 0
-
-
-def summarize(cfg, curves, out, dense_ratio: float) -> dict:
-    """summary_evals.csv, summary_seconds.csv (every run read on one grid of each), fronts.png, and
-    the figures: each contestant's last checkpoint (mean, 95 %) and the target's time ratios, against
-    the pooled front and against the dense sweep's own front (its hypervolume: dense_ratio of the pooled)."""
-    import numpy as np
-    from matplotlib.figure import Figure
-    from fdc_jax.common.figures import save_figure
-    from fdc_jax.studies import compare_fronts as cf
-    from fdc_jax.studies.compare_fronts import on_grid
-    from fdc_jax.studies.front_contestants import lead
-    grids = {"evals": np.arange(cfg["judge_every"], cfg["budget"] + 1, cfg["judge_every"]),
-             "seconds": np.linspace(0, curves["seconds"].max(), 25)[1:]}
-    fig = Figure(figsize=(10, 4))
-    axes = fig.subplots(1, 2, sharey=True)
-    for ax, (key, grid) in zip(axes, grids.items()):
-        (s := on_grid(curves, key, grid)).to_csv(out / f"summary_{key}.csv", index=False)
-        for name, g in s.groupby("contestant", sort=False):
-            line, = ax.plot(g[key], g["hv_ratio"], marker="o", ms=3, label=name)
-            ax.fill_between(g[key], g["hv_ratio_lo"], g["hv_ratio_hi"], alpha=0.2, color=line.get_color())
-        ax.axhline(0.99, color="k", ls=":", lw=1)
-        ax.axhline(dense_ratio, color="grey", ls="--", lw=1, label="dense Sobol front alone")
-        ax.set_xlabel({"evals": "evaluations charged", "seconds": "wall seconds"}[key])
-    axes[0].set_ylabel("held-out hypervolume / pooled front's (mean, 95 %)")
-    axes[1].legend(fontsize=8)
-    save_figure(fig, out / "fronts.png")
-    ours = lead(cfg["contestants"])
-    nsga = [c for c in cfg["contestants"] if "nsga2" in c]
-    return {"final": cf.final_figures(curves), "target": cf.time_ratios(curves, 0.99, ours, nsga),
-            "target_dense": cf.time_ratios(curves, 0.99, ours, nsga, col="hv_ratio_dense")}
 
 
 if __name__ == "__main__":

@@ -126,6 +126,8 @@ def test_a_missing_config_is_one_line_and_exit_2(name, extra, tmp_path, capsys):
 
 BAD_INPUT = [  # (script, arguments, words of the one line it ends in)
     ("compare_fronts", ["{tmp}/none.toml"], "No such file"),
+    ("compare_fronts", ["--pick-from", "{tmp}", "--out", "{tmp}/o"], "--pick-from: no"),
+    ("compare_fronts", ["--runs-from", "{tmp}", "--out", "{tmp}/o"], "--runs-from: no recorded runs"),
     ("frontier_summary", ["{tmp}/none.parquet", "--out", "{tmp}/o"], "no such file"),
     ("peers_summary", ["--dir", "{tmp}"], "no rows.json"),
     ("peers_compare", ["--arms", "nope", "--out", "{tmp}/o"], "no model for 'nope'"),

@@ -126,6 +126,37 @@ def lead(contestants) -> str:
     return OURS if OURS in ours else ours[0]
 
 
+RUN_KEYS = ("duration", "dt", "batch", "population", "n_train", "train_seed", "budget", "ours")  # what a run sees
+
+
+def run_settings(cfg: dict) -> dict:
+    """The config's keys a run depends on (`RUN_KEYS`): the held-out paths, the dense sweep and the judging
+    are not among them, so the same runs can be judged on another held-out set (`--runs-from`)."""
+    return {k: cfg.get(k) for k in RUN_KEYS}
+
+
+def pick(curves, level: float = 0.99) -> str:
+    """The variant of ours a development comparison (its curves.csv rows) picks, by a rule fixed before any
+    run: the smallest worst-seed ratio of its seconds to reach `level` of the pooled front over each NSGA-II's
+    seconds to reach the same (`compare_fronts.time_ratios`; a seed where it never reaches `level` counts
+    as infinite), ties broken by the highest mean hypervolume ratio at the last checkpoint.
+
+    Raises:
+      ValueError: the rows hold no contestant of ours or no NSGA-II.
+    """
+    names = list(dict.fromkeys(curves["contestant"]))
+    ours, nsga = [n for n in names if n.split(":")[0] == OURS], [n for n in names if "nsga2" in n]
+    if not ours or not nsga:
+        raise ValueError(f"the development curves need a contestant of ours and an NSGA-II, got {names}")
+    final = cf.final_figures(curves)
+
+    def score(name):
+        worst = max((e[f"ours_over_{n}"] if e["ours_reaches_level"] else float("inf"))
+                    for e in cf.time_ratios(curves, level, name, nsga) for n in nsga)
+        return worst, -final[name]["hv_ratio"]["mean"]
+    return min(ours, key=score)
+
+
 def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, dict]]]:
     """The config of the TOML file `path` with the ``KEY=VALUE`` items `sets` applied, and the `plan` of
     each of its contestants.
@@ -153,3 +184,30 @@ def load_config(path: str | Path, sets=()) -> tuple[dict, dict[str, tuple[str, d
     if not any(kind == "ours" for kind, _ in plans.values()):
         raise ValueError(f"contestants: none is ours ({OURS}[:KEY=VALUE,...]), got {names!r}")
     return cfg, plans
+
+
+def summarize(cfg: dict, curves, out: Path, dense_ratio: float) -> dict:
+    """summary_evals.csv, summary_seconds.csv (every run read on one grid of each), fronts.png, and
+    the figures: each contestant's last checkpoint (mean, 95 %) and the target's time ratios, against
+    the pooled front and against the dense sweep's own front (its hypervolume: dense_ratio of the pooled)."""
+    from matplotlib.figure import Figure
+    from fdc_jax.common.figures import save_figure
+    grids = {"evals": np.arange(cfg["judge_every"], cfg["budget"] + 1, cfg["judge_every"]),
+             "seconds": np.linspace(0, curves["seconds"].max(), 25)[1:]}
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, (key, grid) in zip(axes, grids.items()):
+        (s := cf.on_grid(curves, key, grid)).to_csv(out / f"summary_{key}.csv", index=False)
+        for name, g in s.groupby("contestant", sort=False):
+            line, = ax.plot(g[key], g["hv_ratio"], marker="o", ms=3, label=name)
+            ax.fill_between(g[key], g["hv_ratio_lo"], g["hv_ratio_hi"], alpha=0.2, color=line.get_color())
+        ax.axhline(0.99, color="k", ls=":", lw=1)
+        ax.axhline(dense_ratio, color="grey", ls="--", lw=1, label="dense Sobol front alone")
+        ax.set_xlabel({"evals": "evaluations charged", "seconds": "wall seconds"}[key])
+    axes[0].set_ylabel("held-out hypervolume / pooled front's (mean, 95 %)")
+    axes[1].legend(fontsize=8)
+    save_figure(fig, out / "fronts.png")
+    ours = lead(cfg["contestants"])
+    nsga = [c for c in cfg["contestants"] if "nsga2" in c]
+    return {"final": cf.final_figures(curves), "target": cf.time_ratios(curves, 0.99, ours, nsga),
+            "target_dense": cf.time_ratios(curves, 0.99, ours, nsga, col="hv_ratio_dense")}

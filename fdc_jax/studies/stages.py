@@ -40,10 +40,11 @@ class Stages:
       settings: what the study depends on (a dict); its `settings_key` marks every stage.
       resume: keep the stages found (else the folder is emptied).
       enabled: False: nothing is read or written.
+      folder: the folder's name in DIR (a study whose stages depend on different settings keeps two).
     """
 
-    def __init__(self, out: Path, settings: dict, resume: bool, enabled: bool = True):
-        self.dir, self.enabled = Path(out) / "stages", enabled
+    def __init__(self, out: Path, settings: dict, resume: bool, enabled: bool = True, folder: str = "stages"):
+        self.dir, self.enabled = Path(out) / folder, enabled
         self.key = settings_key(settings)
         if enabled and not resume:
             shutil.rmtree(self.dir, ignore_errors=True)

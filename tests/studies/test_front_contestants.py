@@ -154,3 +154,38 @@ def test_a_resumed_comparison_keeps_the_recorded_runs(tmp_path, monkeypatch):
     np.testing.assert_array_equal(judge.points(), judge2.points())
     with pytest.raises(ValueError, match="another config"):
         fc.run_all(b, PATHS, {**cfg, "budget": 48}, plans, Stages(tmp_path, {**cfg, "budget": 48}, resume=True))
+
+
+def _curves(rows):
+    import pandas as pd
+    out = []
+    for name, seed, secs, hvs in rows:
+        for k, (t, hv) in enumerate(zip(secs, hvs)):
+            out.append({"contestant": name, "seed": seed, "checkpoint": k, "evals": 8 * (k + 1), "seconds": t,
+                        "hv_ratio": hv, "hv_ratio_dense": hv, "igd_plus": 1 - hv})
+    return pd.DataFrame(out)
+
+
+def test_pick_takes_the_variant_of_least_worst_seed_time_ratio():
+    nsga = [("pymoo_nsga2", s, [5.0, 10.0, 20.0], [0.9, 0.98, 0.995]) for s in (0, 1)]
+    steady = [("sweep+local", s, [1.0, 2.0, 3.0], [0.9, 0.991, 0.992]) for s in (0, 1)]  # 2 / 20 in both seeds
+    lucky = [("sweep+local:r0=0.3", 0, [0.5, 1.0, 1.5], [0.995, 0.995, 0.995]),  # 0.5 / 20 in seed 0,
+             ("sweep+local:r0=0.3", 1, [0.5, 1.0, 1.5], [0.9, 0.95, 0.97])]  # never in seed 1
+    assert fc.pick(_curves(nsga + steady + lucky)) == "sweep+local"
+    short = [("sweep+local:r1=0.01", s, [1.0, 2.0, 3.0], [0.9, 0.95, 0.985]) for s in (0, 1)]
+    assert fc.pick(_curves(nsga + lucky + short)) == "sweep+local:r1=0.01"  # none reaches: the best mean at the end
+    with pytest.raises(ValueError, match="NSGA-II"):
+        fc.pick(_curves(steady))
+
+
+def test_runs_are_keyed_by_what_they_see_and_judged_again_on_other_paths(tmp_path, monkeypatch):
+    from fdc_jax.studies.stages import Stages
+    cfg, plans = fc.load_config(_config(tmp_path, '["sweep+local"]'))
+    other = {**cfg, "heldout_seed": 99, "n_heldout": 3, "dense_n": 4, "judge_every": 2}  # judging only
+    assert fc.run_settings(other) == fc.run_settings(cfg)
+    assert fc.run_settings({**cfg, "train_seed": 1}) != fc.run_settings(cfg)
+    b = _bench()
+    first = fc.run_all(b, PATHS, cfg, plans, Stages(tmp_path, fc.run_settings(cfg), False, folder="runs"))
+    monkeypatch.setattr(fc, "run_contestant", lambda *a: pytest.fail("a recorded run was run again"))
+    again = fc.run_all(b, PATHS, other, plans, Stages(tmp_path, fc.run_settings(other), True, folder="runs"))
+    np.testing.assert_array_equal(first["sweep+local", 0].u, again["sweep+local", 0].u)
