@@ -119,7 +119,7 @@ def parser(description: str, default_config: str) -> argparse.ArgumentParser:
                          " evaluation runs longer than S seconds; continue with --resume")
     ap.add_argument("--tuner-seed", type=int, metavar="N",
                     help="the tuners' own seed, replacing the config's `tuner_seed` (the paths keep `seed`)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a key the config gives")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change or add a key (CompareKeys)")
     return ap
 
 

@@ -77,16 +77,21 @@ class _LimitsFile:
     file: File  # a limits JSON
 
 
-class _Reader:
-    """Reads the tables of one study document: each validated, then the rules that join them."""
+def _join(key: str, name: str) -> str:
+    return f"{key}.{name}" if key else name
 
-    def __init__(self, data: dict, source: str, base_dir: Path):
-        self.data, self.source, self.base_dir, self.nv = data, source, base_dir, None
+
+class Reader:
+    """Reads the tables of one document (`what`, named `source` in messages): each validated, then the rules
+    that join them. The study config's tables are its methods; `read` and `fail` serve any flat table too."""
+
+    def __init__(self, data: dict, source: str, base_dir: Path, what: str = "study config"):
+        self.data, self.source, self.base_dir, self.nv, self.what = data, source, base_dir, None, what
 
     def fail(self, key: str, msg: str, when: bool = True):
         """Raise the one-line error at `key` (if `when`): one line whatever the key or a path in it holds."""
         if when:
-            line = f"study config {self.source}: key '{key}' {msg}"
+            line = f"{self.what} {self.source}: key '{key}' {msg}"
             raise ValueError("".join(c if c.isprintable() else repr(c)[1:-1] for c in line))
 
     def call(self, key: str, what: str, f, *args):
@@ -102,7 +107,7 @@ class _Reader:
         allowed = getattr(allowed, "__dataclass_fields__", allowed)
         self.fail(key, f"must be a table, got {type(value).__name__}", not isinstance(value, dict))
         for k in value:
-            self.fail(f"{key}.{k}", f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
+            self.fail(_join(key, k), f"is unknown (expected one of: {', '.join(allowed)})", k not in allowed)
         return value
 
     def read(self, cls, value, key: str, allowed=None, **given):
@@ -116,7 +121,7 @@ class _Reader:
             err = min(exc.errors(), key=lambda e: (fields.index(e["loc"][0]), _RANK.get(e["type"], 0)))
         name = err["loc"][0]
         hint = typing.get_type_hints(cls, include_extras=True)[name]
-        self.fail(f"{key}.{_TOML_NAMES.get(name, name)}", _message(err, data.get(name), hint))
+        self.fail(_join(key, _TOML_NAMES.get(name, name)), _message(err, data.get(name), hint))
 
     def study(self) -> Study:
         s = self.read(Study, self.data.get("study"), "study")
@@ -222,7 +227,7 @@ def parse_study_config(data: dict[str, Any], source: str = "<dict>",
     """
     if not isinstance(data, dict):
         raise ValueError(f"study config {source}: expected a table at top level")
-    r = _Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd())
+    r = Reader(data, source, Path(base_dir) if base_dir is not None else Path.cwd())
     is_tune = "tune" in data
     tables = ("study", "base", "limits") + (("tune", "train", "holdout") if is_tune else
                                             ("design", "vary", "trajectories", "models", "sweep"))

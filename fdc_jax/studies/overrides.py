@@ -10,19 +10,45 @@ naming the item: an unknown name (with the known ones), a value that is not TOML
 
 from __future__ import annotations
 
+import enum
 import tomllib
+import types
+import typing
 
 _TOML = (bool, int, float, list, dict)  # types read as TOML values
 _WORDS = {bool: "true or false", int: "a whole number", float: "a number", list: "a TOML list [...]",
           dict: "a TOML table {...}"}
 
 
+def kind_of(hint) -> type:
+    """The kind `parse_value` reads for a field of type hint `hint` (Annotated, optional): bool, int, float,
+    list (a tuple or list), str (text, a Literal or an enum); `object` where the hint allows a number or a word."""
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    origin = typing.get_origin(hint)
+    if origin is typing.Annotated:
+        return kind_of(args[0])
+    if origin in (typing.Union, types.UnionType):
+        kinds = {kind_of(a) for a in args}
+        return kinds.pop() if len(kinds) == 1 else object
+    if origin in (tuple, list) or hint in (tuple, list):
+        return list
+    if origin is typing.Literal or (isinstance(hint, type) and issubclass(hint, enum.Enum)):
+        return str
+    return hint if hint in _TOML else str
+
+
 def parse_value(text: str, kind: type):
-    """The value of the text `text` for a setting of type `kind` (module docstring).
+    """The value of the text `text` for a setting of type `kind` (module docstring); kind `object`: the TOML
+    value the text is, else the text.
 
     Raises:
       ValueError: ``'<text>' is not <what kind asks>`` (the caller names the setting).
     """
+    if kind is object:
+        try:
+            return tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            return text.strip()
     if kind not in _TOML:
         return text.strip()
     try:

@@ -164,29 +164,34 @@ def test_committed_configs_load_and_bad_selection_is_refused(ct, tmp_path):
     good = (REPO / "studies" / "configs" / "compare_tuners_nric_select.toml").read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(good.replace("select_iterates = 4", "select_iterates = -1"))
-    with pytest.raises(ValueError, match="select_iterates must be a whole number"):
+    with pytest.raises(ValueError, match="key 'select_iterates' must be >= 0, got -1"):
         ct.load_config(bad)
     loaded = (REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml").read_text()
     assert ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload.toml")["payload_kg"] == [0.0, 3.0]
-    for text, msg in [(loaded.replace("nric = true", "nric = false"), "payload_kg needs nric = true"),
-                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = [3.0, 1.0]"), "payload_kg must be"),
-                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "payload_kg must be"),
-                      (loaded + 'constraint = "barrier"\n', "constraint must be"),
-                      (loaded + "train_margin = 1.0\n", "train_margin must be a number in"),
-                      (loaded + "gradient_paths = 63\n", "gradient_paths must be a whole number >= the 64"),
-                      (loaded + 'train_margin = "5 %"\n', "train_margin must be a number in"),
-                      (loaded + "tuner_seed = -3\n", "tuner_seed must be a whole number >= 0"),
-                      (loaded + "tuner_seed = 1.5\n", "tuner_seed must be a whole number >= 0"),
-                      (loaded + 'line_search_paths = "all"\n', "line_search_paths must be"),
-                      (loaded + "line_search_keep_inside = 1\n", "line_search_keep_inside must be true or false"),
-                      (loaded + "tail_fraction = 1.5\n", "tail_fraction must be a number in \\[0, 1\\]"),
-                      (loaded + "tail_target = 0\n", "tail_target must be a number > 0"),
-                      (loaded + 'tail_target = "reference"\n', "needs tail_fraction > 0"),
-                      (loaded + 'descent = "common"\n', "descent must be"),
-                      (loaded + 'tail_fraction = 0.5\ndescent = "both"\n', "descent must be")]:
+    for text, msg in [(loaded.replace("nric = true", "nric = false"), "'payload_kg' needs nric = true"),
+                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = [3.0, 1.0]"),
+                       r"'payload_kg' must be \[lo, hi\] with 0 <= lo <= hi \[kg\], got \[3.0, 1.0\]"),
+                      (loaded.replace("payload_kg = [0.0, 3.0]", "payload_kg = 2.0"), "'payload_kg' must be a list"),
+                      (loaded + 'constraint = "barrier"\n', "'constraint' must be one of penalty, augmented_lagrangian"),
+                      (loaded + "train_margin = 1.0\n", "'train_margin' must be < 1 .*, got 1.0"),
+                      (loaded + "gradient_paths = 63\n", "'gradient_paths' must be >= the 64 training paths, got 63"),
+                      (loaded + 'train_margin = "5 %"\n', "'train_margin' must be a number, got '5 %'"),
+                      (loaded + "tuner_seed = -3\n", "'tuner_seed' must be >= 0, got -3"),
+                      (loaded + "tuner_seed = 1.5\n", "'tuner_seed' must be an integer, got 1.5"),
+                      (loaded + 'line_search_paths = "all"\n', "'line_search_paths' must be one of batch, next"),
+                      (loaded + "line_search_keep_inside = 1\n", "'line_search_keep_inside' must be true or false"),
+                      (loaded + "tail_fraction = 1.5\n", "'tail_fraction' must be <= 1"),
+                      (loaded + "tail_target = 0\n", "'tail_target' must be a number > 0 or \"reference\", got 0"),
+                      (loaded + 'tail_target = "reference"\n', "'tail_target' \"reference\" needs tail_fraction > 0"),
+                      (loaded + 'descent = "common"\n', "'descent' \"common\" needs tail_fraction > 0"),
+                      (loaded + 'tail_fraction = 0.5\ndescent = "both"\n', "'descent' must be one of joint, common"),
+                      (loaded + "clip_nrom = 1.0\n", "'clip_nrom' is unknown \\(expected one of: seed, duration"),
+                      (loaded.replace("n_trials = 32", ""), "'n_trials' is required"),
+                      (loaded + 'methods = ["sobol", "grid"]\n', "'methods' must be a list of some of sobol")]:
         bad.write_text(text)
-        with pytest.raises(ValueError, match=msg):
+        with pytest.raises(ValueError, match=f"^compare config {bad}: key {msg}") as exc:
             ct.load_config(bad)
+        assert "\n" not in str(exc.value)
     # a budget that buys less than one epoch of the gradient tuner's paths is refused before it runs
     cfg = {**ct.load_config(REPO / "studies" / "configs" / "compare_tuners_nric_payload_fresh.toml"), "n_trials": 16}
     with pytest.raises(ValueError, match="buys 3 steps of 64 paths, less than one epoch of its 384"):
@@ -321,7 +326,7 @@ def test_watchdog_ends_a_stalled_evaluation(tmp_path):
 @pytest.mark.parametrize("text, says", [
     (None, "No such file"),  # no file at the path
     ("seed = [\n", "compare config"),  # not TOML
-    ("seed = 0\n", "missing keys"),
+    ("seed = 0\n", "key 'duration' is required"),
 ])
 def test_a_bad_config_is_one_line_and_exit_2(ct, tmp_path, capsys, text, says):
     path = tmp_path / "c.toml"
@@ -333,12 +338,18 @@ def test_a_bad_config_is_one_line_and_exit_2(ct, tmp_path, capsys, text, says):
     assert e.value.code == 2 and "Traceback" not in err and says in err.splitlines()[-1]
 
 
-def test_set_changes_a_key_the_config_gives(ct, tmp_path, capsys):
+def test_set_changes_or_adds_a_key_of_the_schema(ct, tmp_path, capsys):
     from testlib import REPO
     small = REPO / "studies" / "configs" / "compare_tuners_small.toml"
     cfg = ct.load_config(small, ["n_trials=4", "scales=[0.5]"])
     assert cfg["n_trials"] == 4 and cfg["scales"] == [0.5] and ct.load_config(small)["n_trials"] != 4
-    for item, says in [("n_trials=1.5", "is not a whole number"), ("nope=1", "expected NAME=VALUE")]:
+    assert "clip_norm" not in ct.load_config(small)  # a key the file does not give: the comparison's default
+    added = ct.load_config(small, ["clip_norm=1", "tail_fraction=0.25", "tail_target=reference"])
+    assert added["clip_norm"] == 1.0 and added["tail_target"] == "reference"
+    assert ct.load_config(small, ["tail_fraction=0.25", "tail_target=0.9"])["tail_target"] == 0.9
+    for item, says in [("n_trials=1.5", "is not a whole number"), ("nope=1", "expected NAME=VALUE"),
+                       ("clip_norm=0", "key 'clip_norm' must be > 0, got 0"),
+                       ("tail_target=reference", "key 'tail_target' \"reference\" needs tail_fraction > 0")]:
         with pytest.raises(SystemExit) as e:
             ct.main(["--config", str(small), "--set", item, "--out", str(tmp_path / "out")])
         assert e.value.code == 2 and says in capsys.readouterr().err
