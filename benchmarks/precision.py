@@ -1,11 +1,15 @@
 """Float32 against float64 on the paper's cases: the metrics each gives, and their differences.
 
     python benchmarks/precision.py [--quick]
+    python benchmarks/precision.py --model M [--site S] [--limits L] [--paths N] [--quick]
 
 Runs the Fig. 6 designs on the Fig. 5 path, FDC+SPD with NRIC on the non-singular path (Table I)
 and JD+CFS with NRIC on the three Fig. 8 paths, once with every array in float64 and once in
 float32 (same process, x64 enabled, inputs cast), and prints both and the differences. The
 tolerances the library states for float32 (docs/design.md, Precision) come from this table.
+With --model, another arm instead: its own singular crossings (`fdc_jax.studies.arm_paths`, as a study
+draws them, 6 s), JD+CFS on the nominal model and with NRIC on its derived real plant, with the gains
+derived for it and its limits (`fdc_jax.control.sizing`, rule only, as `fdc-jax gains --no-refine`).
 """
 
 from __future__ import annotations
@@ -46,18 +50,46 @@ def cases(quick: bool):
     return out
 
 
+def indy7(args):
+    """(robots {dtype: (nominal, real)}, gains, limits, cases) of the paper's cases."""
+    robots = {dt: (load_robot(dtype=dt), load_robot(REAL_MODEL, dtype=dt)) for dt in (jnp.float64, jnp.float32)}
+    return robots, recommended_gains(), paper_limits(), cases(args.quick)
+
+
+def other_arm(args):
+    """(robots, gains, limits, cases) of the arm of --model (module docstring)."""
+    from fdc_jax.cli.arm import load_arm
+    from fdc_jax.control.sizing import arm_sizing, sized_gains
+    from fdc_jax.model.real_plant import real_plant_for
+    from fdc_jax.studies.arm_paths import singular_kinds, study_path_set
+    arms = {dt: load_arm(args, dtype=dt) for dt in (jnp.float64, jnp.float32)}
+    robots = {dt: (a.nominal, real_plant_for(a.nominal, None, dtype=dt)[0]) for dt, a in arms.items()}
+    nom, limits = robots[jnp.float64][0], arms[jnp.float64].limits
+    trajs, names = study_path_set(nom, limits, args.paths, 0, 0, 3.0 if args.quick else 6.0,
+                                  kinds=singular_kinds(nom, 0))
+    one = lambda i: jax.tree_util.tree_map(lambda x: x[i], trajs)  # noqa: E731
+    out = [(f"{n}", one(i), mode("JD+CFS")) for i, n in enumerate(names)]
+    out += [(f"{n}/NRIC", one(i), mode("JD+CFS", nric=True)) for i, n in enumerate(names)]
+    return robots, sized_gains(arm_sizing(nom, limits)), limits, out
+
+
 def main(argv=None):
+    from fdc_jax.cli.arm import add_arm_options
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    add_arm_options(ap)
+    ap.add_argument("--paths", type=int, default=4, help="--model: crossings of the arm (default 4)")
     args = ap.parse_args(argv)
     print(machine())
-    robots = {dt: (load_robot(dtype=dt), load_robot(REAL_MODEL, dtype=dt)) for dt in (jnp.float64, jnp.float32)}
-    print(f"{'case':18s} {'metric':16s} {'float64':>12s} {'float32':>12s} {'abs diff':>10s} {'rel diff':>9s}")
+    robots, gains, limits, todo = (other_arm if args.model else indy7)(args)
+    if args.model:
+        print(f"arm {args.model} ({robots[jnp.float64][0].nv} joints), limits {args.limits or 'beside the model'}")
+    print(f"{'case':24s} {'metric':16s} {'float64':>12s} {'float32':>12s} {'abs diff':>10s} {'rel diff':>9s}")
     worst = {}
-    for name, traj, cfg in cases(args.quick):
+    for name, traj, cfg in todo:
         res = {}
         for dt, (nom, real) in robots.items():
-            m, _ = simulate_jit(nom, cast(recommended_gains(), dt), cast(traj, dt), cfg, cast(paper_limits(), dt),
+            m, _ = simulate_jit(nom, cast(gains, dt), cast(traj, dt), cfg, cast(limits, dt),
                                 real=real if cfg.nric else None, decimation=100)
             assert m.pos_err_max_mm.dtype == dt, m.pos_err_max_mm.dtype
             res[dt] = m
@@ -65,8 +97,8 @@ def main(argv=None):
             a, b = float(getattr(res[jnp.float64], k)), float(getattr(res[jnp.float32], k))
             rel = abs(a - b) / max(abs(a), 1e-12)
             worst[k] = max(worst.get(k, 0.0), rel)
-            print(f"{name:18s} {k:16s} {a:12.5f} {b:12.5f} {abs(a - b):10.2e} {rel:9.2e}")
-        print(f"{name:18s} {'diverged':16s} {bool(res[jnp.float64].diverged)!s:>12s} {bool(res[jnp.float32].diverged)!s:>12s}")
+            print(f"{name:24s} {k:16s} {a:12.5f} {b:12.5f} {abs(a - b):10.2e} {rel:9.2e}")
+        print(f"{name:24s} {'diverged':16s} {bool(res[jnp.float64].diverged)!s:>12s} {bool(res[jnp.float32].diverged)!s:>12s}")
     print("worst relative difference per metric:", {k: f"{v:.1e}" for k, v in worst.items()})
 
 
