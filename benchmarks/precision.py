@@ -10,6 +10,8 @@ tolerances the library states for float32 (docs/design.md, Precision) come from 
 With --model, another arm instead: its own singular crossings (`fdc_jax.studies.arm_paths`, as a study
 draws them, 6 s), JD+CFS on the nominal model and with NRIC on its derived real plant, with the gains
 derived for it and its limits (`fdc_jax.control.sizing`, rule only, as `fdc-jax gains --no-refine`).
+--perturb E adds a float64 run from the start posture moved by E rad on every joint: how far a metric moves
+under a perturbation of float32's size, the part of the float32 difference that float64 would show too.
 """
 
 from __future__ import annotations
@@ -79,13 +81,15 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     add_arm_options(ap)
     ap.add_argument("--paths", type=int, default=4, help="--model: crossings of the arm (default 4)")
+    ap.add_argument("--perturb", type=float, default=0.0, metavar="E", help="a float64 run from q0 + E rad too")
     args = ap.parse_args(argv)
     print(machine())
     robots, gains, limits, todo = (other_arm if args.model else indy7)(args)
     if args.model:
         print(f"arm {args.model} ({robots[jnp.float64][0].nv} joints), limits {args.limits or 'beside the model'}")
-    print(f"{'case':24s} {'metric':16s} {'float64':>12s} {'float32':>12s} {'abs diff':>10s} {'rel diff':>9s}")
-    worst = {}
+    more = f" {'f64, q0+E':>12s} {'rel diff':>9s}" if args.perturb else ""
+    print(f"{'case':24s} {'metric':16s} {'float64':>12s} {'float32':>12s} {'abs diff':>10s} {'rel diff':>9s}{more}")
+    worst, moved = {}, {}
     for name, traj, cfg in todo:
         res = {}
         for dt, (nom, real) in robots.items():
@@ -93,13 +97,26 @@ def main(argv=None):
                                 real=real if cfg.nric else None, decimation=100)
             assert m.pos_err_max_mm.dtype == dt, m.pos_err_max_mm.dtype
             res[dt] = m
+        if args.perturb:
+            nom, real = robots[jnp.float64]
+            res["q0+E"] = simulate_jit(nom, gains, traj._replace(q0=traj.q0 + args.perturb), cfg, limits,
+                                       real=real if cfg.nric else None, decimation=100)[0]
         for k in KEYS:
             a, b = float(getattr(res[jnp.float64], k)), float(getattr(res[jnp.float32], k))
             rel = abs(a - b) / max(abs(a), 1e-12)
             worst[k] = max(worst.get(k, 0.0), rel)
-            print(f"{name:24s} {k:16s} {a:12.5f} {b:12.5f} {abs(a - b):10.2e} {rel:9.2e}")
-        print(f"{name:24s} {'diverged':16s} {bool(res[jnp.float64].diverged)!s:>12s} {bool(res[jnp.float32].diverged)!s:>12s}")
+            line = f"{name:24s} {k:16s} {a:12.5f} {b:12.5f} {abs(a - b):10.2e} {rel:9.2e}"
+            if args.perturb:
+                c = float(getattr(res["q0+E"], k))
+                moved[k] = max(moved.get(k, 0.0), abs(a - c) / max(abs(a), 1e-12))
+                line += f" {c:12.5f} {abs(a - c) / max(abs(a), 1e-12):9.2e}"
+            print(line)
+        div = [str(bool(res[dt].diverged)) for dt in (jnp.float64, jnp.float32)]
+        print(f"{name:24s} {'diverged':16s} {div[0]:>12s} {div[1]:>12s}")
     print("worst relative difference per metric:", {k: f"{v:.1e}" for k, v in worst.items()})
+    if args.perturb:
+        print(f"worst relative move of float64 from q0 + {args.perturb:g} rad:",
+              {k: f"{v:.1e}" for k, v in moved.items()})
 
 
 if __name__ == "__main__":
