@@ -81,8 +81,9 @@ def load_arm(args, dtype=None, need_limits: bool = True) -> Arm:
                          f"and orientation) needs at least 6" + (f" ({locked[0]})" if locked else ""))
     arm = _arm_with_limits(args, robot, model, need_limits)
     from fdc_jax.model.home import home_choice
+    from fdc_jax.model.robot import float32_note
     home = home_choice(robot)[1] if model is not None else ""
-    said = ([notes_line(robot.notes)] if robot.notes else []) + ([home] if home else [])
+    said = [s for s in (notes_line(robot.notes) if robot.notes else "", home, float32_note(robot)) if s]
     if said:  # one line, once the arm is taken (an error is its one line): what loading dropped, a home chosen
         print(f"fdc-jax: note: model {Path(robot.path).name}: {'; '.join(said)}", file=sys.stderr)
     return arm

@@ -15,7 +15,7 @@ import numpy as np
 
 from fdc_jax.common.devices import host_device
 from fdc_jax.control.gains import Gains
-from fdc_jax.model.robot import NOMINAL_MODEL, Robot, load_robot, with_payload
+from fdc_jax.model.robot import NOMINAL_MODEL, Robot, float32_note, load_robot, with_payload
 from fdc_jax.control.gains import GAIN_FIELDS
 from fdc_jax.studies.config import VARIABLES, Design, TrajectorySpec
 from fdc_jax.control.targets import Trajectory
@@ -166,7 +166,11 @@ def study_robot(study, dtype=None) -> Robot:
     Raises:
       ValueError: as `load_robot`.
     """
-    return load_robot(study.nominal_model or NOMINAL_MODEL, site=study.site, dtype=dtype, nv=study.nv)
+    robot = load_robot(study.nominal_model or NOMINAL_MODEL, site=study.site, dtype=dtype, nv=study.nv)
+    if note := float32_note(robot):
+        import warnings
+        warnings.warn(f"study {study.name}: {note}", stacklevel=2)
+    return robot
 
 
 ARM_SPEED_FRACTION = 0.5  # peak joint rate of another arm's builtin and random paths / its limits

@@ -525,3 +525,15 @@ def test_with_payload_needs_payload_body(nominal):
 def test_unknown_backend(nominal):
     with pytest.raises(ValueError, match=r"unknown backend 'warp'"):
         robot_terms(nominal, jnp.zeros(6), jnp.zeros(6), backend="warp")
+
+
+def test_float32_on_a_redundant_arm_carries_a_note():
+    """float32 is shown to agree with float64 on the Indy7 only (benchmarks/precision.py): a 7-joint arm held in
+    float32 gets the one-line caution, float64 or 6 joints get none."""
+    from fdc_jax.model.robot import float32_note
+    from testlib import REPO
+    iiwa = REPO / "models" / "iiwa14.xml"
+    note = float32_note(load_robot(iiwa, dtype=jnp.float32))
+    assert "7-joint arm" in note and "judge in float64" in note and "\n" not in note
+    assert float32_note(load_robot(iiwa, dtype=jnp.float64)) == ""
+    assert float32_note(load_robot(dtype=jnp.float32)) == ""
