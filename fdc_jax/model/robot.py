@@ -192,13 +192,15 @@ def _validate_chain(m: mujoco.MjModel, site: str, path: str) -> tuple[int, int]:
 
 def float32_note(robot: Robot) -> str:
     """A one-line caution where `robot` is held in float32 and float32 is not shown to agree with float64 for it:
-    a redundant arm (more than 6 joints), on whose singular crossings float32 moved the peak ratios by up to 51 %
+    a redundant arm (more than 6 joints), whose null-space projector float32 regularises with a larger floor
+    (`fdc_jax.control.nullspace`), which on the iiwa14's singular crossings moved the peak ratios by up to 51 %
     and the peak position error by 9 % (benchmarks/precision.py --model models/iiwa14.xml, benchmarks/RESULTS.md);
     empty otherwise."""
     if robot.nv <= 6 or robot.model.body_mass.dtype != jnp.float32:
         return ""
-    return (f"float32 is not shown to agree with float64 on a {robot.nv}-joint arm: on the iiwa14's singular "
-            "crossings it moved peak ratios by up to 51 % (benchmarks/RESULTS.md); judge in float64")
+    return (f"float32 is not shown to agree with float64 on a {robot.nv}-joint arm: it regularises the null-space "
+            "projector more strongly near a singularity, which on the iiwa14's crossings moved peak ratios by up to "
+            "51 % (benchmarks/RESULTS.md); judge in float64")
 
 
 def load_robot(path: str | os.PathLike = NOMINAL_MODEL, site: str = "tcp",
