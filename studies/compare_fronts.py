@@ -99,8 +99,9 @@ def main(argv=None) -> int:
     try:
         runs = fc.run_all(bench, train, cfg, plans, Stages(out, {"runs": fc.run_settings(cfg), **machine},
                                                            args.resume or bool(runs_from), folder="runs"))
-    except ValueError as e:  # recorded runs of other settings or another machine
-        sys.exit(f"compare_fronts: {e}")
+    except ValueError as e:  # recorded runs of other settings or another machine: bad input, exit 2
+        print(f"compare_fronts: {e}", file=sys.stderr)
+        return 2
     judge = cf.Judge(bench, held)
     dense, dense_s = fc.dense_sweep(judge, cfg["dense_n"], cfg["dense_seed"], Stages(out, {"config": cfg, **machine},
                                                                                       args.resume))
