@@ -69,9 +69,19 @@ def ours_settings(name: str, ours: dict, budget: int) -> dict:
     return settings
 
 
+def is_ours(name: str) -> bool:
+    """Whether the contestant `name` is ours: ``sweep+local`` or a variant ``sweep+local:KEY=VALUE,...``."""
+    return name.split(":")[0] == OURS
+
+
+def is_nsga2(name: str) -> bool:
+    """Whether the contestant `name` is an NSGA-II, the samplers the front target is read against."""
+    return "nsga2" in name
+
+
 def plan(name: str, ours: dict, budget: int) -> tuple[str, dict]:
     """(runner, its keyword arguments) of the contestant `name` (module docstring)."""
-    if name == OURS or name.startswith(OURS + ":"):
+    if is_ours(name):
         return "ours", ours_settings(name, ours, budget)
     if name in SAMPLERS:
         return SAMPLERS[name], ({"kind": name.removeprefix("optuna_")} if name.startswith("optuna_") else {})
@@ -122,7 +132,7 @@ def dense_sweep(judge: cf.Judge, n: int, seed: int, stages) -> tuple[np.ndarray,
 
 def lead(contestants) -> str:
     """The contestant of ours the time ratios are taken for: plain ``sweep+local`` if listed, else the first of ours."""
-    ours = [c for c in contestants if c.split(":")[0] == OURS]
+    ours = [c for c in contestants if is_ours(c)]
     return OURS if OURS in ours else ours[0]
 
 
@@ -145,7 +155,7 @@ def pick(curves, level: float = 0.99) -> str:
       ValueError: the rows hold no contestant of ours or no NSGA-II.
     """
     names = list(dict.fromkeys(curves["contestant"]))
-    ours, nsga = [n for n in names if n.split(":")[0] == OURS], [n for n in names if "nsga2" in n]
+    ours, nsga = [n for n in names if is_ours(n)], [n for n in names if is_nsga2(n)]
     if not ours or not nsga:
         raise ValueError(f"the development curves need a contestant of ours and an NSGA-II, got {names}")
     final = cf.final_figures(curves)
@@ -208,6 +218,6 @@ def summarize(cfg: dict, curves, out: Path, dense_ratio: float) -> dict:
     axes[1].legend(fontsize=8)
     save_figure(fig, out / "fronts.png")
     ours = lead(cfg["contestants"])
-    nsga = [c for c in cfg["contestants"] if "nsga2" in c]
+    nsga = [c for c in cfg["contestants"] if is_nsga2(c)]
     return {"final": cf.final_figures(curves), "target": cf.time_ratios(curves, 0.99, ours, nsga),
             "target_dense": cf.time_ratios(curves, 0.99, ours, nsga, col="hv_ratio_dense")}

@@ -44,18 +44,15 @@ def parse_value(text: str, kind: type):
     Raises:
       ValueError: ``'<text>' is not <what kind asks>`` (the caller names the setting).
     """
-    if kind is object:
-        try:
-            return tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            return text.strip()
-    if kind not in _TOML:
+    if kind not in _TOML and kind is not object:
         return text.strip()
     try:
         v = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
+        if kind is object:
+            return text.strip()
         raise ValueError(f"{text!r} is not {_WORDS[kind]}") from None
-    return typed(v, kind, repr(text))
+    return v if kind is object else typed(v, kind, repr(text))
 
 
 def typed(v, kind: type, shown: str | None = None):
